@@ -37,8 +37,8 @@ class TaskEnv(gym.Env[np.ndarray, np.ndarray]):
 
     # ----------------------------------------------------------------- tasks
     @abstractmethod
-    def _draw_task(self, rng: np.random.Generator, index: int = 0) -> Task:
-        """Draw one task of the family; ``index`` is its position in a ``sample_tasks`` batch."""
+    def _draw_task(self, rng: np.random.Generator, index: int | None = None) -> Task:
+        """Draw one task of the family; ``index`` is its position in a ``sample_tasks`` batch (``None`` at a reset)."""
 
     @abstractmethod
     def task_descriptor(self, task: Task | None = None) -> np.ndarray:

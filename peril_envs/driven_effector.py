@@ -1,0 +1,83 @@
+"""An effector with honest contact physics: a dynamic body driven through a kinematic control body.
+
+The control body moves at the commanded velocity; a pivot joint and a gear joint with ``max_bias = 0`` and finite
+forces make the effector follow that velocity as long as nothing resists. Walls, hole sides and handles push back
+through ordinary contacts, so the effector never tunnels, unlike a body whose velocity is written directly or a
+kinematic effector (which static shapes cannot stop).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import pymunk
+
+#: the collision category of effector shapes, so that the effector is told apart in contact queries
+EFFECTOR_CATEGORY = 0b10
+
+
+class DrivenEffector:
+    """A dynamic effector whose origin (the tip ``P``) is driven at commanded linear and angular velocities.
+
+    The drive is limited in acceleration: its largest force is ``max_acceleration * mass`` and its largest torque
+    ``max_angular_acceleration`` times the moment of inertia about the tip. Anything that resists more (a wall, a
+    jammed peg) stops the effector.
+
+    :param space: the pymunk space to add the bodies and joints to.
+    :param position: initial tip position.
+    :param angle: initial orientation (radians).
+    :param make_shapes: builds the effector's shapes on the given body, in body coordinates (tip at the origin,
+        tool pointing along +x).
+    :param max_acceleration: largest linear acceleration of the drive (px/s^2).
+    :param max_angular_acceleration: largest angular acceleration of the drive (rad/s^2).
+    :param friction: friction coefficient of the effector's shapes.
+    :param mass: total mass of the effector.
+    """
+
+    def __init__(
+        self,
+        space: pymunk.Space,
+        position: tuple[float, float],
+        angle: float,
+        make_shapes: Callable[[pymunk.Body], Sequence[pymunk.Shape]],
+        max_acceleration: float,
+        max_angular_acceleration: float,
+        friction: float = 0.2,
+        mass: float = 1.0,
+    ) -> None:
+        self.control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        self.control.position = position
+        self.control.angle = angle
+        self.body = pymunk.Body()
+        self.body.position = position
+        self.body.angle = angle
+        self.shapes = list(make_shapes(self.body))
+        total_area = sum(shape.area for shape in self.shapes)
+        for shape in self.shapes:
+            shape.mass = mass * shape.area / total_area
+            shape.friction = friction
+            shape.filter = pymunk.ShapeFilter(categories=EFFECTOR_CATEGORY)
+        space.add(self.control, self.body, *self.shapes)
+        #: distance from the tip to the farthest point of the effector
+        self.reach = max(
+            max(v.length for v in shape.get_vertices())
+            if isinstance(shape, pymunk.Poly)
+            else shape.radius + shape.offset.length
+            for shape in self.shapes
+        )
+        inertia_about_tip = self.body.moment + self.body.mass * self.body.center_of_gravity.get_length_sqrd()
+        pivot = pymunk.PivotJoint(self.control, self.body, (0.0, 0.0), (0.0, 0.0))
+        pivot.max_bias = 0.0
+        pivot.max_force = max_acceleration * self.body.mass
+        gear = pymunk.GearJoint(self.control, self.body, 0.0, 1.0)
+        gear.max_bias = 0.0
+        gear.max_force = max_angular_acceleration * inertia_about_tip
+        space.add(pivot, gear)
+
+    def drive(self, vx: float, vy: float, omega: float) -> None:
+        """Command the tip velocity ``(vx, vy)`` and the angular velocity ``omega`` until the next call."""
+        control = self.control
+        control.position = self.body.position
+        control.angle = self.body.angle
+        control.velocity = (vx, vy)
+        control.angular_velocity = omega

@@ -1,0 +1,94 @@
+"""Key2D: insert a key into the slot of a hinged handle, then turn the handle to the task's angle ``alpha``."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import pymunk
+
+from peril_envs.planar_env import PlanarTaskEnv
+from peril_envs.planar_family import REWARD_DISTANCE_UNIT, SUCCESS_RADIUS, Obstacles, PlanarFamily, box
+from peril_envs.tasks import Task
+
+#: region of the slot entry ``E``, ``(x_min, x_max), (y_min, y_max)`` in pixels
+ENTRY_REGION = ((975.0, 1025.0), (200.0, 520.0))
+#: the handle: a disc on a hinge at its centre, with a slot from its rim to the hinge
+HANDLE_RADIUS = 60.0
+SLOT_WIDTH = 28.0
+HANDLE_MASS = 1.0
+#: torque that holds the handle still (a detent), below what the inserted key can apply
+HANDLE_HOLDING_TORQUE = 2.0e4
+KEY_WIDTH = 24.0
+KEY_LENGTH = 150.0
+#: handle angles of the tasks: ``alpha = +-U(ALPHA_RANGE)`` (radians)
+ALPHA_RANGE = (0.2, math.pi / 4)
+#: the handle is at ``alpha`` when closer than this (radians)
+ANGLE_TOLERANCE = 0.05
+ANGLE_REWARD_WEIGHT = 0.5
+
+
+def handle_shapes(body: pymunk.Body, segments: int = 12) -> list[pymunk.Poly]:
+    """The handle in body coordinates (hinge at the origin): a disc less a slot along -x, as three convex parts."""
+    r, half = HANDLE_RADIUS, SLOT_WIDTH / 2
+    right = [(r * math.cos(a), r * math.sin(a)) for a in np.linspace(-math.pi / 2, math.pi / 2, segments + 1)]
+    edge = math.pi - math.asin(half / r)
+    arc = [(r * math.cos(a), r * math.sin(a)) for a in np.linspace(math.pi / 2, edge, segments // 2 + 1)]
+    upper = [(0.0, half), *arc]
+    lower = [(x, -y) for x, y in upper]
+    return [pymunk.Poly(body, right), pymunk.Poly(body, upper), pymunk.Poly(body, lower)]
+
+
+class Key2D(PlanarFamily):
+    """A key must go into the slot of a hinged handle and turn it to ``alpha``; the goal ``G`` is the hinge.
+
+    The handle is a real hinged body. Its rim is frictionless, so pushing it anywhere but in the slot cannot turn
+    it, and a holding torque keeps it still until the inserted key turns it.
+    """
+
+    name = "Key2D"
+    tool_length = KEY_LENGTH
+    effector_friction = 0.2
+
+    def sample_task(self, rng: np.random.Generator) -> Task:
+        (x0, x1), (y0, y1) = ENTRY_REGION
+        entry_x, y = float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1))
+        alpha = float(rng.choice([-1.0, 1.0]) * rng.uniform(*ALPHA_RANGE))
+        return Task(self.name, (entry_x + HANDLE_RADIUS, y), alpha=alpha)
+
+    def entry_point(self, task: Task) -> tuple[float, float]:
+        return task.goal[0] - HANDLE_RADIUS, task.goal[1]
+
+    def effector_shapes(self, body: pymunk.Body) -> Sequence[pymunk.Shape]:
+        return [box(body, -KEY_LENGTH, -KEY_WIDTH / 2, 0.0, KEY_WIDTH / 2)]
+
+    def build_obstacles(self, space: pymunk.Space, task: Task) -> Obstacles:
+        hinge_point = (task.goal[0], task.goal[1])
+        handle = pymunk.Body()
+        handle.position = hinge_point
+        shapes = handle_shapes(handle)
+        total_area = sum(shape.area for shape in shapes)
+        for shape in shapes:
+            shape.mass = HANDLE_MASS * shape.area / total_area
+            shape.friction = 0.0
+        hinge = pymunk.PivotJoint(space.static_body, handle, hinge_point)
+        holding = pymunk.SimpleMotor(space.static_body, handle, 0.0)
+        holding.max_force = HANDLE_HOLDING_TORQUE
+        space.add(handle, *shapes, hinge, holding)
+        return Obstacles(list(shapes), handle)
+
+    def dense_reward(self, distance: float, handle_angle: float, task: Task) -> float:
+        return -(distance / REWARD_DISTANCE_UNIT + ANGLE_REWARD_WEIGHT * abs(handle_angle - task.alpha))
+
+    def is_success(self, distance: float, handle_angle: float, task: Task) -> bool:
+        return distance < SUCCESS_RADIUS and abs(handle_angle - task.alpha) < ANGLE_TOLERANCE
+
+
+class Key2DEnv(PlanarTaskEnv):
+    """``Key2D-v0``; spaces, rewards and options as :class:`peril_envs.planar_env.PlanarTaskEnv`."""
+
+    def __init__(
+        self, render_mode: str | None = None, render_size: tuple[int, int] = (640, 360), terminate_on_success: bool = False
+    ) -> None:
+        super().__init__(Key2D(), render_mode, render_size, terminate_on_success)

@@ -1,0 +1,270 @@
+"""The environment that runs a 2D task family (:class:`peril_envs.planar_family.PlanarFamily`) in pymunk.
+
+Observation ``[(P - base) / (1280, 720), cos theta, sin theta]`` of the effector tip ``P`` (the goal is never in
+it); action ``[vx, vy, w]`` in ``[-1, 1]^3``, scaled to +-100 px/s and +-5 pi/8 rad/s over a control step of 0.2 s.
+The effector is a dynamic body driven through a kinematic control body (:mod:`peril_envs.driven_effector`), so the
+task geometry pushes back.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pymunk
+
+from peril_envs.driven_effector import EFFECTOR_CATEGORY, DrivenEffector
+from peril_envs.planar_arm import BASE, DOMAIN, clamp_to_workspace, is_reachable
+from peril_envs.planar_family import Obstacles, PlanarFamily
+from peril_envs.planar_render import PlanarRenderer
+from peril_envs.task_env import TaskEnv
+from peril_envs.tasks import Task
+
+#: duration of one control step (seconds) and number of physics substeps in it
+CONTROL_DT = 0.2
+SUBSTEPS = 5
+#: a substep in which the effector may meet the task geometry is split until no point of the effector moves more
+#: than this in one piece (pixels): pymunk finds a contact only once shapes overlap, so this bounds how deep a new
+#: contact starts
+CONTACT_STEP = 0.8
+MAX_REFINEMENT = 64
+#: velocities of a unit action (px/s, rad/s)
+MAX_SPEED = 100.0
+MAX_ANGULAR_SPEED = 5.0 * math.pi / 8.0
+#: largest linear (px/s^2) and angular (rad/s^2) accelerations of the effector drive
+MAX_ACCELERATION = 500.0
+MAX_ANGULAR_ACCELERATION = 12.0
+DAMPING = 0.95
+_NOT_EFFECTOR = pymunk.ShapeFilter(mask=pymunk.ShapeFilter.ALL_MASKS() ^ EFFECTOR_CATEGORY)
+#: solver iterations and the fraction of an overlap left uncorrected after one second
+SOLVER_ITERATIONS = 10
+COLLISION_BIAS = 1e-4
+
+
+class PlanarTaskEnv(TaskEnv):
+    """A 2D PERIL task family as a Gymnasium environment.
+
+    ``reward`` is the dense reward of Table 4 (``-|G - P| / 100 px``; Key2D adds ``0.5 |theta_handle - alpha|``);
+    ``info`` holds ``sparse_reward`` (1.0 on success else 0.0), ``is_success``, ``task_descriptor`` (the normalised
+    goal) and ``distance`` (``|G - P|`` in pixels). Episodes are truncated by the ``TimeLimit`` of the registered ids
+    (60 steps).
+
+    :param family: the task family to run.
+    :param render_mode: ``None`` or ``"rgb_array"``.
+    :param render_size: ``(width, height)`` of rendered frames.
+    :param terminate_on_success: end the episode (``terminated=True``) at the first success.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": round(1.0 / CONTROL_DT)}
+
+    def __init__(
+        self,
+        family: PlanarFamily,
+        render_mode: str | None = None,
+        render_size: tuple[int, int] = (640, 360),
+        terminate_on_success: bool = False,
+    ) -> None:
+        super().__init__()
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self.family = family
+        self.families = (family.name,)
+        self.render_mode = render_mode
+        self.terminate_on_success = bool(terminate_on_success)
+        self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+        self._renderer = PlanarRenderer(render_size) if render_mode == "rgb_array" else None
+        self._space: pymunk.Space | None = None
+        self._effector: DrivenEffector | None = None
+        self._obstacles = Obstacles()
+        self._active_family = family
+        self._goal = (0.0, 0.0)
+
+    # ------------------------------------------------------------------ tasks
+    def family_of(self, task: Task) -> PlanarFamily:
+        """The family object that runs ``task``."""
+        return self.family
+
+    def _draw_task(self, rng: np.random.Generator, index: int | None = None) -> Task:
+        return self.family.sample_task(rng)
+
+    def task_descriptor(self, task: Task | None = None) -> np.ndarray:
+        goal = (task or self.get_task()).goal
+        return np.array([(goal[0] - BASE[0]) / DOMAIN[0], (goal[1] - BASE[1]) / DOMAIN[1]], dtype=np.float32)
+
+    # ------------------------------------------------------------------ world
+    def _reset_world(self, task: Task) -> tuple[np.ndarray, dict[str, Any]]:
+        family = self.family_of(task)
+        space = pymunk.Space()
+        space.damping = DAMPING
+        space.iterations = SOLVER_ITERATIONS
+        space.collision_bias = COLLISION_BIAS
+        obstacles = family.build_obstacles(space, task)
+        position, angle = self._sample_start(family, task, space, obstacles)
+        effector = DrivenEffector(
+            space,
+            position,
+            angle,
+            family.effector_shapes,
+            MAX_ACCELERATION,
+            MAX_ANGULAR_ACCELERATION,
+            family.effector_friction,
+        )
+        self._space, self._effector, self._obstacles = space, effector, obstacles
+        self._active_family, self._goal = family, (task.goal[0], task.goal[1])
+        obs, _, info = self._observe(task)
+        return obs, info
+
+    def _sample_start(
+        self, family: PlanarFamily, task: Task, space: pymunk.Space, obstacles: Obstacles
+    ) -> tuple[tuple[float, float], float]:
+        """An initial tip pose from the family's distribution that the arm can hold and that overlaps nothing."""
+        rng = self.np_random
+        ex, ey = family.entry_point(task)
+        probe = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        probe_shapes = list(family.effector_shapes(probe))
+        for shape in probe_shapes:
+            shape.filter = pymunk.ShapeFilter(group=1)  # the probe's own shapes do not count as overlaps
+        space.add(probe, *probe_shapes)
+        try:
+            for _ in range(1000):
+                radius = rng.uniform(*family.start_distance)
+                direction = family.start_direction + rng.uniform(-family.start_cone, family.start_cone)
+                x, y = ex + radius * math.cos(direction), ey + radius * math.sin(direction)
+                angle = float(rng.uniform(-family.start_angle, family.start_angle))
+                if not is_reachable(x, y, angle, family.tool_length):
+                    continue
+                probe.position, probe.angle = (x, y), angle
+                space.reindex_shapes_for_body(probe)
+                if not any(space.shape_query(shape) for shape in probe_shapes):
+                    return (float(x), float(y)), angle
+        finally:
+            space.remove(probe, *probe_shapes)
+        raise RuntimeError(f"could not draw an initial pose for {task} in 1000 tries")
+
+    def _observe(self, task: Task) -> tuple[np.ndarray, float, dict[str, Any]]:
+        assert self._effector is not None
+        body = self._effector.body
+        x, y = body.position
+        angle = body.angle
+        # the tip never leaves the domain by more than a contact's push; the clip keeps the bounds exact
+        ox = min(max((x - BASE[0]) / DOMAIN[0], -1.0), 1.0)
+        oy = min(max((y - BASE[1]) / DOMAIN[1], -1.0), 1.0)
+        obs = np.array((ox, oy, math.cos(angle), math.sin(angle)), dtype=np.float32)
+        distance = math.hypot(self._goal[0] - x, self._goal[1] - y)
+        handle_angle = self.handle_angle
+        family = self._active_family
+        success = family.is_success(distance, handle_angle, task)
+        reward = family.dense_reward(distance, handle_angle, task)
+        info = {
+            "sparse_reward": 1.0 if success else 0.0,
+            "is_success": success,
+            "task_descriptor": self.task_descriptor(task),
+            "distance": distance,
+        }
+        return obs, reward, info
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        self._check_can_step()
+        assert self._effector is not None and self._space is not None and self._task is not None
+        try:
+            ax, ay, aw = (float(v) for v in np.asarray(action).reshape(3))
+        except ValueError as error:
+            raise ValueError(f"action must hold 3 numbers, got {action!r}") from error
+        if not (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(aw)):
+            raise ValueError(f"action must be finite, got {action!r}")
+        vx, vy, w = min(max(ax, -1.0), 1.0), min(max(ay, -1.0), 1.0), min(max(aw, -1.0), 1.0)
+        body = self._effector.body
+        x, y = body.position
+        angle = body.angle
+        omega = w * MAX_ANGULAR_SPEED
+        tx, ty = clamp_to_workspace(
+            x + vx * MAX_SPEED * CONTROL_DT,
+            y + vy * MAX_SPEED * CONTROL_DT,
+            angle + omega * CONTROL_DT,
+            self._active_family.tool_length,
+        )
+        vx, vy = (tx - x) / CONTROL_DT, (ty - y) / CONTROL_DT
+        self._effector.drive(vx, vy, omega)
+        self._advance(vx, vy, omega)
+        obs, reward, info = self._observe(self._task)
+        terminated = self.terminate_on_success and info["is_success"]
+        return obs, reward, terminated, False, info
+
+    def _advance(self, vx: float, vy: float, omega: float) -> None:
+        """Run the physics of one control step: :data:`SUBSTEPS` substeps, each refined where contact may start in it."""
+        assert self._space is not None
+        step, h = self._space.step, CONTROL_DT / SUBSTEPS
+        if not self._may_touch(vx, vy, omega, CONTROL_DT):
+            for _ in range(SUBSTEPS):
+                step(h)
+            return
+        for _ in range(SUBSTEPS):
+            sweep = self._may_touch(vx, vy, omega, h)
+            pieces = min(MAX_REFINEMENT, math.ceil(sweep / CONTACT_STEP)) if sweep else 1
+            for _ in range(pieces):
+                step(h / pieces)
+
+    def _may_touch(self, vx: float, vy: float, omega: float, duration: float) -> float:
+        """How far a point of the effector can move in ``duration`` if it may meet the task geometry then, else 0."""
+        assert self._effector is not None and self._space is not None
+        if not self._obstacles.shapes:
+            return 0.0
+        effector = self._effector
+        body = effector.body
+        speed = max(math.hypot(vx, vy), body.velocity.length)
+        spin = max(abs(omega), abs(body.angular_velocity))
+        sweep = (speed + spin * effector.reach) * duration
+        if sweep <= CONTACT_STEP:
+            return 0.0
+        for shape in effector.shapes:
+            bb = shape.bb
+            reach = pymunk.BB(bb.left - sweep, bb.bottom - sweep, bb.right + sweep, bb.top + sweep)
+            if self._space.bb_query(reach, _NOT_EFFECTOR):
+                return sweep
+        return 0.0
+
+    # ------------------------------------------------------------------ state
+    @property
+    def tip_pose(self) -> tuple[float, float, float]:
+        """``(x, y, theta)`` of the effector tip in pixels and radians."""
+        if self._effector is None:
+            raise RuntimeError("call reset() first")
+        body = self._effector.body
+        return float(body.position.x), float(body.position.y), float(body.angle)
+
+    @property
+    def handle_angle(self) -> float:
+        """Angle of the hinged handle (Key2D), 0 for the other families."""
+        handle = self._obstacles.handle
+        return 0.0 if handle is None else float(handle.angle)
+
+    def penetration(self) -> float:
+        """Deepest overlap (pixels) between the effector and the task geometry now; 0 when nothing overlaps."""
+        if self._effector is None or self._space is None:
+            return 0.0
+        obstacles = set(self._obstacles.shapes)
+        deepest = 0.0
+        for shape in self._effector.shapes:
+            for hit in self._space.shape_query(shape):
+                if hit.shape in obstacles:
+                    for point in hit.contact_point_set.points:
+                        deepest = max(deepest, -point.distance)
+        return deepest
+
+    # -------------------------------------------------------------- rendering
+    def render(self) -> np.ndarray | None:  # type: ignore[override]
+        if self._renderer is None:
+            if self.render_mode is None:
+                gym.logger.warn("render() called without a render_mode; make the env with render_mode='rgb_array'")
+            return None
+        if self._effector is None or self._space is None or self._task is None:
+            raise RuntimeError("call reset() before render()")
+        return self._renderer.draw(self._space, self._effector, self._active_family, self._task, self.handle_angle)
+
+    def close(self) -> None:
+        self._space = None
+        self._effector = None
+        super().close()

@@ -1,0 +1,82 @@
+"""What a 2D task family is made of: its task distribution, its geometry, its effector, its success test.
+
+:class:`PlanarFamily` is the one thing that differs between Reach2D, Peg2D, Stick2D and Key2D;
+:class:`peril_envs.planar_env.PlanarTaskEnv` runs any of them.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pymunk
+
+from peril_envs.tasks import Task
+
+#: distance unit of the dense reward: ``reward = -|G - P| / REWARD_DISTANCE_UNIT`` (pixels)
+REWARD_DISTANCE_UNIT = 100.0
+#: the tip is at the goal when closer than this (pixels)
+SUCCESS_RADIUS = 10.0
+
+
+def box(body: pymunk.Body, x0: float, y0: float, x1: float, y1: float) -> pymunk.Poly:
+    """An axis-aligned box ``[x0, x1] x [y0, y1]`` on ``body`` (body coordinates)."""
+    return pymunk.Poly(body, [(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
+
+
+@dataclass
+class Obstacles:
+    """The shapes of a family's world that the effector must not penetrate.
+
+    :param shapes: static shapes and the shapes of ``handle``.
+    :param handle: the hinged handle of Key2D, ``None`` elsewhere.
+    """
+
+    shapes: Sequence[pymunk.Shape] = field(default_factory=list)
+    handle: pymunk.Body | None = None
+
+
+class PlanarFamily(ABC):
+    """A 2D task family.
+
+    Class attributes describe the initial distribution of Table 2: the tip starts at a distance in
+    ``start_distance`` of the entry point ``E``, in a direction within ``start_cone`` of ``start_direction``, with
+    ``|theta_0| < start_angle``.
+    """
+
+    name: str = ""
+    #: distance from the tool tip back to where the hand holds it (pixels)
+    tool_length: float = 0.0
+    start_distance: tuple[float, float] = (100.0, 250.0)
+    start_direction: float = math.pi
+    start_cone: float = math.pi / 3
+    start_angle: float = math.pi / 4
+    #: friction coefficient of the effector's shapes
+    effector_friction: float = 0.2
+
+    @abstractmethod
+    def sample_task(self, rng: np.random.Generator) -> Task:
+        """Draw a task from the family's distribution."""
+
+    @abstractmethod
+    def entry_point(self, task: Task) -> tuple[float, float]:
+        """The point of interaction ``E`` (hole mouth, extrusion tip, slot entry; the goal for Reach2D)."""
+
+    @abstractmethod
+    def effector_shapes(self, body: pymunk.Body) -> Sequence[pymunk.Shape]:
+        """The effector's shapes in body coordinates: tip at the origin, tool pointing along +x."""
+
+    def build_obstacles(self, space: pymunk.Space, task: Task) -> Obstacles:
+        """Add the task's geometry to ``space``; none by default."""
+        return Obstacles()
+
+    def dense_reward(self, distance: float, handle_angle: float, task: Task) -> float:
+        """Dense reward of Table 4 given the tip-goal distance (pixels)."""
+        return -distance / REWARD_DISTANCE_UNIT
+
+    def is_success(self, distance: float, handle_angle: float, task: Task) -> bool:
+        """Whether the task is solved."""
+        return distance < SUCCESS_RADIUS

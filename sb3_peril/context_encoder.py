@@ -1,0 +1,134 @@
+"""The task encoder ``q_phi(z|c)``: per-transition Gaussian factors combined as a product of Gaussians.
+
+Each context transition ``c_n = (o, a, r_sparse, o')`` is mapped by an MLP to ``d`` features and then by a second
+MLP to the mean and variance of a Gaussian factor ``psi_phi(z|c_n)``. The posterior is their product
+(PEARL, Rakelly et al. 2019)::
+
+    sigma^2 = 1 / sum_n(1 / sigma_n^2),    mu = sigma^2 * sum_n(mu_n / sigma_n^2)
+
+An empty context gives the prior N(0, I). Contexts are padded tensors ``[tasks, n, transition_dim]`` with a boolean
+mask ``[tasks, n]`` so that many tasks are encoded in one forward pass.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch as th
+from stable_baselines3.common.torch_layers import create_mlp
+from torch import nn
+from torch.nn import functional as F
+
+#: lower bound of each factor's variance (REFERENCE.md section 1)
+MIN_VARIANCE = 1e-7
+
+
+class ContextEncoder(nn.Module):
+    """Context encoder ``q_phi(z|c)`` (paper section 3.2 and A.4).
+
+    :param obs_dim: size of an observation.
+    :param action_dim: size of an action.
+    :param latent_dim: size ``|z|`` of the latent task belief.
+    :param feature_dim: size ``d`` of the per-transition features.
+    :param transition_arch: hidden layers of the per-transition MLP ``[|o,a,r,o'|, *arch, d]``.
+    :param factor_arch: hidden layers of the factor MLP ``[d, *arch, 2|z|]``.
+    :param activation_fn: activation between layers.
+    """
+
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        latent_dim: int = 8,
+        feature_dim: int = 64,
+        transition_arch: list[int] | None = None,
+        factor_arch: list[int] | None = None,
+        activation_fn: type[nn.Module] = nn.ReLU,
+    ) -> None:
+        super().__init__()
+        for name, value in (("obs_dim", obs_dim), ("action_dim", action_dim), ("latent_dim", latent_dim)):
+            if int(value) != value or value < 1:
+                raise ValueError(f"ContextEncoder: {name} must be a positive integer, got {value!r}")
+        self.obs_dim = int(obs_dim)
+        self.action_dim = int(action_dim)
+        self.latent_dim = int(latent_dim)
+        self.feature_dim = int(feature_dim)
+        self.transition_arch = [256, 256] if transition_arch is None else list(transition_arch)
+        self.factor_arch = [64, 64] if factor_arch is None else list(factor_arch)
+        #: width of one context transition (o, a, r_sparse, o')
+        self.transition_dim = 2 * self.obs_dim + self.action_dim + 1
+        # [|o,a,r,o'|, 256, 256, d]: per-transition features (the last layer is followed by the activation too)
+        self.transition_net = nn.Sequential(
+            *create_mlp(self.transition_dim, self.feature_dim, self.transition_arch, activation_fn), activation_fn()
+        )
+        # [d, 64, 64, 2|z|]: mean and (pre-softplus) variance of one Gaussian factor
+        self.factor_net = nn.Sequential(*create_mlp(self.feature_dim, 2 * self.latent_dim, self.factor_arch, activation_fn))
+
+    # ------------------------------------------------------------------ factors
+    def check_context(self, context: th.Tensor, name: str = "context") -> None:
+        """Raise a ``ValueError`` naming ``name`` unless its last dimension is the transition width."""
+        if context.shape[-1] != self.transition_dim:
+            raise ValueError(
+                f"{name} must have transitions of width |o|+|a|+1+|o'| = {self.transition_dim} in its last dimension, "
+                f"got shape {tuple(context.shape)}"
+            )
+
+    def factors(self, context: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """Mean and variance of the Gaussian factor of every transition of ``context`` (``[..., transition_dim]``)."""
+        self.check_context(context)
+        params = self.factor_net(self.transition_net(context))
+        mu, var_raw = params.split(self.latent_dim, dim=-1)
+        return mu, F.softplus(var_raw).clamp_min(MIN_VARIANCE)
+
+    @staticmethod
+    def natural_params(mu: th.Tensor, var: th.Tensor, mask: th.Tensor | None = None) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """Sums over the factor axis (-2) of ``1/var`` and ``mu/var``, and the number of factors.
+
+        Additive, so a posterior can be updated one transition at a time (see :meth:`combine`).
+        """
+        precision = 1.0 / var
+        if mask is not None:
+            precision = precision * mask.unsqueeze(-1).to(precision.dtype)
+            count = mask.to(precision.dtype).sum(-1, keepdim=True)
+        else:
+            count = th.full((*mu.shape[:-2], 1), float(mu.shape[-2]), dtype=mu.dtype, device=mu.device)
+        return precision.sum(-2), (precision * mu).sum(-2), count
+
+    @staticmethod
+    def combine(precision_sum: th.Tensor, precision_mu_sum: th.Tensor, count: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """Product of Gaussians from natural parameters; the prior N(0, I) where ``count == 0``."""
+        empty = count <= 0
+        safe_precision = th.where(empty, th.ones_like(precision_sum), precision_sum)
+        var = 1.0 / safe_precision
+        mu = th.where(empty, th.zeros_like(precision_mu_sum), var * precision_mu_sum)
+        return mu, var
+
+    # ---------------------------------------------------------------- posterior
+    def forward(self, context: th.Tensor, mask: th.Tensor | None = None) -> tuple[th.Tensor, th.Tensor]:
+        """Posterior mean and variance ``[..., |z|]`` of a padded context ``[..., n, transition_dim]``.
+
+        :param context: transitions ``(o, a, r_sparse, o')``; ``n`` may be 0 (the prior).
+        :param mask: ``[..., n]`` booleans, ``True`` for real transitions (all real if ``None``).
+        """
+        self.check_context(context)
+        if context.shape[-2] == 0:
+            shape = (*context.shape[:-2], self.latent_dim)
+            return context.new_zeros(shape), context.new_ones(shape)
+        mu_n, var_n = self.factors(context)
+        return self.combine(*self.natural_params(mu_n, var_n, mask))
+
+    # ------------------------------------------------------ distribution helpers
+    @staticmethod
+    def sample(mu: th.Tensor, var: th.Tensor) -> th.Tensor:
+        """Reparameterised sample ``z = mu + sigma * eps``."""
+        return mu + var.sqrt() * th.randn_like(mu)
+
+    @staticmethod
+    def kl_to_prior(mu: th.Tensor, var: th.Tensor) -> th.Tensor:
+        """``KL(N(mu, var) || N(0, I))`` summed over the latent dimensions."""
+        return 0.5 * (var + mu.pow(2) - 1.0 - var.log()).sum(-1)
+
+    @staticmethod
+    def log_prob(z: th.Tensor, mu: th.Tensor, var: th.Tensor) -> th.Tensor:
+        """Log-density of ``z`` under the diagonal Gaussian ``N(mu, var)``, summed over the latent dimensions."""
+        return (-0.5 * ((z - mu).pow(2) / var + var.log() + math.log(2.0 * math.pi))).sum(-1)

@@ -1,0 +1,293 @@
+"""Demonstrations: the documented container PERIL consumes, and their generation from a scripted expert.
+
+A :class:`Demonstrations` holds the ``k`` demonstrations of one task as padded arrays::
+
+    observations       [k, T, |o|]   float32
+    actions            [k, T, |a|]   float32, in the action space (PERIL rescales Box actions to [-1, 1])
+    sparse_rewards     [k, T]        float32, 0/1 (``info["sparse_reward"]``), what the context encoder sees
+    next_observations  [k, T, |o|]   float32
+    task               the task they demonstrate (a ``peril_envs.Task`` or any hashable value)
+    rewards            [k, T]        optional dense rewards (their sum ranks demonstrations for augmentation)
+    lengths            [k]           optional true lengths (<= T) of padded demonstrations
+
+:func:`generate_demonstrations` rolls an expert (by default ``peril_envs.experts.expert_for(env)``) on each task,
+reproducibly from ``seed``, and caches the result in memory (and on disk with ``cache_dir``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+_FIELDS_3D = ("observations", "actions", "next_observations")
+
+
+@dataclass
+class Demonstrations:
+    """The ``k`` demonstrations of one task (shapes in the module docstring).
+
+    :raises ValueError: when the arrays do not have consistent shapes (the message names the field).
+    """
+
+    observations: np.ndarray
+    actions: np.ndarray
+    sparse_rewards: np.ndarray
+    next_observations: np.ndarray
+    task: Any = None
+    rewards: np.ndarray | None = None
+    lengths: np.ndarray | None = field(default=None)
+
+    def __post_init__(self) -> None:
+        for name in (*_FIELDS_3D, "sparse_rewards"):
+            try:
+                array = np.asarray(getattr(self, name), dtype=np.float32)
+            except (TypeError, ValueError) as error:
+                raise ValueError(f"Demonstrations.{name} must be a numeric array, got {type(getattr(self, name))}") from error
+            setattr(self, name, array)
+        for name in _FIELDS_3D:
+            if getattr(self, name).ndim != 3:
+                raise ValueError(
+                    f"Demonstrations.{name} must have shape [k, T, dim] (k demos of T steps), "
+                    f"got shape {getattr(self, name).shape}"
+                )
+        k, horizon = self.observations.shape[:2]
+        if k == 0 or horizon == 0:
+            raise ValueError(f"Demonstrations need at least one demo of at least one step, got shape {self.observations.shape}")
+        if self.next_observations.shape != self.observations.shape:
+            raise ValueError(
+                f"Demonstrations.next_observations must have the shape of observations {self.observations.shape}, "
+                f"got {self.next_observations.shape}"
+            )
+        if self.actions.shape[:2] != (k, horizon):
+            raise ValueError(f"Demonstrations.actions must have shape [{k}, {horizon}, |a|], got {self.actions.shape}")
+        if self.sparse_rewards.shape != (k, horizon):
+            raise ValueError(f"Demonstrations.sparse_rewards must have shape [{k}, {horizon}], got {self.sparse_rewards.shape}")
+        if self.rewards is not None:
+            self.rewards = np.asarray(self.rewards, dtype=np.float32)
+            if self.rewards.shape != (k, horizon):
+                raise ValueError(f"Demonstrations.rewards must have shape [{k}, {horizon}], got {self.rewards.shape}")
+        if self.lengths is None:
+            self.lengths = np.full(k, horizon, dtype=np.int64)
+        else:
+            self.lengths = np.asarray(self.lengths, dtype=np.int64)
+            if self.lengths.shape != (k,) or self.lengths.min() < 1 or self.lengths.max() > horizon:
+                raise ValueError(f"Demonstrations.lengths must be {k} integers in [1, {horizon}], got {self.lengths!r}")
+        for name in (*_FIELDS_3D, "sparse_rewards"):
+            if not np.all(np.isfinite(getattr(self, name))):
+                raise ValueError(f"Demonstrations.{name} contains NaN or infinite values")
+
+    # ----------------------------------------------------------------- views
+    @property
+    def n_demos(self) -> int:
+        """Number ``k`` of demonstrations."""
+        return int(self.observations.shape[0])
+
+    @property
+    def horizon(self) -> int:
+        """Padded length ``T``."""
+        return int(self.observations.shape[1])
+
+    @property
+    def obs_dim(self) -> int:
+        return int(self.observations.shape[2])
+
+    @property
+    def action_dim(self) -> int:
+        return int(self.actions.shape[2])
+
+    @property
+    def returns(self) -> np.ndarray:
+        """Return of each demonstration: dense if ``rewards`` is given, else sparse."""
+        rewards = self.sparse_rewards if self.rewards is None else self.rewards
+        assert self.lengths is not None
+        valid = np.arange(self.horizon)[None, :] < self.lengths[:, None]
+        return (rewards * valid).sum(axis=1).astype(np.float64)
+
+    def check(self, obs_dim: int, action_dim: int, name: str = "demonstrations") -> None:
+        """Raise a ``ValueError`` naming ``name`` unless observations and actions have the given widths."""
+        if self.obs_dim != obs_dim or self.action_dim != action_dim:
+            raise ValueError(
+                f"{name}: demonstrations of task {self.task!r} have observations of width {self.obs_dim} and actions of "
+                f"width {self.action_dim}, the environment needs {obs_dim} and {action_dim}"
+            )
+
+    def trajectories(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+        """Each demonstration as ``(obs, actions, sparse_rewards, next_obs)`` cut to its length."""
+        assert self.lengths is not None
+        return [
+            (self.observations[i, :n], self.actions[i, :n], self.sparse_rewards[i, :n], self.next_observations[i, :n])
+            for i, n in enumerate(self.lengths)
+        ]
+
+    def context(self) -> np.ndarray:
+        """All transitions as packed context rows ``(o, a, r_sparse, o')``: ``[sum of lengths, width]``."""
+        rows = [np.concatenate([o, a, r[:, None], o2], axis=1) for o, a, r, o2 in self.trajectories()]
+        return np.concatenate(rows, axis=0).astype(np.float32)
+
+    def select(self, indices: Sequence[int]) -> Demonstrations:
+        """A new container with the demonstrations at ``indices``."""
+        idx = np.asarray(indices, dtype=np.int64)
+        return Demonstrations(
+            observations=self.observations[idx],
+            actions=self.actions[idx],
+            sparse_rewards=self.sparse_rewards[idx],
+            next_observations=self.next_observations[idx],
+            task=self.task,
+            rewards=None if self.rewards is None else self.rewards[idx],
+            lengths=None if self.lengths is None else self.lengths[idx],
+        )
+
+
+# --------------------------------------------------------------------------- generation
+ExpertFactory = Callable[[gym.Env], Any]
+
+_MEMORY_CACHE: dict[tuple[Any, ...], list[Demonstrations]] = {}
+
+
+def default_expert_factory(env: gym.Env) -> Any:
+    """``peril_envs.experts.expert_for(env)``; a clear error if no expert exists for the env."""
+    try:
+        from peril_envs.experts import expert_for  # type: ignore[attr-defined]
+    except ImportError as error:
+        raise ValueError(
+            "demonstrations=None needs a scripted expert from peril_envs.experts.expert_for, which is not available "
+            f"({error}); pass demonstrations=... or expert=..."
+        ) from error
+    return expert_for(env)
+
+
+def _set_task(env: gym.Env, task: Any) -> None:
+    env.get_wrapper_attr("set_task")(task)
+
+
+def rollout_expert(env: gym.Env, expert: Any, seed: int, max_steps: int) -> dict[str, np.ndarray]:
+    """One episode of ``expert`` on ``env`` (its task already set), as arrays of the episode's length."""
+    obs, _ = env.reset(seed=seed)
+    if hasattr(expert, "reset"):
+        expert.reset()
+    out: dict[str, list[Any]] = {k: [] for k in ("observations", "actions", "rewards", "sparse_rewards", "next_observations")}
+    low, high = env.action_space.low, env.action_space.high  # type: ignore[attr-defined]
+    for _ in range(max_steps):
+        action, _ = expert.predict(obs, state=None, episode_start=None, deterministic=True)
+        action = np.clip(np.asarray(action, dtype=np.float32), low, high)
+        next_obs, reward, terminated, truncated, info = env.step(action)
+        out["observations"].append(obs)
+        out["actions"].append(action)
+        out["rewards"].append(float(reward))
+        out["sparse_rewards"].append(float(info.get("sparse_reward", float(info.get("is_success", False)))))
+        out["next_observations"].append(next_obs)
+        obs = next_obs
+        if terminated or truncated:
+            break
+    return {k: np.asarray(v, dtype=np.float32) for k, v in out.items()}
+
+
+def _stack(episodes: list[dict[str, np.ndarray]], task: Any, horizon: int) -> Demonstrations:
+    k = len(episodes)
+    lengths = np.array([len(e["observations"]) for e in episodes], dtype=np.int64)
+    arrays: dict[str, np.ndarray] = {}
+    for key, value in episodes[0].items():
+        padded = np.zeros((k, horizon, *value.shape[1:]), dtype=np.float32)
+        for i, e in enumerate(episodes):
+            padded[i, : len(e[key])] = e[key]
+        arrays[key] = padded
+    return Demonstrations(task=task, lengths=lengths, **arrays)
+
+
+def generate_demonstrations(
+    env: gym.Env,
+    tasks: Sequence[Any],
+    n_demos: int = 3,
+    expert: Any = None,
+    seed: int = 0,
+    max_steps: int | None = None,
+    cache_dir: str | None = None,
+) -> list[Demonstrations]:
+    """Roll an expert ``n_demos`` times on each task: one :class:`Demonstrations` per task, in the order of ``tasks``.
+
+    Reproducible: demo ``j`` of task ``i`` starts from ``env.reset(seed=seed + 1000 * i + j)``.
+
+    :param env: a single (non-vectorised) env with ``set_task``.
+    :param tasks: the tasks.
+    :param n_demos: ``k``.
+    :param expert: an object with SB3's ``predict`` signature, or a callable ``env -> expert`` called after each
+        ``set_task`` (default ``peril_envs.experts.expert_for``).
+    :param seed: base seed.
+    :param max_steps: episode cap (default: the env's ``max_episode_steps``, else 60).
+    :param cache_dir: if given, results are also cached there as ``.npz`` (keyed by env id, tasks, k and seed).
+    """
+    if int(n_demos) != n_demos or n_demos < 1:
+        raise ValueError(f"n_demos must be a positive integer, got {n_demos!r}")
+    if max_steps is None:
+        spec = getattr(env, "spec", None)
+        max_steps = int(spec.max_episode_steps) if spec is not None and spec.max_episode_steps else 60
+    env_id = getattr(getattr(env, "spec", None), "id", None)
+    key = (env_id, tuple(tasks), int(n_demos), int(seed), int(max_steps)) if env_id is not None and expert is None else None
+    if key is not None and key in _MEMORY_CACHE:
+        return list(_MEMORY_CACHE[key])
+    path = None
+    if cache_dir is not None and key is not None:
+        digest = hashlib.sha256(repr(key).encode()).hexdigest()[:16]
+        path = os.path.join(cache_dir, f"demos_{env_id}_{digest}.npz")
+        if os.path.exists(path):
+            result = load_demonstrations(path, tasks)
+            _MEMORY_CACHE[key] = result
+            return list(result)
+    factory: Callable[[gym.Env], Any]
+    if expert is None:
+        factory = default_expert_factory
+    elif callable(expert) and not hasattr(expert, "predict"):
+        factory = expert
+    else:
+        factory = lambda _env: expert  # noqa: E731
+    result = []
+    for i, task in enumerate(tasks):
+        _set_task(env, task)
+        episodes = []
+        for j in range(int(n_demos)):
+            env.reset(seed=seed + 1000 * i + j)
+            episodes.append(rollout_expert(env, factory(env), seed + 1000 * i + j, max_steps))
+        result.append(_stack(episodes, task, max_steps))
+    if key is not None:
+        _MEMORY_CACHE[key] = result
+    if path is not None:
+        save_demonstrations(path, result)
+    return list(result)
+
+
+def save_demonstrations(path: str, demos: Sequence[Demonstrations]) -> None:
+    """Save a list of demonstrations (arrays only; tasks are given back to :func:`load_demonstrations`)."""
+    os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+    arrays: dict[str, np.ndarray] = {}
+    for i, d in enumerate(demos):
+        for name in (*_FIELDS_3D, "sparse_rewards", "rewards", "lengths"):
+            value = getattr(d, name)
+            if value is not None:
+                arrays[f"{i}/{name}"] = value
+    np.savez(path, n=np.array(len(demos)), **arrays)
+
+
+def load_demonstrations(path: str, tasks: Sequence[Any]) -> list[Demonstrations]:
+    """Load what :func:`save_demonstrations` wrote (no pickles), attaching ``tasks`` in order."""
+    with np.load(path, allow_pickle=False) as data:
+        n = int(data["n"])
+        if n != len(tasks):
+            raise ValueError(f"{path} holds demonstrations of {n} tasks, got {len(tasks)} tasks")
+        return [
+            Demonstrations(
+                observations=data[f"{i}/observations"],
+                actions=data[f"{i}/actions"],
+                sparse_rewards=data[f"{i}/sparse_rewards"],
+                next_observations=data[f"{i}/next_observations"],
+                rewards=data[f"{i}/rewards"] if f"{i}/rewards" in data else None,
+                lengths=data[f"{i}/lengths"] if f"{i}/lengths" in data else None,
+                task=task,
+            )
+            for i, task in enumerate(tasks)
+        ]

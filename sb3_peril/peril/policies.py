@@ -1,0 +1,315 @@
+"""PERIL's policy: SAC's actor and twin critics conditioned on a latent task belief ``z``, plus the context encoder
+``q_phi(z|c)`` and the belief module ``d_lambda(b|z)``, so that ``save``/``load`` keep all of them.
+
+- actor ``pi_theta(a|o, z)``: ``[o, z] -> 256 -> 256 -> (mean, log_std)``, squashed by tanh (REFERENCE.md section 1);
+- critics ``Q_theta(o, a, z)``: SB3's twin ``[o, a, z] -> 256 -> 256 -> 1`` with target copies;
+- encoder (:class:`~sb3_peril.context_encoder.ContextEncoder`) and belief module
+  (:class:`~sb3_peril.belief.BeliefModule`) share one optimiser, ``encoder_optimizer``.
+
+Networks are built on the augmented observation space ``Box(|o| + |z|)``: callers concatenate ``[obs, z]``.
+
+``predict(obs, state, episode_start)`` carries the task context in ``state`` (one row per env, see
+:meth:`PERILPolicy.initial_state`): the posterior's natural parameters are updated with each transition, and ``z`` is
+drawn from the posterior at each episode start (Algorithm 3). ``predict`` does not see rewards, so its transitions
+enter the context with a sparse reward of 0; :meth:`PERIL.adapt <sb3_peril.peril.peril.PERIL.adapt>` uses the true ones.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, FlattenExtractor
+from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
+from stable_baselines3.sac.policies import SACPolicy
+from torch import nn
+
+from sb3_peril.belief import BeliefModule
+from sb3_peril.context_encoder import ContextEncoder
+
+
+class PERILPolicy(SACPolicy):
+    """Policy class of PERIL: SAC actor and critics on ``[obs, z]``, with the context encoder and the belief module.
+
+    :param observation_space: observation space (a 1-D ``Box``).
+    :param action_space: action space (a ``Box``).
+    :param lr_schedule: learning rate schedule (every optimiser uses it).
+    :param net_arch: actor/critic hidden layers (default ``[256, 256]``).
+    :param activation_fn: activation function.
+    :param latent_dim: size ``|z|`` of the latent task belief.
+    :param encoder_feature_dim: size ``d`` of the encoder's per-transition features.
+    :param encoder_arch: hidden layers of the per-transition encoder MLP.
+    :param factor_arch: hidden layers of the encoder's factor MLP.
+    :param descriptor_dim: size ``|b|`` of the task descriptor the belief module predicts.
+    :param belief_arch: hidden layers of the belief module.
+    :param max_context_size: most transitions kept in a context (demonstrations first, then the most recent).
+    :param use_sde: must be False (not supported).
+    :param log_std_init: initial log std of the actor.
+    :param use_expln: see SAC.
+    :param clip_mean: see SAC.
+    :param features_extractor_class: features extractor (applied to ``[obs, z]``).
+    :param features_extractor_kwargs: its keyword arguments.
+    :param normalize_images: unused (no images), kept for SB3 compatibility.
+    :param optimizer_class: optimiser class.
+    :param optimizer_kwargs: optimiser keyword arguments (without the learning rate).
+    :param n_critics: number of critics.
+    :param share_features_extractor: see SAC.
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Box,
+        lr_schedule: Schedule,
+        net_arch: list[int] | dict[str, list[int]] | None = None,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        latent_dim: int = 8,
+        encoder_feature_dim: int = 64,
+        encoder_arch: list[int] | None = None,
+        factor_arch: list[int] | None = None,
+        descriptor_dim: int = 2,
+        belief_arch: list[int] | None = None,
+        max_context_size: int = 256,
+        use_sde: bool = False,
+        log_std_init: float = -3,
+        use_expln: bool = False,
+        clip_mean: float = 2.0,
+        features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
+        features_extractor_kwargs: dict[str, Any] | None = None,
+        normalize_images: bool = True,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+        n_critics: int = 2,
+        share_features_extractor: bool = False,
+    ) -> None:
+        if not isinstance(observation_space, spaces.Box) or len(observation_space.shape) != 1:
+            raise TypeError(f"PERILPolicy needs a 1-D Box observation space, got {observation_space}")
+        if not isinstance(action_space, spaces.Box) or len(action_space.shape) != 1:
+            raise TypeError(f"PERILPolicy needs a 1-D Box action space, got {action_space}")
+        if use_sde:
+            raise ValueError("PERILPolicy: use_sde=True is not supported")
+        if int(latent_dim) != latent_dim or latent_dim < 1:
+            raise ValueError(f"latent_dim must be a positive integer, got {latent_dim!r}")
+        self.latent_dim = int(latent_dim)
+        self.encoder_feature_dim = int(encoder_feature_dim)
+        self.encoder_arch = encoder_arch
+        self.factor_arch = factor_arch
+        self.descriptor_dim = int(descriptor_dim)
+        self.belief_arch = belief_arch
+        self.max_context_size = int(max_context_size)
+        self.obs_dim = int(observation_space.shape[0])
+        self.action_dim = int(action_space.shape[0])
+        low = np.concatenate([observation_space.low, np.full(self.latent_dim, -np.inf)]).astype(np.float32)
+        high = np.concatenate([observation_space.high, np.full(self.latent_dim, np.inf)]).astype(np.float32)
+        #: the space of ``[obs, z]``, the input of the actor and the critics
+        self.augmented_observation_space = spaces.Box(low=low, high=high, dtype=np.float32)
+        super().__init__(
+            observation_space,
+            action_space,
+            lr_schedule,
+            net_arch=net_arch,
+            activation_fn=activation_fn,
+            use_sde=use_sde,
+            log_std_init=log_std_init,
+            use_expln=use_expln,
+            clip_mean=clip_mean,
+            features_extractor_class=features_extractor_class,
+            features_extractor_kwargs=features_extractor_kwargs,
+            normalize_images=normalize_images,
+            optimizer_class=optimizer_class,
+            optimizer_kwargs=optimizer_kwargs,
+            n_critics=n_critics,
+            share_features_extractor=share_features_extractor,
+        )
+
+    # ------------------------------------------------------------------ build
+    def make_features_extractor(self) -> BaseFeaturesExtractor:
+        """Features extractor on ``[obs, z]``."""
+        return self.features_extractor_class(self.augmented_observation_space, **self.features_extractor_kwargs)
+
+    def _build(self, lr_schedule: Schedule) -> None:
+        for kwargs in (self.actor_kwargs, self.critic_kwargs):
+            kwargs["observation_space"] = self.augmented_observation_space
+        super()._build(lr_schedule)
+        self.encoder = ContextEncoder(
+            self.obs_dim,
+            self.action_dim,
+            latent_dim=self.latent_dim,
+            feature_dim=self.encoder_feature_dim,
+            transition_arch=self.encoder_arch,
+            factor_arch=self.factor_arch,
+            activation_fn=self.activation_fn,
+        ).to(self.device)
+        self.belief = BeliefModule(self.latent_dim, self.descriptor_dim, self.belief_arch, self.activation_fn).to(self.device)
+        # encoder step: L_critic + w_kl L_KL + w_mi L_info + w_aux L_aux reaches phi (and lambda through L_aux)
+        self.encoder_optimizer = self.optimizer_class(
+            [*self.encoder.parameters(), *self.belief.parameters()],
+            lr=lr_schedule(1),  # type: ignore[call-arg]
+            **self.optimizer_kwargs,
+        )
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            dict(
+                latent_dim=self.latent_dim,
+                encoder_feature_dim=self.encoder_feature_dim,
+                encoder_arch=self.encoder_arch,
+                factor_arch=self.factor_arch,
+                descriptor_dim=self.descriptor_dim,
+                belief_arch=self.belief_arch,
+                max_context_size=self.max_context_size,
+                share_features_extractor=self.share_features_extractor,
+            )
+        )
+        return data
+
+    def set_training_mode(self, mode: bool) -> None:
+        super().set_training_mode(mode)
+        self.encoder.train(mode)
+        self.belief.train(mode)
+
+    # --------------------------------------------------------------- helpers
+    @property
+    def transition_dim(self) -> int:
+        """Width of one context transition ``(o, a, r_sparse, o')``."""
+        return self.encoder.transition_dim
+
+    @staticmethod
+    def actor_input(obs: th.Tensor, z: th.Tensor) -> th.Tensor:
+        """``[obs, z]`` (``z`` broadcast over leading dimensions of ``obs`` when it has fewer)."""
+        if z.shape[:-1] != obs.shape[:-1]:
+            z = z.expand(*obs.shape[:-1], z.shape[-1])
+        return th.cat([obs, z], dim=-1)
+
+    def as_context(self, context: Any, name: str = "context") -> th.Tensor:
+        """A context given as packed rows ``[n, width]`` (array/tensor) or a ``Demonstrations`` -> tensor on device.
+
+        :raises ValueError: naming ``name`` when the width is wrong.
+        """
+        if context is None:
+            return th.zeros((0, self.transition_dim), device=self.device)
+        if hasattr(context, "context") and callable(context.context):
+            context = context.context()
+        tensor = th.as_tensor(np.asarray(context, dtype=np.float32), device=self.device)
+        if tensor.dim() != 2 or tensor.shape[1] != self.transition_dim:
+            raise ValueError(
+                f"{name} must be packed transitions (o, a, r_sparse, o') of shape [n, {self.transition_dim}] "
+                f"(|o|={self.obs_dim}, |a|={self.action_dim}), got shape {tuple(tensor.shape)}"
+            )
+        return tensor
+
+    def cap_context(self, demo_rows: th.Tensor, explore_rows: th.Tensor) -> th.Tensor:
+        """The context kept: demonstration rows first, then the most recent exploration rows, at most
+        ``max_context_size`` in all."""
+        demo_rows = demo_rows[: self.max_context_size]
+        room = self.max_context_size - len(demo_rows)
+        recent = explore_rows[len(explore_rows) - room :] if room > 0 else explore_rows[:0]
+        return th.cat([demo_rows, recent], dim=0)
+
+    def posterior(self, context: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """Posterior mean and variance ``[|z|]`` of one context ``[n, width]`` (the prior when ``n == 0``)."""
+        mu, var = self.encoder(context.unsqueeze(0))
+        return mu[0], var[0]
+
+    # ------------------------------------------------------- predict (state)
+    @property
+    def state_dim(self) -> int:
+        """Width of one row of the ``predict`` state: ``z, sum(1/var), sum(mu/var), count, z_set, prev_obs,
+        prev_action, has_prev``."""
+        return 3 * self.latent_dim + 2 + self.obs_dim + self.action_dim + 1
+
+    def initial_state(self, n_envs: int = 1, context: Any = None) -> np.ndarray:
+        """A ``predict`` state for ``n_envs`` envs whose posterior starts from ``context``.
+
+        :param n_envs: number of envs.
+        :param context: packed transitions ``[n, width]``, a ``Demonstrations``, or ``None`` (the prior).
+        """
+        rows = self.as_context(context)
+        state = np.zeros((n_envs, self.state_dim), dtype=np.float32)
+        if len(rows):
+            with th.no_grad():
+                rows = rows[: self.max_context_size]
+                precision, precision_mu, count = self.encoder.natural_params(*self.encoder.factors(rows.unsqueeze(0)))
+            zd = self.latent_dim
+            state[:, zd : 2 * zd] = precision[0].cpu().numpy()
+            state[:, 2 * zd : 3 * zd] = precision_mu[0].cpu().numpy()
+            state[:, 3 * zd] = count[0, 0].item()
+        return state
+
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | np.ndarray | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, Any]:
+        """Action(s) for ``observation``, carrying the task context in ``state`` (a ``[n_envs, state_dim]`` array).
+
+        At each episode start ``z`` is drawn from the posterior of the context so far (its mean if
+        ``deterministic``); within an episode each transition updates the posterior. ``state=None`` starts from the
+        prior.
+        """
+        self.set_training_mode(False)
+        obs_tensor, vectorized_env = self.obs_to_tensor(observation)
+        assert isinstance(obs_tensor, th.Tensor)
+        obs_tensor = obs_tensor.float()
+        n_envs = obs_tensor.shape[0]
+        if state is None:
+            state_array = self.initial_state(n_envs)
+            starts = np.ones(n_envs, dtype=bool)
+        else:
+            state_array = np.array(state[0] if isinstance(state, tuple) else state, dtype=np.float32)
+            if state_array.ndim == 1:
+                state_array = state_array[None]
+            if state_array.shape != (n_envs, self.state_dim):
+                raise ValueError(
+                    f"state must be an array of shape [{n_envs}, {self.state_dim}] (from PERILPolicy.initial_state or "
+                    f"a previous predict), got shape {state_array.shape}"
+                )
+            starts = np.zeros(n_envs, dtype=bool) if episode_start is None else np.asarray(episode_start, dtype=bool)
+            starts = np.broadcast_to(starts.reshape(-1), (n_envs,))
+        zd, od, ad = self.latent_dim, self.obs_dim, self.action_dim
+        s = th.as_tensor(state_array, device=self.device)
+        z, precision, precision_mu = s[:, :zd], s[:, zd : 2 * zd], s[:, 2 * zd : 3 * zd]
+        count, z_set = s[:, 3 * zd : 3 * zd + 1], s[:, 3 * zd + 1]
+        prev_obs = s[:, 3 * zd + 2 : 3 * zd + 2 + od]
+        prev_action = s[:, 3 * zd + 2 + od : 3 * zd + 2 + od + ad]
+        has_prev = s[:, -1]
+        start_t = th.as_tensor(starts.copy(), device=self.device)
+        with th.no_grad():
+            # posterior update with the last transition (sparse reward unknown here: 0)
+            add = (has_prev > 0.5) & ~start_t
+            if bool(add.any()):
+                rows = th.cat([prev_obs, prev_action, th.zeros_like(prev_obs[:, :1]), obs_tensor], dim=-1)
+                mu_n, var_n = self.encoder.factors(rows)
+                weight = add.float().unsqueeze(-1)
+                precision = precision + weight / var_n
+                precision_mu = precision_mu + weight * mu_n / var_n
+                count = count + weight
+            # new z at episode starts (Algorithm 3, line 3)
+            resample = start_t | (z_set < 0.5)
+            if bool(resample.any()):
+                mu, var = self.encoder.combine(precision, precision_mu, count)
+                new_z = mu if deterministic else self.encoder.sample(mu, var)
+                z = th.where(resample.unsqueeze(-1), new_z, z)
+            actions = self.actor(self.actor_input(obs_tensor, z), deterministic=deterministic)
+        new_state = th.cat(
+            [z, precision, precision_mu, count, th.ones_like(count), obs_tensor, actions, th.ones_like(count)], dim=-1
+        )
+        np_actions = actions.cpu().numpy().reshape((-1, *self.action_space.shape))  # type: ignore[misc]
+        np_actions = self.unscale_action(np_actions)
+        if not vectorized_env:
+            np_actions = np_actions.squeeze(axis=0)
+        return np_actions, new_state.cpu().numpy()
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        """Actions with ``z`` the prior mean (0): the task-agnostic policy; use :meth:`predict` for adaptation."""
+        assert isinstance(observation, th.Tensor)
+        z = th.zeros((*observation.shape[:-1], self.latent_dim), device=observation.device)
+        return self.actor(self.actor_input(observation.float(), z), deterministic)
+
+
+MlpPolicy = PERILPolicy

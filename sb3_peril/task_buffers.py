@@ -1,0 +1,329 @@
+"""Per-task buffers of PERIL, stored for all tasks at once in vectorised numpy arrays.
+
+For each training task ``i`` (paper section 3.5, Algorithm 2):
+
+- the replay buffer ``B_i`` (a ring of transitions: observations, actions, dense and sparse rewards, next observations,
+  terminations, the latent ``z`` the trajectory was collected with and the behaviour log-probability of the action);
+- the encoder buffer ``X_i`` (the recent transitions, as whole trajectories, cleared at each collection epoch of
+  the task);
+- the demonstration buffer ``D_i`` (the ``k`` demonstrations of the task, augmented online with good trajectories).
+
+Transitions of contexts are packed as ``(o, a, r_sparse, o')`` rows of width ``2|o| + |a| + 1``. Sampling for ``R``
+tasks at once returns tensors of shape ``[R, batch, ...]`` with fancy indexing, never a Python loop per transition.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import torch as th
+
+
+class ReplaySamples(NamedTuple):
+    """A batch of ``R`` tasks x ``batch`` transitions (all ``[R, batch, ...]``)."""
+
+    observations: th.Tensor
+    actions: th.Tensor
+    next_observations: th.Tensor
+    rewards: th.Tensor
+    sparse_rewards: th.Tensor
+    dones: th.Tensor
+
+
+class ContextSamples(NamedTuple):
+    """Padded contexts of ``R`` tasks: ``context [R, n, width]``, ``mask`` (real rows) and ``demo_mask`` (demo rows)."""
+
+    context: th.Tensor
+    mask: th.Tensor
+    demo_mask: th.Tensor
+
+
+class TrajectorySamples(NamedTuple):
+    """One encoder-buffer trajectory per task, for ``L_info``: ``context [R, H, width]``, ``mask [R, H]``,
+    ``latents [R, |z|]`` (the z it was collected with), ``log_probs [R, H]`` (behaviour policy), ``valid [R]``."""
+
+    context: th.Tensor
+    mask: th.Tensor
+    latents: th.Tensor
+    log_probs: th.Tensor
+    valid: th.Tensor
+
+
+class TaskBuffers:
+    """Replay, encoder and demonstration buffers of ``n_tasks`` tasks.
+
+    :param n_tasks: number of (training) tasks.
+    :param obs_dim: size of an observation.
+    :param action_dim: size of an action.
+    :param latent_dim: size of ``z``.
+    :param replay_capacity: transitions kept per task in ``B_i`` (a ring).
+    :param encoder_capacity: transitions kept per task in ``X_i`` (extra ones are dropped until the next clear).
+    :param max_episode_steps: longest trajectory ``H``.
+    :param max_demos: demonstrations kept per task in ``D_i`` (augmentation replaces the worst when full).
+    :param descriptor_dim: size of the privileged task descriptor ``b`` (for ``L_aux``).
+    :param device: device of the sampled tensors.
+    """
+
+    def __init__(
+        self,
+        n_tasks: int,
+        obs_dim: int,
+        action_dim: int,
+        latent_dim: int,
+        replay_capacity: int = 25_000,
+        encoder_capacity: int = 480,
+        max_episode_steps: int = 60,
+        max_demos: int = 10,
+        descriptor_dim: int = 2,
+        device: th.device | str = "cpu",
+    ) -> None:
+        for name, value in (
+            ("n_tasks", n_tasks),
+            ("replay_capacity", replay_capacity),
+            ("encoder_capacity", encoder_capacity),
+            ("max_episode_steps", max_episode_steps),
+            ("max_demos", max_demos),
+        ):
+            if int(value) != value or value < 1:
+                raise ValueError(f"TaskBuffers: {name} must be a positive integer, got {value!r}")
+        self.n_tasks = int(n_tasks)
+        self.obs_dim = int(obs_dim)
+        self.action_dim = int(action_dim)
+        self.latent_dim = int(latent_dim)
+        self.width = 2 * self.obs_dim + self.action_dim + 1
+        self.replay_capacity = int(replay_capacity)
+        self.encoder_capacity = int(encoder_capacity)
+        self.horizon = int(max_episode_steps)
+        self.max_demos = int(max_demos)
+        self.descriptor_dim = int(descriptor_dim)
+        self.device = th.device(device)
+        n, f32 = self.n_tasks, np.float32
+        # B_i: replay ring per task
+        self.observations = np.zeros((n, self.replay_capacity, self.obs_dim), dtype=f32)
+        self.actions = np.zeros((n, self.replay_capacity, self.action_dim), dtype=f32)
+        self.next_observations = np.zeros((n, self.replay_capacity, self.obs_dim), dtype=f32)
+        self.rewards = np.zeros((n, self.replay_capacity), dtype=f32)
+        self.sparse_rewards = np.zeros((n, self.replay_capacity), dtype=f32)
+        self.dones = np.zeros((n, self.replay_capacity), dtype=f32)
+        self.latents = np.zeros((n, self.replay_capacity, self.latent_dim), dtype=f32)
+        self.log_probs = np.zeros((n, self.replay_capacity), dtype=f32)
+        self.replay_pos = np.zeros(n, dtype=np.int64)
+        self.replay_size = np.zeros(n, dtype=np.int64)
+        # X_i: encoder buffer (whole trajectories, packed context rows)
+        max_traj = self.encoder_capacity  # upper bound on the number of trajectories
+        self.enc_context = np.zeros((n, self.encoder_capacity, self.width), dtype=f32)
+        self.enc_log_probs = np.zeros((n, self.encoder_capacity), dtype=f32)
+        self.enc_size = np.zeros(n, dtype=np.int64)
+        self.enc_traj_start = np.zeros((n, max_traj), dtype=np.int64)
+        self.enc_traj_len = np.zeros((n, max_traj), dtype=np.int64)
+        self.enc_traj_latent = np.zeros((n, max_traj, self.latent_dim), dtype=f32)
+        self.enc_traj_prior = np.zeros((n, max_traj), dtype=bool)
+        self.enc_traj_count = np.zeros(n, dtype=np.int64)
+        # D_i: demonstrations
+        self.demo_context = np.zeros((n, self.max_demos, self.horizon, self.width), dtype=f32)
+        self.demo_len = np.zeros((n, self.max_demos), dtype=np.int64)
+        self.demo_return = np.zeros((n, self.max_demos), dtype=np.float64)
+        self.demo_count = np.zeros(n, dtype=np.int64)
+        # privileged task descriptors b_i
+        self.descriptors = np.zeros((n, self.descriptor_dim), dtype=f32)
+
+    # ------------------------------------------------------------------ helpers
+    def pack(self, obs: np.ndarray, actions: np.ndarray, sparse_rewards: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
+        """Pack transitions into context rows ``(o, a, r_sparse, o')`` (leading dimensions kept)."""
+        return np.concatenate(
+            [obs, actions, np.asarray(sparse_rewards, dtype=np.float32)[..., None], next_obs], axis=-1, dtype=np.float32
+        )
+
+    def _tensor(self, array: np.ndarray) -> th.Tensor:
+        return th.as_tensor(array, device=self.device)
+
+    def _check_task(self, task: int) -> int:
+        if not 0 <= int(task) < self.n_tasks:
+            raise ValueError(f"task index must be in [0, {self.n_tasks}), got {task}")
+        return int(task)
+
+    def _check_tasks(self, tasks: np.ndarray) -> np.ndarray:
+        tasks = np.asarray(tasks, dtype=np.int64)
+        if tasks.ndim != 1 or tasks.size == 0 or tasks.min() < 0 or tasks.max() >= self.n_tasks:
+            raise ValueError(f"tasks must be a non-empty 1-D array of indices in [0, {self.n_tasks}), got {tasks!r}")
+        return tasks
+
+    # --------------------------------------------------------------- additions
+    def add_trajectory(
+        self,
+        task: int,
+        obs: np.ndarray,
+        actions: np.ndarray,
+        rewards: np.ndarray,
+        sparse_rewards: np.ndarray,
+        next_obs: np.ndarray,
+        dones: np.ndarray,
+        latent: np.ndarray,
+        log_probs: np.ndarray,
+        to_encoder: bool = True,
+        prior: bool = True,
+    ) -> None:
+        """Add one trajectory of ``T`` transitions of ``task`` to ``B_i`` (and to ``X_i`` if ``to_encoder``).
+
+        :param latent: the ``z`` the trajectory was collected with (``[|z|]``).
+        :param log_probs: behaviour log-probabilities of the actions (``[T]``).
+        :param prior: whether ``z`` was sampled from the demonstration (prior) context; only those trajectories
+            serve ``L_info``.
+        """
+        task = self._check_task(task)
+        length = len(obs)
+        if length == 0:
+            return
+        idx = (self.replay_pos[task] + np.arange(length)) % self.replay_capacity
+        self.observations[task, idx] = obs
+        self.actions[task, idx] = actions
+        self.next_observations[task, idx] = next_obs
+        self.rewards[task, idx] = rewards
+        self.sparse_rewards[task, idx] = sparse_rewards
+        self.dones[task, idx] = dones
+        self.latents[task, idx] = latent
+        self.log_probs[task, idx] = log_probs
+        self.replay_pos[task] = (self.replay_pos[task] + length) % self.replay_capacity
+        self.replay_size[task] = min(self.replay_size[task] + length, self.replay_capacity)
+        if to_encoder:
+            start = int(self.enc_size[task])
+            n_traj = int(self.enc_traj_count[task])
+            length = min(length, self.encoder_capacity - start)
+            if length <= 0:
+                return
+            self.enc_context[task, start : start + length] = self.pack(obs, actions, sparse_rewards, next_obs)[:length]
+            self.enc_log_probs[task, start : start + length] = log_probs[:length]
+            self.enc_traj_start[task, n_traj] = start
+            self.enc_traj_len[task, n_traj] = length
+            self.enc_traj_latent[task, n_traj] = latent
+            self.enc_traj_prior[task, n_traj] = prior
+            self.enc_traj_count[task] = n_traj + 1
+            self.enc_size[task] = start + length
+
+    def clear_encoder(self, task: int) -> None:
+        """Empty ``X_i`` (Algorithm 2 line 6: reduces the on-policy mismatch of the context)."""
+        task = self._check_task(task)
+        self.enc_size[task] = 0
+        self.enc_traj_count[task] = 0
+
+    def add_demo(self, task: int, context: np.ndarray, ret: float) -> bool:
+        """Add a demonstration (``[T, width]`` packed rows, dense return ``ret``) to ``D_i``.
+
+        When ``D_i`` is full the demonstration with the lowest return is replaced, if ``ret`` beats it.
+        :return: whether it was stored.
+        """
+        task = self._check_task(task)
+        context = np.asarray(context, dtype=np.float32)
+        if context.ndim != 2 or context.shape[1] != self.width:
+            raise ValueError(f"a demonstration must be [T, {self.width}] packed transitions, got shape {context.shape}")
+        length = min(len(context), self.horizon)
+        count = int(self.demo_count[task])
+        if count < self.max_demos:
+            slot = count
+            self.demo_count[task] = count + 1
+        else:
+            slot = int(np.argmin(self.demo_return[task]))
+            if ret <= self.demo_return[task, slot]:
+                return False
+        self.demo_context[task, slot] = 0.0
+        self.demo_context[task, slot, :length] = context[:length]
+        self.demo_len[task, slot] = length
+        self.demo_return[task, slot] = float(ret)
+        return True
+
+    def demo_mean_return(self, task: int) -> float:
+        """Mean return of the current demonstrations of ``task`` (``-inf`` if none)."""
+        task = self._check_task(task)
+        count = int(self.demo_count[task])
+        return float(self.demo_return[task, :count].mean()) if count else -np.inf
+
+    # ---------------------------------------------------------------- sampling
+    def sample_replay(self, tasks: np.ndarray, batch_size: int, rng: np.random.Generator) -> ReplaySamples:
+        """``batch_size`` transitions of each task of ``tasks`` from ``B_i`` (uniform, with replacement)."""
+        tasks = self._check_tasks(tasks)
+        sizes = self.replay_size[tasks]
+        if np.any(sizes == 0):
+            raise ValueError(f"the replay buffers of tasks {tasks[sizes == 0].tolist()} are empty")
+        idx = (rng.random((len(tasks), batch_size)) * sizes[:, None]).astype(np.int64)
+        rows = tasks[:, None]
+        return ReplaySamples(
+            observations=self._tensor(self.observations[rows, idx]),
+            actions=self._tensor(self.actions[rows, idx]),
+            next_observations=self._tensor(self.next_observations[rows, idx]),
+            rewards=self._tensor(self.rewards[rows, idx]),
+            sparse_rewards=self._tensor(self.sparse_rewards[rows, idx]),
+            dones=self._tensor(self.dones[rows, idx]),
+        )
+
+    def _choose_demos(self, tasks: np.ndarray, n_demos: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """Indices ``[R, n_demos]`` of demonstrations (without replacement) and whether each exists."""
+        keys = rng.random((len(tasks), self.max_demos))
+        keys[np.arange(self.max_demos)[None, :] >= self.demo_count[tasks][:, None]] = np.inf
+        chosen = np.argsort(keys, axis=1)[:, :n_demos]
+        return chosen, np.take_along_axis(keys, chosen, axis=1) < np.inf
+
+    def demo_rows(self, tasks: np.ndarray, n_demos: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """``n_demos`` demonstrations of each task as padded rows ``[R, n_demos * H, width]`` and their mask."""
+        tasks = self._check_tasks(tasks)
+        n_demos = min(int(n_demos), self.max_demos)
+        chosen, exists = self._choose_demos(tasks, n_demos, rng)
+        rows = tasks[:, None]
+        context = self.demo_context[rows, chosen].reshape(len(tasks), n_demos * self.horizon, self.width)
+        lengths = np.where(exists, self.demo_len[rows, chosen], 0)
+        mask = (np.arange(self.horizon)[None, None, :] < lengths[:, :, None]).reshape(len(tasks), -1)
+        return context, mask
+
+    def sample_context(self, tasks: np.ndarray, n_demos: int, n_explore: int, rng: np.random.Generator) -> ContextSamples:
+        """Hybrid contexts ``c_i = {tau_E} U {x_i}``: ``n_demos`` demos of ``D_i`` and ``n_explore`` rows of ``X_i``.
+
+        Rows of an empty ``X_i`` (or missing demos) are masked out.
+        """
+        tasks = self._check_tasks(tasks)
+        parts, masks, demo_masks = [], [], []
+        if n_demos > 0:
+            demo_context, demo_mask = self.demo_rows(tasks, n_demos, rng)
+            parts.append(demo_context)
+            masks.append(demo_mask)
+            demo_masks.append(demo_mask)
+        if n_explore > 0:
+            sizes = self.enc_size[tasks]
+            idx = (rng.random((len(tasks), n_explore)) * np.maximum(sizes, 1)[:, None]).astype(np.int64)
+            parts.append(self.enc_context[tasks[:, None], idx])
+            masks.append(np.broadcast_to(sizes[:, None] > 0, idx.shape))
+            demo_masks.append(np.zeros(idx.shape, dtype=bool))
+        if not parts:
+            empty = np.zeros((len(tasks), 0, self.width), dtype=np.float32)
+            return ContextSamples(self._tensor(empty), self._tensor(empty[..., 0] > 0), self._tensor(empty[..., 0] > 0))
+        return ContextSamples(
+            context=self._tensor(np.concatenate(parts, axis=1)),
+            mask=self._tensor(np.concatenate(masks, axis=1)),
+            demo_mask=self._tensor(np.concatenate(demo_masks, axis=1)),
+        )
+
+    def sample_trajectories(self, tasks: np.ndarray, rng: np.random.Generator) -> TrajectorySamples:
+        """One prior-phase trajectory of ``X_i`` per task, padded to ``H`` (``valid`` is False where there is none)."""
+        tasks = self._check_tasks(tasks)
+        max_traj = self.enc_traj_start.shape[1]
+        keys = rng.random((len(tasks), max_traj))
+        usable = (np.arange(max_traj)[None, :] < self.enc_traj_count[tasks][:, None]) & self.enc_traj_prior[tasks]
+        keys[~usable] = np.inf
+        choice = np.argmin(keys, axis=1)
+        valid = usable[np.arange(len(tasks)), choice]
+        start = self.enc_traj_start[tasks, choice]
+        length = np.where(valid, self.enc_traj_len[tasks, choice], 0)
+        steps = np.arange(self.horizon)[None, :]
+        idx = np.minimum(start[:, None] + steps, self.encoder_capacity - 1)
+        mask = steps < length[:, None]
+        rows = tasks[:, None]
+        return TrajectorySamples(
+            context=self._tensor(self.enc_context[rows, idx]),
+            mask=self._tensor(mask),
+            latents=self._tensor(self.enc_traj_latent[tasks, choice]),
+            log_probs=self._tensor(self.enc_log_probs[rows, idx]),
+            valid=self._tensor(valid),
+        )
+
+    def sample_descriptors(self, tasks: np.ndarray) -> th.Tensor:
+        """Privileged task descriptors ``[R, |b|]`` (for ``L_aux``)."""
+        return self._tensor(self.descriptors[self._check_tasks(tasks)])

@@ -1,0 +1,90 @@
+"""A tiny, fast task env for PERIL's tests: a 2-D point must reach a hidden goal on a half circle.
+
+``PointTasks-v0`` (registered on import, ``max_episode_steps=20``): observation ``[x, y]`` in [-1, 1]^2, action a
+velocity in [-1, 1]^2 (0.1 per step), dense reward ``-|G - P|``, sparse reward 1 within 0.15 of the goal. Tasks are
+``peril_envs.Task("Point", goal)`` with goals at radius 0.7 and angle in [0, pi]. :class:`PointExpert` heads
+straight for the goal (privileged information).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.envs.registration import register, registry
+
+from peril_envs.task_env import TaskEnv
+from peril_envs.tasks import Task
+
+ENV_ID = "PointTasks-v0"
+MAX_STEPS = 20
+SUCCESS_RADIUS = 0.15
+
+
+class PointTaskEnv(TaskEnv):
+    """A point robot on a plane whose goal is hidden (PEARL's sparse point robot, smaller)."""
+
+    families = ("Point",)
+    metadata = {"render_modes": [], "render_fps": 10}
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.observation_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self._pos = np.zeros(2)
+
+    def _draw_task(self, rng: np.random.Generator, index: int = 0) -> Task:
+        angle = float(rng.uniform(0.0, math.pi))
+        return Task("Point", (0.7 * math.cos(angle), 0.7 * math.sin(angle)))
+
+    def task_descriptor(self, task: Task | None = None) -> np.ndarray:
+        task = self.get_task() if task is None else task
+        return np.asarray(task.goal, dtype=np.float32)
+
+    def _info(self) -> dict[str, Any]:
+        assert self._task is not None
+        distance = float(np.linalg.norm(np.asarray(self._task.goal) - self._pos))
+        success = distance < SUCCESS_RADIUS
+        return {
+            "sparse_reward": 1.0 if success else 0.0,
+            "is_success": success,
+            "task_descriptor": self.task_descriptor(self._task),
+            "distance": distance,
+        }
+
+    def _reset_world(self, task: Task) -> tuple[np.ndarray, dict[str, Any]]:
+        self._pos = self.np_random.uniform(-0.05, 0.05, size=2)
+        self._task = task
+        return self._pos.astype(np.float32), self._info()
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        self._check_can_step()
+        self._pos = np.clip(self._pos + 0.1 * np.clip(np.asarray(action, dtype=np.float64), -1, 1), -1.0, 1.0)
+        info = self._info()
+        return self._pos.astype(np.float32), -info["distance"], False, False, info
+
+
+class PointExpert:
+    """Scripted expert with SB3's ``predict``: full speed towards the goal of the env's current task."""
+
+    def __init__(self, env: gym.Env) -> None:
+        self.env = env
+
+    def predict(
+        self, observation: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, Any]:
+        goal = np.asarray(self.env.unwrapped.get_task().goal)  # type: ignore[attr-defined]
+        delta = (goal - np.asarray(observation, dtype=np.float64)) / 0.1
+        return np.clip(delta, -1.0, 1.0).astype(np.float32), state
+
+
+def point_expert(env: gym.Env) -> PointExpert:
+    """Expert factory for PERIL's ``expert=`` argument."""
+    return PointExpert(env)
+
+
+if ENV_ID not in registry:
+    register(id=ENV_ID, entry_point=PointTaskEnv, max_episode_steps=MAX_STEPS)
