@@ -15,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 import pymunk
 
-from peril_envs.driven_effector import EFFECTOR_CATEGORY, DrivenEffector
+from peril_envs.driven_effector import DrivenEffector
 from peril_envs.planar_arm import BASE, DOMAIN, clamp_to_workspace, is_reachable
 from peril_envs.planar_family import Obstacles, PlanarFamily
 from peril_envs.planar_render import PlanarRenderer
@@ -37,7 +37,6 @@ MAX_ANGULAR_SPEED = 5.0 * math.pi / 8.0
 MAX_ACCELERATION = 500.0
 MAX_ANGULAR_ACCELERATION = 12.0
 DAMPING = 0.95
-_NOT_EFFECTOR = pymunk.ShapeFilter(mask=pymunk.ShapeFilter.ALL_MASKS() ^ EFFECTOR_CATEGORY)
 #: solver iterations and the fraction of an overlap left uncorrected after one second
 SOLVER_ITERATIONS = 10
 COLLISION_BIAS = 1e-4
@@ -79,6 +78,7 @@ class PlanarTaskEnv(TaskEnv):
         self._space: pymunk.Space | None = None
         self._effector: DrivenEffector | None = None
         self._obstacles = Obstacles()
+        self._obstacle_bounds = np.zeros((0, 4))
         self._active_family = family
         self._goal = (0.0, 0.0)
 
@@ -113,6 +113,7 @@ class PlanarTaskEnv(TaskEnv):
             family.effector_friction,
         )
         self._space, self._effector, self._obstacles = space, effector, obstacles
+        self._obstacle_bounds = obstacles.bounds()
         self._active_family, self._goal = family, (task.goal[0], task.goal[1])
         obs, _, info = self._observe(task)
         return obs, info
@@ -219,12 +220,14 @@ class PlanarTaskEnv(TaskEnv):
         sweep = (speed + spin * effector.reach) * duration
         if sweep <= CONTACT_STEP:
             return 0.0
-        for shape in effector.shapes:
-            bb = shape.bb
-            reach = pymunk.BB(bb.left - sweep, bb.bottom - sweep, bb.right + sweep, bb.top + sweep)
-            if self._space.bb_query(reach, _NOT_EFFECTOR):
-                return sweep
-        return 0.0
+        mine, theirs = effector.bounds()[:, None, :], self._obstacle_bounds[None, :, :]
+        near = (
+            (mine[..., 0] - sweep <= theirs[..., 2])
+            & (mine[..., 2] + sweep >= theirs[..., 0])
+            & (mine[..., 1] - sweep <= theirs[..., 3])
+            & (mine[..., 3] + sweep >= theirs[..., 1])
+        )
+        return sweep if near.any() else 0.0
 
     # ------------------------------------------------------------------ state
     @property

@@ -38,6 +38,24 @@ class Obstacles:
     shapes: Sequence[pymunk.Shape] = field(default_factory=list)
     handle: pymunk.Body | None = None
 
+    def bounds(self) -> np.ndarray:
+        """Boxes ``[left, bottom, right, top]`` (shape ``(n, 4)``) that hold the obstacles wherever they can be.
+
+        A static shape's box is its bounding box; the handle turns about its hinge (its body's position), so its
+        shapes are bounded by the circle they sweep.
+        """
+        boxes = []
+        for shape in self.shapes:
+            body = shape.body
+            if body is not None and body.body_type != pymunk.Body.STATIC and isinstance(shape, pymunk.Poly):
+                radius = max(v.length for v in shape.get_vertices())
+                x, y = body.position
+                boxes.append((x - radius, y - radius, x + radius, y + radius))
+            else:
+                bb = shape.cache_bb()
+                boxes.append((bb.left, bb.bottom, bb.right, bb.top))
+        return np.array(boxes, dtype=np.float64).reshape(-1, 4)
+
 
 class PlanarFamily(ABC):
     """A 2D task family.

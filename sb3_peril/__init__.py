@@ -3,6 +3,7 @@
 from sb3_peril.adaptation import AdaptationResult, adapt, evaluate_tasks
 from sb3_peril.context_encoder import ContextEncoder
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
+from sb3_peril.noisy_bc import NoisyBC
 from sb3_peril.peril import PERIL, MlpPolicy, PERILPolicy
 from sb3_peril.presets import PRESETS, VARIANTS, get_preset
 from sb3_peril.task_buffers import TaskBuffers
@@ -17,6 +18,7 @@ __all__ = [
     "ContextEncoder",
     "Demonstrations",
     "MlpPolicy",
+    "NoisyBC",
     "PERILPolicy",
     "TaskBuffers",
     "__version__",

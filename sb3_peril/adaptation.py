@@ -121,7 +121,9 @@ def adapt(
             next_obs, reward, terminated, truncated, info = env.step(policy.unscale_action(scaled))
             sparse = float(info.get("sparse_reward", float(bool(info.get("is_success", False)))))
             success = success or bool(info.get("is_success", sparse > 0))
-            rows.append(np.concatenate([np.asarray(obs, dtype=np.float32), scaled, [sparse], np.asarray(next_obs, dtype=np.float32)]))
+            rows.append(
+                np.concatenate([np.asarray(obs, dtype=np.float32), scaled, [sparse], np.asarray(next_obs, dtype=np.float32)])
+            )
             total += float(reward)
             steps += 1
             obs = next_obs

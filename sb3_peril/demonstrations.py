@@ -58,7 +58,9 @@ class Demonstrations:
                 )
         k, horizon = self.observations.shape[:2]
         if k == 0 or horizon == 0:
-            raise ValueError(f"Demonstrations need at least one demo of at least one step, got shape {self.observations.shape}")
+            raise ValueError(
+                f"Demonstrations need at least one demo of at least one step, got shape {self.observations.shape}"
+            )
         if self.next_observations.shape != self.observations.shape:
             raise ValueError(
                 f"Demonstrations.next_observations must have the shape of observations {self.observations.shape}, "
@@ -67,7 +69,9 @@ class Demonstrations:
         if self.actions.shape[:2] != (k, horizon):
             raise ValueError(f"Demonstrations.actions must have shape [{k}, {horizon}, |a|], got {self.actions.shape}")
         if self.sparse_rewards.shape != (k, horizon):
-            raise ValueError(f"Demonstrations.sparse_rewards must have shape [{k}, {horizon}], got {self.sparse_rewards.shape}")
+            raise ValueError(
+                f"Demonstrations.sparse_rewards must have shape [{k}, {horizon}], got {self.sparse_rewards.shape}"
+            )
         if self.rewards is not None:
             self.rewards = np.asarray(self.rewards, dtype=np.float32)
             if self.rewards.shape != (k, horizon):
@@ -270,7 +274,8 @@ def save_demonstrations(path: str, demos: Sequence[Demonstrations]) -> None:
             value = getattr(d, name)
             if value is not None:
                 arrays[f"{i}/{name}"] = value
-    np.savez(path, n=np.array(len(demos)), **arrays)
+    arrays["n"] = np.array(len(demos))
+    np.savez(path, **arrays)  # type: ignore[arg-type]
 
 
 def load_demonstrations(path: str, tasks: Sequence[Any]) -> list[Demonstrations]:
@@ -285,8 +290,8 @@ def load_demonstrations(path: str, tasks: Sequence[Any]) -> list[Demonstrations]
                 actions=data[f"{i}/actions"],
                 sparse_rewards=data[f"{i}/sparse_rewards"],
                 next_observations=data[f"{i}/next_observations"],
-                rewards=data[f"{i}/rewards"] if f"{i}/rewards" in data else None,
-                lengths=data[f"{i}/lengths"] if f"{i}/lengths" in data else None,
+                rewards=data.get(f"{i}/rewards", None),
+                lengths=data.get(f"{i}/lengths", None),
                 task=task,
             )
             for i, task in enumerate(tasks)

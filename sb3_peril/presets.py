@@ -18,12 +18,25 @@ from __future__ import annotations
 
 from typing import Any
 
+
 #: the presets, by variant name
+def _preset(**flags: Any) -> dict[str, Any]:
+    return flags
+
+
 PRESETS: dict[str, dict[str, Any]] = {
-    "peril": dict(use_demo_context=True, w_kl=0.1, w_bc=0.5, w_mi=0.2, w_aux=0.0, demo_augmentation=True, pretraining_steps=1000),
-    "peril_a": dict(use_demo_context=True, w_kl=0.1, w_bc=0.5, w_mi=0.2, w_aux=4.0, demo_augmentation=True, pretraining_steps=1000),
-    "metail": dict(use_demo_context=True, w_kl=0.1, w_bc=0.0, w_mi=0.0, w_aux=0.0, demo_augmentation=False, pretraining_steps=0),
-    "pearl": dict(use_demo_context=False, w_kl=0.1, w_bc=0.0, w_mi=0.0, w_aux=0.0, demo_augmentation=False, pretraining_steps=0),
+    "peril": _preset(
+        use_demo_context=True, w_kl=0.1, w_bc=0.5, w_mi=0.2, w_aux=0.0, demo_augmentation=True, pretraining_steps=1000
+    ),
+    "peril_a": _preset(
+        use_demo_context=True, w_kl=0.1, w_bc=0.5, w_mi=0.2, w_aux=4.0, demo_augmentation=True, pretraining_steps=1000
+    ),
+    "metail": _preset(
+        use_demo_context=True, w_kl=0.1, w_bc=0.0, w_mi=0.0, w_aux=0.0, demo_augmentation=False, pretraining_steps=0
+    ),
+    "pearl": _preset(
+        use_demo_context=False, w_kl=0.1, w_bc=0.0, w_mi=0.0, w_aux=0.0, demo_augmentation=False, pretraining_steps=0
+    ),
 }
 
 #: variant names

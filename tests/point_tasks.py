@@ -88,3 +88,33 @@ def point_expert(env: gym.Env) -> PointExpert:
 
 if ENV_ID not in registry:
     register(id=ENV_ID, entry_point=PointTaskEnv, max_episode_steps=MAX_STEPS)
+
+
+#: a PERIL configuration that trains in well under a second on PointTasks-v0
+TINY_CONFIG: dict[str, Any] = {
+    "n_train_tasks": 6,
+    "n_test_tasks": 3,
+    "expert": point_expert,
+    "n_epochs": 1,
+    "tasks_per_epoch": 2,
+    "meta_batch_size": 2,
+    "steps_prior": 20,
+    "steps_posterior": 20,
+    "initial_steps": 20,
+    "pretraining_steps": 2,
+    "gradient_steps": 2,
+    "batch_size": 16,
+    "context_batch_size": 8,
+    "bc_batch_size": 8,
+    "seed": 0,
+    "device": "cpu",
+    "policy_kwargs": {"net_arch": [32, 32], "encoder_arch": [32, 32], "encoder_feature_dim": 16, "factor_arch": [16]},
+}
+
+
+def tiny_peril(env: Any = ENV_ID, **overrides: Any) -> Any:
+    """A PERIL model on ``PointTasks-v0`` with :data:`TINY_CONFIG` (``overrides`` win)."""
+    from sb3_peril import PERIL
+
+    config = {**TINY_CONFIG, **overrides}
+    return PERIL(env, **config)

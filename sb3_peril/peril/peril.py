@@ -27,13 +27,14 @@ import math
 import pathlib
 import warnings
 from collections.abc import Sequence
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar, TypeVar, cast
 
 import gymnasium as gym
 import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.distributions import SquashedDiagGaussianDistribution
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
@@ -42,6 +43,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from stable_baselines3.sac import SAC
 from torch.nn import functional as F
 
+import peril_envs  # noqa: F401  (registers the environment ids)
 from sb3_peril.adaptation import AdaptationResult, adapt, evaluate_tasks
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
 from sb3_peril.peril.policies import MlpPolicy, PERILPolicy
@@ -190,7 +192,9 @@ class PERIL(SAC):
         self.demo_augmentation = bool(preset["demo_augmentation"] if demo_augmentation is None else demo_augmentation)
         self.pretraining_steps = int(preset["pretraining_steps"] if pretraining_steps is None else pretraining_steps)
         if not self.use_demo_context and (self.w_bc > 0 or self.w_mi > 0 or self.demo_augmentation):
-            raise ValueError("use_demo_context=False (no demonstrations) cannot be combined with w_bc, w_mi or demo_augmentation")
+            raise ValueError(
+                "use_demo_context=False (no demonstrations) cannot be combined with w_bc, w_mi or demo_augmentation"
+            )
         for name, value in (
             ("n_demos", n_demos),
             ("n_epochs", n_epochs),
@@ -285,10 +289,6 @@ class PERIL(SAC):
     # ------------------------------------------------------------------- env checks
     def _make_and_check_env(self, env: GymEnv | str, n_envs: int) -> GymEnv:
         if isinstance(env, str):
-            try:
-                import peril_envs  # noqa: F401  (registers the ids)
-            except ImportError:  # pragma: no cover
-                pass
             self.env_id = env
             try:
                 if n_envs > 1:
@@ -345,7 +345,8 @@ class PERIL(SAC):
             )
         if self.tasks_per_epoch > len(self.train_tasks):
             raise ValueError(
-                f"tasks_per_epoch ({self.tasks_per_epoch}) must not exceed the number of training tasks ({len(self.train_tasks)})"
+                f"tasks_per_epoch ({self.tasks_per_epoch}) must not exceed the number of training tasks "
+                f"({len(self.train_tasks)})"
             )
         # check the tasks against the env, and learn the descriptor size
         try:
@@ -424,7 +425,15 @@ class PERIL(SAC):
         self.belief = self.policy.belief
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "encoder", "belief", "task_buffers", "_rng", "_demonstrations_arg", "_eval_env"]
+        return [
+            *super()._excluded_save_params(),
+            "encoder",
+            "belief",
+            "task_buffers",
+            "_rng",
+            "_demonstrations_arg",
+            "_eval_env",
+        ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts, variables = super()._get_torch_save_params()
@@ -459,10 +468,6 @@ class PERIL(SAC):
         if self.env is not None:
             spec = self.env.get_attr("spec", indices=0)[0]
         if spec is None and self.env_id is not None:
-            try:
-                import peril_envs  # noqa: F401
-            except ImportError:  # pragma: no cover
-                pass
             spec = gym.spec(self.env_id)
         if spec is None:
             if isinstance(self.env, DummyVecEnv):
@@ -565,7 +570,7 @@ class PERIL(SAC):
                     buffers.clear_encoder(t)  # Algorithm 2 line 6
             for j in range(active, n_envs):  # idle sub-envs replay the group's first task (their data is dropped)
                 env.env_method("set_task", self.train_tasks[group[0]], indices=j)
-            obs = env.reset()
+            obs = np.asarray(env.reset())
             demo_rows = [self._demo_context_rows(t) for t in group]
             explore_rows: list[list[th.Tensor]] = [[] for _ in group]
             latents = self._sample_latents(demo_rows)
@@ -580,7 +585,8 @@ class PERIL(SAC):
                 env_actions = self.policy.unscale_action(buffer_actions)
                 if active < n_envs:
                     env_actions = np.concatenate([env_actions, np.repeat(env_actions[:1], n_envs - active, axis=0)])
-                new_obs, rewards, dones, infos = env.step(env_actions)
+                new_obs_raw, rewards, dones, infos = env.step(env_actions)
+                new_obs = np.asarray(new_obs_raw)
                 self.num_timesteps += active
                 callback.update_locals(locals())
                 if not callback.on_step():
@@ -605,6 +611,7 @@ class PERIL(SAC):
                         ]
                     if dones[j] or step == horizon - 1:
                         finished.append(j)
+                self._episode_num += sum(1 for j in finished if dones[j])
                 for j in finished:
                     prior_phase = episode_start_step[j] < steps_prior
                     # the trajectory joins this task's exploration context (used from the posterior phase on)
@@ -691,7 +698,9 @@ class PERIL(SAC):
             total_timesteps = self._default_total_timesteps()
         elif total_timesteps < 0:
             raise ValueError(f"total_timesteps must be >= 0, got {total_timesteps}")
-        total_timesteps, callback = self._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+        total_timesteps, callback = self._setup_learn(
+            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
+        )
         callback.on_training_start(locals(), globals())
         self._ensure_demonstrations()
         buffers = self._ensure_buffers()
@@ -705,7 +714,9 @@ class PERIL(SAC):
                 self.pretrain(self.pretraining_steps)
         while continue_training and self.num_timesteps < total_timesteps:
             tasks = self._rng.choice(len(self.train_tasks), self.tasks_per_epoch, replace=False)
-            continue_training = self._collect(tasks.tolist(), self.steps_prior, self.steps_posterior, callback, total_timesteps)
+            continue_training = self._collect(
+                tasks.tolist(), self.steps_prior, self.steps_posterior, callback, total_timesteps
+            )
             if self.gradient_steps > 0 and np.count_nonzero(buffers.replay_size) >= self.meta_batch_size:
                 self.train(self.gradient_steps, self.batch_size)
             self.n_epochs_done += 1
@@ -738,8 +749,11 @@ class PERIL(SAC):
         return rows[..., :od], rows[..., od : od + ad].clamp(-BC_ACTION_BOUND, BC_ACTION_BOUND), valid
 
     def _bc_log_prob(self, mean: th.Tensor, log_std: th.Tensor, actions: th.Tensor) -> th.Tensor:
-        dist = self.actor.action_dist.proba_distribution(mean, log_std)
-        return dist.log_prob(actions)
+        return self._action_dist.proba_distribution(mean, log_std).log_prob(actions)
+
+    @property
+    def _action_dist(self) -> SquashedDiagGaussianDistribution:
+        return cast(SquashedDiagGaussianDistribution, self.actor.action_dist)
 
     def pretrain(self, steps: int) -> None:
         """Pre-training on the demonstrations: ``steps`` steps of ``L_bc`` (actor) and ``L_KL (+ L_aux)`` (encoder)."""
@@ -756,7 +770,9 @@ class PERIL(SAC):
             kl_loss = self.encoder.kl_to_prior(mu, var).mean()  # L_KL
             aux_loss = self.belief.nll(z, buffers.sample_descriptors(tasks)).mean() if self.w_aux > 0 else kl_loss * 0.0
             obs_d, act_d, valid = self._bc_rows(ctx.context, ctx.demo_mask)
-            mean, log_std, _ = self.actor.get_action_dist_params(self.policy.actor_input(obs_d, z.detach().unsqueeze(1)).flatten(0, 1))
+            mean, log_std, _ = self.actor.get_action_dist_params(
+                self.policy.actor_input(obs_d, z.detach().unsqueeze(1)).flatten(0, 1)
+            )
             log_p = self._bc_log_prob(mean, log_std, act_d.flatten(0, 1)).reshape(valid.shape)
             bc_loss = -(log_p * valid).sum() / valid.sum().clamp_min(1)  # L_bc, Eq. 15 (z detached)
             values = self._check_finite(["bc", "kl", "aux"], th.stack([bc_loss, kl_loss, aux_loss]), "pre-training")
@@ -810,8 +826,15 @@ class PERIL(SAC):
             self.logger.record(f"train/{name}" if name == "ent_coef" else f"train/{name}_loss", float(value))
         self.logger.record("train/importance_weight", float(np.nanmean(weights_seen)) if weights_seen else 1.0)
 
-    def _train_step(self, buffers: TaskBuffers, tasks: np.ndarray, batch_size: int, names: list[str]) -> tuple[np.ndarray, float]:
-        """One PERIL update on ``R = len(tasks)`` tasks; returns the loss values and the mean importance weight."""
+    def compute_losses(self, tasks: np.ndarray, batch_size: int) -> dict[str, th.Tensor]:
+        """Every PERIL loss for the tasks ``tasks`` (indices of training tasks), each with its graph.
+
+        Keys: ``critic`` (Eq. 11), ``actor`` (Eq. 12), ``bc`` (Eq. 15), ``kl``, ``info`` (Eq. 17), ``aux`` (Eq. 8),
+        ``ent_coef_loss``, plus the detached ``ent_coef`` and ``importance_weight``.
+        """
+        buffers = self.task_buffers
+        if buffers is None:
+            raise ValueError("compute_losses needs collected data: call learn()")
         n_tasks, zd = len(tasks), self.latent_dim
         rb = buffers.sample_replay(tasks, batch_size, self._rng)
         ctx = buffers.sample_context(tasks, self.n_demos if self.use_demo_context else 0, self.context_batch_size, self._rng)
@@ -822,7 +845,9 @@ class PERIL(SAC):
             mu_n, var_n = self.encoder.factors(th.cat([ctx.context, traj.context], dim=1))
             n_ctx = ctx.context.shape[1]
             mu, var = self.encoder.combine(*self.encoder.natural_params(mu_n[:, :n_ctx], var_n[:, :n_ctx], ctx.mask))
-            mu_traj, var_traj = self.encoder.combine(*self.encoder.natural_params(mu_n[:, n_ctx:], var_n[:, n_ctx:], traj.mask))
+            mu_traj, var_traj = self.encoder.combine(
+                *self.encoder.natural_params(mu_n[:, n_ctx:], var_n[:, n_ctx:], traj.mask)
+            )
         else:
             mu_n, var_n = self.encoder.factors(ctx.context)
             mu, var = self.encoder.combine(*self.encoder.natural_params(mu_n, var_n, ctx.mask))
@@ -840,12 +865,14 @@ class PERIL(SAC):
         n_rl = obs.shape[0]
         actor_rows = [self.policy.actor_input(obs, z_rl_bar)]
         if bc_on:
-            mu_demo, var_demo = self.encoder.combine(*self.encoder.natural_params(mu_n[:, : ctx.context.shape[1]], var_n[:, : ctx.context.shape[1]], ctx.demo_mask))
+            mu_demo, var_demo = self.encoder.combine(
+                *self.encoder.natural_params(mu_n[:, : ctx.context.shape[1]], var_n[:, : ctx.context.shape[1]], ctx.demo_mask)
+            )
             z_demo = self.encoder.sample(mu_demo, var_demo).detach()  # z ~ q(z | tau_E), detached (Eq. 15)
             obs_d, act_d, valid_d = self._bc_rows(ctx.context, ctx.demo_mask)
             actor_rows.append(self.policy.actor_input(obs_d, z_demo.unsqueeze(1)).flatten(0, 1))
         mean, log_std, _ = self.actor.get_action_dist_params(th.cat(actor_rows, dim=0))
-        actions_pi, log_prob = self.actor.action_dist.log_prob_from_params(mean[:n_rl], log_std[:n_rl])
+        actions_pi, log_prob = self._action_dist.log_prob_from_params(mean[:n_rl], log_std[:n_rl])
         log_prob = log_prob.reshape(-1, 1)
         if bc_on:
             log_p_demo = self._bc_log_prob(mean[n_rl:], log_std[n_rl:], act_d.flatten(0, 1)).reshape(valid_d.shape)
@@ -871,13 +898,15 @@ class PERIL(SAC):
                 traj_actions = traj.context[..., od : od + ad].clamp(-BC_ACTION_BOUND, BC_ACTION_BOUND)
                 target_rows.append(self.policy.actor_input(traj_obs, traj.latents.unsqueeze(1)).flatten(0, 1))
             t_mean, t_log_std, _ = self.actor.get_action_dist_params(th.cat(target_rows, dim=0))
-            next_actions, next_log_prob = self.actor.action_dist.log_prob_from_params(t_mean[:n_rl], t_log_std[:n_rl])
+            next_actions, next_log_prob = self._action_dist.log_prob_from_params(t_mean[:n_rl], t_log_std[:n_rl])
             next_q = th.cat(self.critic_target(self.policy.actor_input(next_obs, z_rl_bar), next_actions), dim=1)
             next_q, _ = th.min(next_q, dim=1, keepdim=True)
             next_q = next_q - ent_coef * next_log_prob.reshape(-1, 1)
             target_q = rewards + (1 - dones) * self.gamma * next_q  # r + V_bar(o', z_bar)
             if use_info:
-                log_pi = self._bc_log_prob(t_mean[n_rl:], t_log_std[n_rl:], traj_actions.flatten(0, 1)).reshape(traj.mask.shape)
+                log_pi = self._bc_log_prob(t_mean[n_rl:], t_log_std[n_rl:], traj_actions.flatten(0, 1)).reshape(
+                    traj.mask.shape
+                )
                 # truncated importance weight per transition: min(pi_theta / pi_b, 1) (Eq. 17 as fixed)
                 w = th.exp(log_pi - traj.log_probs).clamp(max=1.0) * traj.mask
                 traj_weight = w.sum(1) / traj.mask.sum(1).clamp_min(1)
@@ -904,32 +933,41 @@ class PERIL(SAC):
         min_q_pi, _ = th.min(q_pi, dim=1, keepdim=True)
         actor_loss = (ent_coef * log_prob - min_q_pi).mean()
 
-        stacked = [critic_loss, actor_loss, bc_loss, kl_loss, info_loss, aux_loss, ent_coef.reshape(())]
-        if use_info:
-            stacked.append(traj_weight.mean())
-        values = self._check_finite([*names, "importance_weight"], th.stack([v.detach().float() for v in stacked]), "training")
-        if use_info:
-            mean_weight = float(values[-1])
-            values = values[:-1]
-        else:
-            mean_weight = 1.0
+        return {
+            "critic": critic_loss,
+            "actor": actor_loss,
+            "bc": bc_loss,
+            "kl": kl_loss,
+            "info": info_loss,
+            "aux": aux_loss,
+            "ent_coef_loss": ent_coef_loss,
+            "ent_coef": ent_coef.detach().reshape(()),
+            "importance_weight": traj_weight.mean().detach() if use_info else th.ones((), device=self.device),
+        }
 
+    def _train_step(
+        self, buffers: TaskBuffers, tasks: np.ndarray, batch_size: int, names: list[str]
+    ) -> tuple[np.ndarray, float]:
+        """One PERIL update on ``R = len(tasks)`` tasks; returns the loss values and the mean importance weight."""
+        losses = self.compute_losses(tasks, batch_size)
+        stacked = th.stack([losses[name].detach().float().reshape(()) for name in [*names, "importance_weight"]])
+        values = self._check_finite([*names, "importance_weight"], stacked, "training")
         if self.ent_coef_optimizer is not None:
             self.ent_coef_optimizer.zero_grad()
-            ent_coef_loss.backward()
+            losses["ent_coef_loss"].backward()
             self.ent_coef_optimizer.step()
         # actor step: L_actor + w_bc L_bc (its backward also fills critic grads, cleared below)
         self.actor.optimizer.zero_grad()
-        (actor_loss + self.w_bc * bc_loss).backward()
+        (losses["actor"] + self.w_bc * losses["bc"]).backward()
         # critic and encoder steps: the critic optimiser holds theta_Q, the encoder optimiser phi and lambda
         self.critic.optimizer.zero_grad()
         self.policy.encoder_optimizer.zero_grad()
-        encoder_loss = critic_loss + self.w_kl * kl_loss + self.w_mi * info_loss + self.w_aux * aux_loss
+        encoder_loss = losses["critic"] + self.w_kl * losses["kl"] + self.w_mi * losses["info"] + self.w_aux * losses["aux"]
         encoder_loss.backward()
         self.actor.optimizer.step()
         self.critic.optimizer.step()
         self.policy.encoder_optimizer.step()
-        return values, mean_weight
+        return values[:-1], float(values[-1])
 
     # ---------------------------------------------------------------- meta-test
     def adapt(

@@ -153,16 +153,16 @@ class PERILPolicy(SACPolicy):
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
         data.update(
-            dict(
-                latent_dim=self.latent_dim,
-                encoder_feature_dim=self.encoder_feature_dim,
-                encoder_arch=self.encoder_arch,
-                factor_arch=self.factor_arch,
-                descriptor_dim=self.descriptor_dim,
-                belief_arch=self.belief_arch,
-                max_context_size=self.max_context_size,
-                share_features_extractor=self.share_features_extractor,
-            )
+            {
+                "latent_dim": self.latent_dim,
+                "encoder_feature_dim": self.encoder_feature_dim,
+                "encoder_arch": self.encoder_arch,
+                "factor_arch": self.factor_arch,
+                "descriptor_dim": self.descriptor_dim,
+                "belief_arch": self.belief_arch,
+                "max_context_size": self.max_context_size,
+                "share_features_extractor": self.share_features_extractor,
+            }
         )
         return data
 

@@ -1,0 +1,176 @@
+"""Noisy-BC, the paper's imitation baseline: behaviour cloning of a test task's demonstrations, with noise.
+
+For each task, a deterministic MLP policy ``o -> a`` (tanh output, rescaled to the action space) is fitted by mean
+squared error on the task's ``k`` demonstrations, whose observations are perturbed with Gaussian noise of
+``noise_fraction`` (20%) of the spread of the initial observations of the env (estimated from ``n_spread_resets``
+resets on the task). It has no task inference: each rollout starts afresh (``deterministic=False`` adds action noise
+of the same size), so its K-shot measures how far cloning alone goes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from stable_baselines3.common.torch_layers import create_mlp
+from torch import nn
+
+from sb3_peril.adaptation import AdaptationResult, k_shot_of, summarize
+from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
+
+
+class NoisyBC:
+    """Noisy behaviour cloning, with the same ``adapt`` / ``evaluate_tasks`` interface as :class:`~sb3_peril.PERIL`.
+
+    :param env: a single env (an id or a ``gym.Env``) with ``set_task``.
+    :param n_demos: ``k`` demonstrations per task.
+    :param noise_fraction: std of the observation noise, as a fraction of the initial-observation spread.
+    :param n_steps: gradient steps of each fit.
+    :param batch_size: batch size of the fit.
+    :param net_arch: hidden layers of the policy.
+    :param learning_rate: Adam learning rate.
+    :param expert: expert for generated demonstrations (see :func:`~sb3_peril.demonstrations.generate_demonstrations`).
+    :param demo_seed: seed of generated demonstrations.
+    :param n_spread_resets: resets used to estimate the initial-observation spread.
+    :param seed: seed of the fits.
+    :param device: torch device.
+    """
+
+    def __init__(
+        self,
+        env: gym.Env | str,
+        n_demos: int = 3,
+        noise_fraction: float = 0.2,
+        n_steps: int = 500,
+        batch_size: int = 64,
+        net_arch: Sequence[int] = (64, 64),
+        learning_rate: float = 1e-3,
+        expert: Any = None,
+        demo_seed: int = 0,
+        n_spread_resets: int = 20,
+        seed: int = 0,
+        device: str | th.device = "cpu",
+    ) -> None:
+        if isinstance(env, str):
+            import peril_envs  # noqa: F401
+
+            env = gym.make(env)
+        if not isinstance(env.observation_space, gym.spaces.Box) or not isinstance(env.action_space, gym.spaces.Box):
+            raise TypeError(
+                f"env: NoisyBC needs Box observation and action spaces, got {env.observation_space}, {env.action_space}"
+            )
+        if noise_fraction < 0:
+            raise ValueError(f"noise_fraction must be >= 0, got {noise_fraction}")
+        self.env = env
+        self.n_demos = int(n_demos)
+        self.noise_fraction = float(noise_fraction)
+        self.n_steps = int(n_steps)
+        self.batch_size = int(batch_size)
+        self.net_arch = list(net_arch)
+        self.learning_rate = float(learning_rate)
+        self.expert = expert
+        self.demo_seed = int(demo_seed)
+        self.n_spread_resets = int(n_spread_resets)
+        self.seed = int(seed)
+        self.device = th.device(device)
+        self.use_demo_context = True
+        spec = getattr(env, "spec", None)
+        self.max_episode_steps = int(spec.max_episode_steps) if spec is not None and spec.max_episode_steps else 60
+
+    def _initial_spread(self, task: Any, seed: int) -> np.ndarray:
+        self.env.get_wrapper_attr("set_task")(task)
+        starts = np.stack([self.env.reset(seed=seed + 10_000 + i)[0] for i in range(self.n_spread_resets)])
+        return starts.std(axis=0) + 1e-6
+
+    def fit(self, demos: Demonstrations, spread: np.ndarray, seed: int = 0) -> nn.Module:
+        """Fit a policy to ``demos`` with observation noise ``noise_fraction * spread``."""
+        obs_dim, action_dim = self.env.observation_space.shape[0], self.env.action_space.shape[0]  # type: ignore[index]
+        demos.check(obs_dim, action_dim, name="demos")
+        th.manual_seed(seed)
+        net = nn.Sequential(*create_mlp(obs_dim, action_dim, self.net_arch, nn.ReLU), nn.Tanh()).to(self.device)
+        optimizer = th.optim.Adam(net.parameters(), lr=self.learning_rate)
+        obs = np.concatenate([o for o, _, _, _ in demos.trajectories()])
+        low, high = self.env.action_space.low, self.env.action_space.high  # type: ignore[attr-defined]
+        actions = np.concatenate([2.0 * (a - low) / (high - low) - 1.0 for _, a, _, _ in demos.trajectories()])
+        obs_t = th.as_tensor(obs, dtype=th.float32, device=self.device)
+        actions_t = th.as_tensor(actions, dtype=th.float32, device=self.device)
+        noise = th.as_tensor(self.noise_fraction * spread, dtype=th.float32, device=self.device)
+        generator = th.Generator(device=self.device).manual_seed(seed)
+        for _ in range(self.n_steps):
+            idx = th.randint(0, len(obs_t), (self.batch_size,), generator=generator, device=self.device)
+            noisy = obs_t[idx] + noise * th.randn(obs_t[idx].shape, generator=generator, device=self.device)
+            loss = (net(noisy) - actions_t[idx]).pow(2).mean()
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+        return net
+
+    def adapt(
+        self,
+        task: Any,
+        demos: Demonstrations | None = None,
+        n_rollouts: int = 3,
+        deterministic: bool = True,
+        env: gym.Env | None = None,
+        seed: int | None = 0,
+    ) -> AdaptationResult:
+        """Fit on the task's demonstrations, then roll out ``n_rollouts`` times (no adaptation between rollouts)."""
+        if int(n_rollouts) != n_rollouts or n_rollouts < 1:
+            raise ValueError(f"n_rollouts must be a positive integer, got {n_rollouts!r}")
+        env = self.env if env is None else env
+        base = 0 if seed is None else int(seed)
+        if demos is None:
+            demos = generate_demonstrations(env, [task], self.n_demos, expert=self.expert, seed=self.demo_seed + 7919 + base)[
+                0
+            ]
+        net = self.fit(demos, self._initial_spread(task, base), seed=self.seed + base)
+        env.get_wrapper_attr("set_task")(task)
+        low, high = env.action_space.low, env.action_space.high  # type: ignore[attr-defined]
+        rng = np.random.default_rng(base)
+        returns, successes, lengths = [], [], []
+        for r in range(int(n_rollouts)):
+            obs, _ = env.reset(seed=None if seed is None else base + r)
+            total, success, steps = 0.0, False, 0
+            for _ in range(self.max_episode_steps):
+                with th.no_grad():
+                    action = net(th.as_tensor(np.asarray(obs, dtype=np.float32), device=self.device)).cpu().numpy()
+                if not deterministic:
+                    action = np.clip(action + rng.normal(0.0, self.noise_fraction, size=action.shape), -1.0, 1.0)
+                obs, reward, terminated, truncated, info = env.step(low + (action + 1.0) * 0.5 * (high - low))
+                total += float(reward)
+                success = success or bool(info.get("is_success", info.get("sparse_reward", 0.0) > 0))
+                steps += 1
+                if terminated or truncated:
+                    break
+            returns.append(total)
+            successes.append(success)
+            lengths.append(steps)
+        return AdaptationResult(
+            task=task,
+            returns=np.asarray(returns),
+            successes=np.asarray(successes, dtype=bool),
+            latents=np.zeros((int(n_rollouts), 0), dtype=np.float32),
+            k_shot=k_shot_of(successes),
+            lengths=np.asarray(lengths, dtype=np.int64),
+        )
+
+    def evaluate_tasks(
+        self,
+        tasks: Sequence[Any],
+        demos: Sequence[Demonstrations] | None = None,
+        n_rollouts: int = 10,
+        deterministic: bool = False,
+        seed: int = 0,
+    ) -> dict[str, Any]:
+        """K-shot metrics over ``tasks`` (see :func:`sb3_peril.adaptation.summarize`)."""
+        tasks = list(tasks)
+        if demos is not None and len(demos) != len(tasks):
+            raise ValueError(f"demos: expected one Demonstrations per task ({len(tasks)}), got {len(demos)}")
+        results = [
+            self.adapt(task, None if demos is None else demos[i], n_rollouts, deterministic, seed=seed + 100 * i)
+            for i, task in enumerate(tasks)
+        ]
+        return summarize(results)

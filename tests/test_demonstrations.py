@@ -1,0 +1,73 @@
+"""Demonstrations: generation from an expert (reproducible, cached), the container, save/load; Noisy-BC."""
+
+from __future__ import annotations
+
+import pathlib
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from point_tasks import ENV_ID, point_expert
+
+from sb3_peril import Demonstrations, NoisyBC, generate_demonstrations
+from sb3_peril.demonstrations import load_demonstrations, save_demonstrations
+
+
+@pytest.fixture(scope="module")
+def env() -> gym.Env:
+    return gym.make(ENV_ID)
+
+
+def tasks_of(env: gym.Env, n: int) -> list:
+    return env.unwrapped.sample_tasks(n, rng=np.random.default_rng(0))  # type: ignore[attr-defined]
+
+
+def test_generation_is_reproducible_and_successful(env: gym.Env) -> None:
+    tasks = tasks_of(env, 3)
+    a = generate_demonstrations(env, tasks, 2, expert=point_expert, seed=5)
+    b = generate_demonstrations(env, tasks, 2, expert=point_expert, seed=5)
+    assert len(a) == 3 and all(isinstance(d, Demonstrations) for d in a)
+    for da, db, task in zip(a, b, tasks):
+        assert da.task == task and da.n_demos == 2 and da.horizon == 20
+        np.testing.assert_array_equal(da.observations, db.observations)
+        assert da.sparse_rewards.max() == 1.0  # the expert reaches the goal
+        np.testing.assert_array_equal(da.observations[:, 1:], da.next_observations[:, :-1])
+    c = generate_demonstrations(env, tasks, 2, expert=point_expert, seed=6)
+    assert not np.array_equal(a[0].observations, c[0].observations)
+
+
+def test_save_load_round_trip(env: gym.Env, tmp_path: pathlib.Path) -> None:
+    tasks = tasks_of(env, 2)
+    demos = generate_demonstrations(env, tasks, 3, expert=point_expert)
+    path = str(tmp_path / "demos.npz")
+    save_demonstrations(path, demos)
+    loaded = load_demonstrations(path, tasks)
+    for d, e in zip(demos, loaded):
+        assert e.task == d.task
+        for name in ("observations", "actions", "sparse_rewards", "next_observations", "rewards", "lengths"):
+            np.testing.assert_array_equal(getattr(d, name), getattr(e, name))
+    with pytest.raises(ValueError, match="2 tasks"):
+        load_demonstrations(path, tasks[:1])
+
+
+def test_container_views() -> None:
+    d = Demonstrations(
+        observations=np.ones((2, 4, 2)),
+        actions=np.zeros((2, 4, 3)),
+        sparse_rewards=np.array([[0, 0, 1, 1], [0, 0, 0, 0]]),
+        next_observations=np.ones((2, 4, 2)),
+        lengths=[4, 2],
+    )
+    assert d.context().shape == (6, 2 + 3 + 1 + 2)
+    np.testing.assert_array_equal(d.returns, [2.0, 0.0])
+    assert d.select([1]).n_demos == 1
+    with pytest.raises(ValueError, match="width"):
+        d.check(obs_dim=2, action_dim=2)
+
+
+def test_noisy_bc_clones_the_expert(env: gym.Env) -> None:
+    bc = NoisyBC(ENV_ID, expert=point_expert, n_steps=300)
+    tasks = tasks_of(env, 2)
+    metrics = bc.evaluate_tasks(tasks, n_rollouts=2, deterministic=True)
+    assert metrics["n_tasks"] == 2 and len(metrics["success_rate_per_rollout"]) == 2
+    assert metrics["success_after_3"] >= 0.5  # cloning a straight-line expert on its own task works

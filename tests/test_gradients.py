@@ -1,0 +1,103 @@
+"""Which loss reaches which parameters (REFERENCE.md section 1; paper Figure 8)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch as th
+from point_tasks import tiny_peril
+
+from sb3_peril import PERIL
+
+
+@pytest.fixture(scope="module")
+def model() -> PERIL:
+    model = tiny_peril(variant="peril_a", gradient_steps=0, pretraining_steps=0)
+    model.learn()
+    return model
+
+
+def grads_of(model: PERIL, loss: th.Tensor) -> dict[str, bool]:
+    """Whether ``loss`` gives a non-zero gradient to each module of the policy."""
+    modules = {
+        "actor": model.actor,
+        "critic": model.critic,
+        "critic_target": model.critic_target,
+        "encoder": model.policy.encoder,
+        "belief": model.policy.belief,
+    }
+    for module in modules.values():
+        module.zero_grad(set_to_none=True)
+    loss.backward()
+    return {
+        name: any(p.grad is not None and bool(p.grad.abs().sum() > 0) for p in module.parameters())
+        for name, module in modules.items()
+    }
+
+
+def losses(model: PERIL) -> dict[str, th.Tensor]:
+    th.manual_seed(0)
+    return model.compute_losses(np.arange(model.meta_batch_size), model.batch_size)
+
+
+def test_critic_loss_reaches_critic_and_encoder_only(model: PERIL) -> None:
+    reached = grads_of(model, losses(model)["critic"])
+    assert reached == {"actor": False, "critic": True, "critic_target": False, "encoder": True, "belief": False}
+
+
+def test_actor_loss_does_not_reach_the_encoder(model: PERIL) -> None:
+    reached = grads_of(model, losses(model)["actor"])
+    assert reached["actor"] and not reached["encoder"] and not reached["belief"]
+
+
+def test_bc_loss_reaches_the_actor_only(model: PERIL) -> None:
+    reached = grads_of(model, losses(model)["bc"])
+    assert reached == {"actor": True, "critic": False, "critic_target": False, "encoder": False, "belief": False}
+
+
+def test_aux_loss_never_touches_actor_or_critic(model: PERIL) -> None:
+    reached = grads_of(model, losses(model)["aux"])
+    assert reached == {"actor": False, "critic": False, "critic_target": False, "encoder": True, "belief": True}
+
+
+@pytest.mark.parametrize("name", ["kl", "info"])
+def test_encoder_only_losses(model: PERIL, name: str) -> None:
+    reached = grads_of(model, losses(model)[name])
+    assert reached == {"actor": False, "critic": False, "critic_target": False, "encoder": True, "belief": False}
+
+
+def test_importance_weight_is_truncated(model: PERIL) -> None:
+    weight = losses(model)["importance_weight"]
+    assert not weight.requires_grad and 0.0 < weight.item() <= 1.0
+
+
+def test_one_update_moves_each_optimiser_group(model: PERIL) -> None:
+    before = {
+        name: [p.detach().clone() for p in m.parameters()]
+        for name, m in (
+            ("actor", model.actor),
+            ("critic", model.critic),
+            ("encoder", model.policy.encoder),
+            ("belief", model.policy.belief),
+        )
+    }
+    target_before = [p.detach().clone() for p in model.critic_target.parameters()]
+    model.train(gradient_steps=1, batch_size=model.batch_size)
+    for name, module in (
+        ("actor", model.actor),
+        ("critic", model.critic),
+        ("encoder", model.policy.encoder),
+        ("belief", model.policy.belief),
+    ):
+        changed = any(not th.equal(a, b) for a, b in zip(before[name], module.parameters()))
+        assert changed, f"{name} did not change"
+    assert any(not th.equal(a, b) for a, b in zip(target_before, model.critic_target.parameters()))
+    for key in (
+        "train/critic_loss",
+        "train/actor_loss",
+        "train/bc_loss",
+        "train/kl_loss",
+        "train/info_loss",
+        "train/aux_loss",
+    ):
+        assert key in model.logger.name_to_value
