@@ -93,9 +93,7 @@ def adapt(
         demos.check(policy.obs_dim, policy.action_dim, name="demos")
     demo_rows = th.zeros((0, policy.transition_dim), device=policy.device)
     if demos is not None and model.use_demo_context:
-        trajectories = [(o, policy.scale_action(a), r, o2) for o, a, r, o2 in demos.trajectories()]
-        packed = np.concatenate([np.concatenate([o, a, r[:, None], o2], axis=1) for o, a, r, o2 in trajectories])
-        demo_rows = policy.as_context(packed, name="demos")
+        demo_rows = policy.as_context(demos, name="demos")
     explore_rows = demo_rows[:0]
     generator = th.Generator(device=policy.device)
     if seed is not None:

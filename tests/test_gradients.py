@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch as th
-from point_tasks import tiny_peril
+from point_tasks import single_thread, tiny_peril  # noqa: F401  (autouse fixture)
 
 from sb3_peril import PERIL
 
@@ -101,3 +101,12 @@ def test_one_update_moves_each_optimiser_group(model: PERIL) -> None:
         "train/aux_loss",
     ):
         assert key in model.logger.name_to_value
+
+
+def test_fast_collection_log_prob_matches_sb3(model: PERIL) -> None:
+    rows = th.randn(64, model.policy.obs_dim + model.latent_dim)
+    th.manual_seed(1)
+    actions, log_prob = model._fast_action_log_prob(rows)
+    mean, log_std, _ = model.actor.get_action_dist_params(rows)
+    reference = model._bc_log_prob(mean, log_std, actions)
+    assert th.allclose(log_prob, reference, atol=1e-3, rtol=1e-4)

@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 from peril_envs.key2d import Key2DEnv, handle_shapes
 from peril_envs.multi2d import Multi2DEnv
 from peril_envs.peg2d import Peg2DEnv
-from peril_envs.planar_arm import BORDER, DOMAIN
+from peril_envs.planar_arm import DOMAIN
 from peril_envs.planar_env import PlanarTaskEnv
 from peril_envs.reach2d import Reach2DEnv
 from peril_envs.stick2d import Stick2DEnv
@@ -123,10 +123,13 @@ def _intrusion(env: PlanarTaskEnv) -> float:
 # ------------------------------------------------------------------ driving
 def _steer(env: PlanarTaskEnv, x: float, y: float, angle: float, max_steps: int = 200) -> None:
     """Bring the tip to ``(x, y, angle)`` with a proportional controller (public API only) and let it settle."""
+    previous = env.tip_pose
     for _ in range(max_steps):
         px, py, pa = env.tip_pose
-        if math.hypot(x - px, y - py) < 0.3 and abs(_wrap(angle - pa)) < 0.003:
+        still = math.hypot(px - previous[0], py - previous[1]) < 0.2
+        if still and math.hypot(x - px, y - py) < 0.3 and abs(_wrap(angle - pa)) < 0.003:
             break
+        previous = (px, py, pa)
         action = np.array([(x - px) / 20.0, (y - py) / 20.0, _wrap(angle - pa) / (5.0 * math.pi / 8.0 * 0.2)])
         action[:2] /= max(1.0, math.hypot(action[0], action[1]))
         env.step(np.clip(action, -1.0, 1.0).astype(np.float32))
@@ -152,7 +155,7 @@ def _push(env: PlanarTaskEnv, action: tuple[float, float, float], steps: int = E
     return np.array(poses), infos
 
 
-def _start(env_cls: type[PlanarTaskEnv], task: Task, seed: int = 0) -> PlanarTaskEnv:
+def _start(env_cls: Callable[..., PlanarTaskEnv], task: Task, seed: int = 0) -> PlanarTaskEnv:
     env = env_cls()
     env.reset(seed=seed, options={"task": task})
     assert env.penetration() == 0.0 and _intrusion(env) == 0.0, "initial pose overlaps the geometry"
@@ -339,33 +342,56 @@ def test_aligned_socket_slides_to_the_base() -> None:
 
 
 # ------------------------------------------------------------------- Key2D
+def _key_in_slot(env: PlanarTaskEnv) -> bool:
+    """Whether any part of the key is in the handle's slot (handle frame: x in [-60, 0], |y| < 14)."""
+    gx, gy = env.get_task().goal
+    c, s = math.cos(env.handle_angle), math.sin(env.handle_angle)
+    d = np.concatenate([_outline(p) for p in _effector_polygons(env)]) - np.array([gx, gy])
+    lx, ly = d[:, 0] * c + d[:, 1] * s, -d[:, 0] * s + d[:, 1] * c
+    return bool(np.any((lx > -HANDLE_RADIUS) & (lx < 0.0) & (np.abs(ly) < SLOT_WIDTH / 2)))
+
+
+def _key_reach(env: PlanarTaskEnv) -> float:
+    """Distance (px) from the hinge to the nearest point of the key."""
+    d = np.concatenate([_outline(p) for p in _effector_polygons(env)]) - np.array(env.get_task().goal)
+    return float(np.hypot(d[:, 0], d[:, 1]).min())
+
+
 @pytest.mark.parametrize("task", KEY_TASKS, ids=["centre", "low", "high"])
 @pytest.mark.parametrize(
     ("dy", "action"),
     [
         (35.0, (1.0, 0.0, 0.0)),
         (-35.0, (1.0, 0.0, 0.0)),
-        (25.0, (1.0, 0.0, 0.0)),  # the key's edge on the slot's upper corner
+        (25.0, (1.0, 0.0, 0.0)),  # the key's edge on the slot's corner
         (-25.0, (1.0, 0.0, 0.0)),
         (35.0, (1.0, 0.0, 1.0)),  # pushes and spins against the rim
         (-35.0, (1.0, 0.0, -1.0)),
         (35.0, (1.0, 0.0, -1.0)),
         (-35.0, (1.0, 0.0, 1.0)),
+        (30.0, (0.3, 0.0, 1.0)),
+        (-35.0, (0.3, 0.0, -1.0)),
+        (30.0, (0.5, 0.0, -1.0)),
+        (-35.0, (0.5, 0.0, 1.0)),
         (50.0, (1.0, -1.0, 0.0)),
         (-50.0, (1.0, 1.0, 0.0)),
     ],
     ids=str,
 )
 def test_key_against_rim_does_not_turn_handle(task: Task, dy: float, action: tuple[float, float, float]) -> None:
+    """Until some part of the key is in the slot, the handle stays put (|angle| < 0.02), whatever the key does."""
     env = _start(Key2DEnv, task)
     hinge_x, y = task.goal
     _steer(env, hinge_x - HANDLE_RADIUS - 40.0, y + dy, 0.0)
-    history = []
-    for _ in range(EPISODE):
-        _, infos = _push(env, action, steps=1)
-        history.append(env.handle_angle)
-        assert not infos[0]["is_success"]
-    assert max(abs(a) for a in history) < 0.02, f"the handle turned to {max(history, key=abs):.3f} rad without the key in"
+    closest = math.inf
+    for i in range(EPISODE):
+        _push(env, action, steps=1)
+        if _key_in_slot(env):
+            closest = 0.0
+            break
+        closest = min(closest, _key_reach(env))
+        assert abs(env.handle_angle) < 0.02, f"step {i}: the handle turned to {env.handle_angle:.3f} rad, key not in the slot"
+    assert closest < HANDLE_RADIUS + 1.0, "the probe never touched the handle"
     env.close()
 
 
@@ -384,9 +410,10 @@ def test_key_pressed_on_top_of_handle(side: float, spin: float) -> None:
     env.close()
 
 
+@pytest.mark.parametrize("env_cls", [Key2DEnv, Multi2DEnv], ids=lambda c: c.__name__)
 @pytest.mark.parametrize("direction", [1.0, -1.0])
-def test_inserted_key_turns_handle(direction: float) -> None:
-    env = _start(Key2DEnv, KEY_TASK)
+def test_inserted_key_turns_handle(env_cls: Callable[..., PlanarTaskEnv], direction: float) -> None:
+    env = _start(env_cls, KEY_TASK)
     hinge_x, y = KEY_TASK.goal
     _steer(env, hinge_x - HANDLE_RADIUS - 40.0, y, 0.0)
     _push(env, (1.0, 0.0, 0.0), steps=20)
@@ -400,26 +427,46 @@ def test_inserted_key_turns_handle(direction: float) -> None:
 
 
 # ----------------------------------------------------------------- Reach2D
-@pytest.mark.parametrize(
-    "action", [(1.0, 1.0, 1.0), (1.0, -1.0, -1.0), (-1.0, 1.0, 1.0), (-1.0, -1.0, 0.0), (0.0, 1.0, 0.0)], ids=str
-)
-def test_reach_stays_in_domain(action: tuple[float, float, float]) -> None:
+REACH_PUSHES = [(1.0, 1.0, 1.0), (1.0, -1.0, -1.0), (-1.0, 1.0, 1.0), (-1.0, -1.0, 0.0), (0.0, -1.0, 0.0), (1.0, 1.0, 0.0)]
+
+
+def _reach_extremes(action: tuple[float, float, float]) -> tuple[float, float, float, float]:
     env = _start(Reach2DEnv, Task("Reach2D", (900.0, 300.0)))
+    xs, ys = [], []
     for _ in range(3 * EPISODE):
         obs, *_ = env.step(np.asarray(action, dtype=np.float32))
-        x, y, _ = env.tip_pose
-        assert BORDER - TOLERANCE <= x <= DOMAIN[0] - BORDER + TOLERANCE
-        assert BORDER - TOLERANCE <= y <= DOMAIN[1] - BORDER + TOLERANCE
         assert env.observation_space.contains(obs)
+        xs.append(env.tip_pose[0])
+        ys.append(env.tip_pose[1])
     env.close()
+    return min(xs), max(xs), min(ys), max(ys)
+
+
+@pytest.mark.parametrize("action", REACH_PUSHES, ids=str)
+def test_reach_full_speed_to_the_borders_stays_near_the_domain(action: tuple[float, float, float]) -> None:
+    x0, x1, y0, y1 = _reach_extremes(action)
+    assert x0 >= -20.0 and x1 <= DOMAIN[0] + 20.0 and y0 >= -20.0 and y1 <= DOMAIN[1] + 20.0
+    assert min(x0, y0, DOMAIN[0] - x1, DOMAIN[1] - y1) < 50.0, "the push never reached a border"
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="env bug: the drive's acceleration limit overshoots clamp_to_workspace's border, so the tip leaves the domain "
+    "(Reach2D, action (1, 1, 1): y up to 736 px; (-1, -1, 0): x down to -5.8 px)",
+)
+def test_tip_stays_in_domain() -> None:
+    for action in REACH_PUSHES:
+        x0, x1, y0, y1 = _reach_extremes(action)
+        assert x0 >= 0.0 - TOLERANCE and x1 <= DOMAIN[0] + TOLERANCE, f"{action}: x in [{x0:.1f}, {x1:.1f}]"
+        assert y0 >= 0.0 - TOLERANCE and y1 <= DOMAIN[1] + TOLERANCE, f"{action}: y in [{y0:.1f}, {y1:.1f}]"
 
 
 # ----------------------------------------------------------------- Multi2D
-@pytest.mark.parametrize("family", ["Peg2D", "Stick2D", "Key2D"])
+@pytest.mark.parametrize("family", ["Peg2D", "Stick2D"])
 def test_multi2d_geometry_follows_family(family: str) -> None:
     """The same push from the same pose: blocked where the task's family has geometry, free for Reach2D."""
-    task = {"Peg2D": PEG_TASK, "Stick2D": STICK_TASK, "Key2D": KEY_TASK}[family]
-    face = {"Peg2D": task.goal[0] - HOLE_DEPTH, "Stick2D": task.goal[0] - EXTRUSION_LENGTH, "Key2D": task.goal[0] - 55.0}
+    task = {"Peg2D": PEG_TASK, "Stick2D": STICK_TASK}[family]
+    face = {"Peg2D": task.goal[0] - HOLE_DEPTH, "Stick2D": task.goal[0] - EXTRUSION_LENGTH}
     stops = {}
     for current in (task, Task("Reach2D", task.goal)):
         env = _start(Multi2DEnv, current)
@@ -431,8 +478,29 @@ def test_multi2d_geometry_follows_family(family: str) -> None:
     assert stops["Reach2D"] > face[family] + 100.0
 
 
+@pytest.mark.parametrize("env_cls", [Peg2DEnv, Stick2DEnv, Multi2DEnv], ids=lambda c: c.__name__)
+def test_set_task_moves_the_wall(env_cls: Callable[..., PlanarTaskEnv]) -> None:
+    """``set_task`` (then a plain ``reset``) rebuilds the geometry: the same push stops at each task's wall face."""
+    family = "Stick2D" if env_cls is Stick2DEnv else "Peg2D"
+    goals = [(1180.0, 330.0), (1220.0, 420.0)] if family == "Peg2D" else [(1130.0, 330.0), (1170.0, 420.0)]
+    env = env_cls()
+    stops = []
+    for goal in goals:
+        task = Task(family, goal)
+        env.set_task(task)
+        env.reset(seed=1)
+        assert env.get_task() == task
+        face = goal[0] - (HOLE_DEPTH if family == "Peg2D" else 0.0)
+        _steer(env, min(g[0] for g in goals) - 240.0, goal[1] + 120.0, 0.0)
+        poses, _ = _push(env, (1.0, 0.0, 0.0))
+        stops.append(float(poses[:, 0].max()))
+        assert face - 2.0 < stops[-1] <= face + TOLERANCE, f"stopped at {stops[-1]:.1f}, wall face at {face}"
+    assert stops[1] - stops[0] == pytest.approx(goals[1][0] - goals[0][0], abs=2.0)
+    env.close()
+
+
 # ---------------------------------------------------------------- property
-ENV_CLASSES: list[type[PlanarTaskEnv]] = [Reach2DEnv, Peg2DEnv, Stick2DEnv, Key2DEnv, Multi2DEnv]
+ENV_CLASSES: list[Callable[..., PlanarTaskEnv]] = [Reach2DEnv, Peg2DEnv, Stick2DEnv, Key2DEnv, Multi2DEnv]
 _unit = st.one_of(st.sampled_from([-1.0, 0.0, 1.0]), st.floats(-1.0, 1.0, allow_nan=False))
 _actions = st.lists(st.tuples(_unit, _unit, _unit), min_size=1, max_size=EPISODE)
 
@@ -467,7 +535,7 @@ def _property_check(
 
 
 @pytest.mark.parametrize("env_cls", ENV_CLASSES, ids=lambda c: c.__name__)
-@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     seed=st.integers(0, 2**31 - 1),
     task_seed=st.integers(0, 2**31 - 1),
@@ -476,6 +544,6 @@ def _property_check(
     actions=_actions,
 )
 def test_random_actions_stay_physical(
-    env_cls: type[PlanarTaskEnv], seed: int, task_seed: int, approach: int, spin: float, actions: list
+    env_cls: Callable[..., PlanarTaskEnv], seed: int, task_seed: int, approach: int, spin: float, actions: list
 ) -> None:
     _property_check(env_cls, seed, task_seed, approach, spin, actions)

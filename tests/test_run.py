@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from point_tasks import ENV_ID, tiny_peril
+from point_tasks import ENV_ID, single_thread, tiny_peril  # noqa: F401  (autouse fixture)
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy

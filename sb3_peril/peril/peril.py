@@ -578,8 +578,8 @@ class PERIL(SAC):
             episode_start_step = [0] * active
             for step in range(horizon):
                 with th.no_grad():
-                    obs_t = self._tensor(np.asarray(obs)[:active])
-                    actions_t, log_prob_t = self.actor.action_log_prob(self.policy.actor_input(obs_t, latents))
+                    obs_t = self._tensor(obs[:active])
+                    actions_t, log_prob_t = self._fast_action_log_prob(self.policy.actor_input(obs_t, latents))
                 buffer_actions = actions_t.cpu().numpy()
                 log_probs = log_prob_t.reshape(-1).cpu().numpy()
                 env_actions = self.policy.unscale_action(buffer_actions)
@@ -639,6 +639,15 @@ class PERIL(SAC):
                     return False
         callback.on_rollout_end()
         return True
+
+    def _fast_action_log_prob(self, actor_input: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """Squashed-Gaussian action and its log-probability, without ``torch.distributions`` overhead (collection)."""
+        mean, log_std, _ = self.actor.get_action_dist_params(actor_input)
+        noise = th.randn_like(mean)
+        actions = th.tanh(mean + log_std.exp() * noise)
+        log_prob = (-0.5 * noise.pow(2) - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
+        log_prob = log_prob - th.log(1 - actions.pow(2) + self._action_dist.epsilon).sum(-1)
+        return actions, log_prob
 
     @staticmethod
     def _new_episode() -> dict[str, list[Any]]:
@@ -741,7 +750,10 @@ class PERIL(SAC):
 
     def _bc_rows(self, context: th.Tensor, demo_mask: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         """``bc_batch_size`` demonstration transitions per task: observations, actions ``[R, n, .]`` and validity."""
-        n_rows = context.shape[1]
+        # demonstration rows come first in the hybrid contexts: sample among those columns only
+        buffers = self.task_buffers
+        assert buffers is not None
+        n_rows = min(min(self.n_demos, buffers.max_demos) * buffers.horizon, context.shape[1])
         idx = th.as_tensor(self._rng.integers(0, n_rows, (context.shape[0], self.bc_batch_size)), device=self.device)
         rows = th.gather(context, 1, idx.unsqueeze(-1).expand(-1, -1, context.shape[-1]))
         valid = th.gather(demo_mask, 1, idx)
@@ -895,7 +907,7 @@ class PERIL(SAC):
             if use_info:
                 od, ad = self.policy.obs_dim, self.policy.action_dim
                 traj_obs = traj.context[..., :od]
-                traj_actions = traj.context[..., od : od + ad].clamp(-BC_ACTION_BOUND, BC_ACTION_BOUND)
+                traj_actions = traj.context[..., od : od + ad]
                 target_rows.append(self.policy.actor_input(traj_obs, traj.latents.unsqueeze(1)).flatten(0, 1))
             t_mean, t_log_std, _ = self.actor.get_action_dist_params(th.cat(target_rows, dim=0))
             next_actions, next_log_prob = self._action_dist.log_prob_from_params(t_mean[:n_rl], t_log_std[:n_rl])

@@ -191,8 +191,11 @@ class PERILPolicy(SACPolicy):
         """
         if context is None:
             return th.zeros((0, self.transition_dim), device=self.device)
-        if hasattr(context, "context") and callable(context.context):
-            context = context.context()
+        if hasattr(context, "trajectories") and callable(context.trajectories):
+            # a Demonstrations: actions into the policy's [-1, 1] scale, as stored in the buffers
+            context = np.concatenate(
+                [np.concatenate([o, self.scale_action(a), r[:, None], o2], axis=1) for o, a, r, o2 in context.trajectories()]
+            )
         tensor = th.as_tensor(np.asarray(context, dtype=np.float32), device=self.device)
         if tensor.dim() != 2 or tensor.shape[1] != self.transition_dim:
             raise ValueError(

@@ -1,0 +1,100 @@
+"""Watch a trained agent with rl-zoo3: ``python -m sb3_peril.enjoy --algo peril --env Peg2D-v0`` (``sb3-peril enjoy``).
+
+Every flag of ``python -m rl_zoo3.enjoy`` works. On top: the project's algorithms are registered, ``--algo``
+defaults to ``peril``, ``--gym-packages peril_envs`` is implied, ``-f`` defaults to ``logs`` (the zoo's default
+``rl-trained-agents`` holds no PERIL agent) and ``--no-render`` is implied (the envs render ``rgb_array`` only:
+use ``record_video`` for pictures).
+
+The zoo's loop calls ``model.predict(obs, state, episode_start)``: PERIL carries its task posterior in ``state``,
+starting from the prior (no demonstrations) and updated online, on tasks the env draws at each reset. For
+meta-test adaptation from demonstrations on the held-out test tasks, use ``--meta-test`` (an sb3-peril flag):
+it loads the same model and prints the K-shot metrics of ``PERIL.evaluate_tasks`` over ``--n-rollouts`` rollouts.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+
+from sb3_peril._argv import ensure_gym_package, has_flag, patched_argv, pop_option, pop_switch
+
+
+def prepare_argv(argv: Sequence[str]) -> list[str]:
+    """The command line handed to ``rl_zoo3.enjoy`` for ``argv``.
+
+    :param argv: the arguments (without the program name).
+    """
+    args = list(argv)
+    if not has_flag(args, "--algo"):
+        args = ["--algo", "peril", *args]
+    if not has_flag(args, "-f", "--folder"):
+        args += ["--folder", "logs"]
+    if "--no-render" not in args:
+        args.append("--no-render")
+    return ensure_gym_package(args)
+
+
+def meta_test(argv: Sequence[str], n_rollouts: int) -> dict[str, float]:
+    """Load the model the zoo's flags in ``argv`` designate and print its meta-test K-shot metrics.
+
+    :param argv: zoo enjoy arguments (``--algo``, ``--env``, ``-f``, ``--exp-id``, ``--load-best``, ...).
+    :param n_rollouts: adaptation rollouts per test task.
+    :return: the scalar metrics.
+    """
+    import argparse
+
+    from huggingface_sb3 import EnvironmentName
+    from rl_zoo3.utils import ALGOS, get_model_path
+
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument("--algo", default="peril")
+    parser.add_argument("--env", type=EnvironmentName, required=True)
+    parser.add_argument("-f", "--folder", default="logs")
+    parser.add_argument("--exp-id", type=int, default=0)
+    parser.add_argument("--load-best", action="store_true")
+    parser.add_argument("--load-checkpoint", type=int)
+    parser.add_argument("--load-last-checkpoint", action="store_true")
+    parser.add_argument("--device", default="auto")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--stochastic", action="store_true")
+    args, _ = parser.parse_known_args(list(argv))
+    _, model_path, _ = get_model_path(
+        args.exp_id, args.folder, args.algo, args.env, args.load_best, args.load_checkpoint, args.load_last_checkpoint
+    )
+    print(f"Loading {model_path}")
+    model = ALGOS[args.algo].load(model_path, device=args.device)
+    if not hasattr(model, "evaluate_tasks"):
+        raise SystemExit(f"--meta-test needs a PERIL model (--algo peril, peril_a, metail or pearl), got --algo {args.algo}")
+    summary = model.evaluate_tasks(n_rollouts=n_rollouts, deterministic=not args.stochastic, seed=args.seed)
+    metrics = {key: float(summary[key]) for key in ("k_min", "k_mean", "k_max", "zero_shot_rate", "success_after_3")}
+    print(f"Meta-test on {summary['n_tasks']} held-out test tasks, {n_rollouts} rollouts each:")
+    for key, value in metrics.items():
+        print(f"  {key}: {value:.3f}")
+    print(f"  success rate per rollout: {[round(v, 3) for v in summary['success_rate_per_rollout']]}")
+    return metrics
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Run rl-zoo3's ``enjoy`` (or ``--meta-test``) with the project's algorithms registered.
+
+    :param argv: the arguments (default ``sys.argv[1:]``).
+    """
+    args = list(sys.argv[1:] if argv is None else argv)
+    run_meta_test = pop_switch(args, "--meta-test")
+    n_rollouts = int(pop_option(args, "--n-rollouts") or 3)
+    args = prepare_argv(args)
+
+    from sb3_peril.zoo import register
+
+    register()
+    if run_meta_test:
+        meta_test(args, n_rollouts)
+        return
+    import rl_zoo3.enjoy as zoo_enjoy
+
+    with patched_argv(["sb3_peril.enjoy", *args]):
+        zoo_enjoy.enjoy()
+
+
+if __name__ == "__main__":
+    main()

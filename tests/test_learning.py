@@ -1,0 +1,45 @@
+"""Learning smoke test: meta-training lifts zero-shot success on held-out tasks well above an untrained model's.
+
+On ``PointTasks-v0`` (a point must reach a hidden goal on a half circle; 20 training and 10 held-out tasks), with
+PERIL-A's preset (PERIL + the auxiliary belief loss): about a minute on one CPU thread.
+"""
+
+from __future__ import annotations
+
+import time
+
+from point_tasks import ENV_ID, point_expert, single_thread  # noqa: F401  (autouse fixture)
+
+from sb3_peril import PERIL
+
+SMOKE_CONFIG = {
+    "n_train_tasks": 20,
+    "n_test_tasks": 10,
+    "expert": point_expert,
+    "n_epochs": 8,
+    "tasks_per_epoch": 8,
+    "meta_batch_size": 8,
+    "steps_prior": 40,
+    "steps_posterior": 40,
+    "initial_steps": 40,
+    "pretraining_steps": 200,
+    "gradient_steps": 100,
+    "batch_size": 64,
+    "seed": 0,
+    "device": "cpu",
+}
+
+
+def test_meta_training_beats_untrained_zero_shot() -> None:
+    model = PERIL(ENV_ID, variant="peril_a", **SMOKE_CONFIG)  # type: ignore[arg-type]
+    before = model.evaluate_tasks(n_rollouts=3)
+    start = time.perf_counter()
+    model.learn()
+    elapsed = time.perf_counter() - start
+    after = model.evaluate_tasks(n_rollouts=3)
+    print(
+        f"\nsmoke: {model.num_timesteps} steps, {elapsed:.0f} s; zero-shot {before['zero_shot_rate']:.2f} -> "
+        f"{after['zero_shot_rate']:.2f}, within 3 rollouts {before['success_after_3']:.2f} -> {after['success_after_3']:.2f}"
+    )
+    assert after["zero_shot_rate"] >= before["zero_shot_rate"] + 0.3
+    assert after["success_after_3"] >= 0.5
