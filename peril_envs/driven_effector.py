@@ -68,7 +68,7 @@ class DrivenEffector:
         self._starts = np.cumsum([0] + [len(outline) for outline in outlines[:-1]])
         #: distance from the tip to the farthest point of the effector
         self.reach = float(np.max(np.linalg.norm(self._vertices, axis=1)))
-        inertia_about_tip = self.body.moment + self.body.mass * self.body.center_of_gravity.get_length_sqrd()
+        inertia_about_tip = self.body.moment + self.body.mass * self.body.center_of_gravity.length_squared
         pivot = pymunk.PivotJoint(self.control, self.body, (0.0, 0.0), (0.0, 0.0))
         pivot.max_bias = 0.0
         pivot.max_force = max_acceleration * self.body.mass

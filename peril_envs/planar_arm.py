@@ -16,37 +16,53 @@ DOMAIN = (1280.0, 720.0)
 BASE = (200.0, 360.0)
 #: lengths of the three links, base to hand
 LINKS = (375.0, 385.0, 275.0)
-#: margin kept between the effector tip and the domain border
-BORDER = 5.0
-#: the wrist (end of the second link) stays within this distance of the base
+#: margin kept between the commanded tip and the domain border; it holds the drive's overshoot when it brakes at a
+#: workspace limit (pixels)
+BORDER = 25.0
+#: the wrist (end of the second link) stays between these distances of the base
 WRIST_REACH = LINKS[0] + LINKS[1] - 2.0
+WRIST_INNER = abs(LINKS[0] - LINKS[1]) + 2.0
+_TOLERANCE = 1e-6
 
 
-def clamp_to_workspace(x: float, y: float, angle: float, tool_length: float) -> tuple[float, float]:
-    """Move a target tip position ``(x, y)`` at orientation ``angle`` to the nearest pose the arm can hold.
-
-    The hand holds the tool at ``tool_length`` behind its tip; the wrist is ``LINKS[2]`` behind the hand. The wrist
-    is kept within :data:`WRIST_REACH` of the base, and the tip inside the domain less :data:`BORDER`.
-
-    :return: the clamped tip position.
-    """
+def _wrist_offset(x: float, y: float, angle: float, tool_length: float) -> tuple[float, float]:
     back = tool_length + LINKS[2]
-    wx = x - back * math.cos(angle) - BASE[0]
-    wy = y - back * math.sin(angle) - BASE[1]
-    dist = math.hypot(wx, wy)
-    if dist > WRIST_REACH:
-        shrink = WRIST_REACH / dist - 1.0
-        x += wx * shrink
-        y += wy * shrink
-    x = min(max(x, BORDER), DOMAIN[0] - BORDER)
-    y = min(max(y, BORDER), DOMAIN[1] - BORDER)
-    return x, y
+    return x - back * math.cos(angle) - BASE[0], y - back * math.sin(angle) - BASE[1]
 
 
 def is_reachable(x: float, y: float, angle: float, tool_length: float) -> bool:
-    """Whether the arm can hold the tool tip at ``(x, y)`` with orientation ``angle``."""
-    cx, cy = clamp_to_workspace(x, y, angle, tool_length)
-    return abs(cx - x) < 1e-9 and abs(cy - y) < 1e-9
+    """Whether the arm can hold the tool tip at ``(x, y)`` with orientation ``angle``, inside the domain less the
+    border."""
+    if not (BORDER - _TOLERANCE <= x <= DOMAIN[0] - BORDER + _TOLERANCE):
+        return False
+    if not (BORDER - _TOLERANCE <= y <= DOMAIN[1] - BORDER + _TOLERANCE):
+        return False
+    return WRIST_INNER - _TOLERANCE <= math.hypot(*_wrist_offset(x, y, angle, tool_length)) <= WRIST_REACH + _TOLERANCE
+
+
+def clamp_to_workspace(x: float, y: float, angle: float, tool_length: float) -> tuple[float, float]:
+    """Move a target tip position ``(x, y)`` at orientation ``angle`` to a nearby pose the arm can hold.
+
+    The hand holds the tool at ``tool_length`` behind its tip and the wrist is ``LINKS[2]`` behind the hand. At a
+    fixed orientation the tips the arm can hold form a ring (wrist between :data:`WRIST_INNER` and
+    :data:`WRIST_REACH` of the base), to be intersected with the domain less :data:`BORDER`; the target is projected
+    on each in turn until it lies in both (a reachable target is returned as it is).
+
+    :return: the clamped tip position.
+    """
+    for _ in range(64):
+        if is_reachable(x, y, angle, tool_length):
+            break
+        wx, wy = _wrist_offset(x, y, angle, tool_length)
+        dist = math.hypot(wx, wy)
+        if dist > WRIST_REACH or dist < WRIST_INNER:
+            if dist < 1e-9:
+                wx, wy, dist = 1.0, 0.0, 1.0
+            shift = min(max(dist, WRIST_INNER), WRIST_REACH) / dist - 1.0
+            x, y = x + wx * shift, y + wy * shift
+        x = min(max(x, BORDER), DOMAIN[0] - BORDER)
+        y = min(max(y, BORDER), DOMAIN[1] - BORDER)
+    return x, y
 
 
 def arm_joints(x: float, y: float, angle: float, tool_length: float) -> np.ndarray:

@@ -46,6 +46,9 @@ def meta_test(argv: Sequence[str], n_rollouts: int) -> dict[str, float]:
     from huggingface_sb3 import EnvironmentName
     from rl_zoo3.utils import ALGOS, get_model_path
 
+    from sb3_peril.zoo import register
+
+    register()
     parser = argparse.ArgumentParser(add_help=False)
     parser.add_argument("--algo", default="peril")
     parser.add_argument("--env", type=EnvironmentName, required=True)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import time
 
+import pytest
 from point_tasks import ENV_ID, point_expert, single_thread  # noqa: F401  (autouse fixture)
 
 from sb3_peril import PERIL
@@ -43,3 +44,33 @@ def test_meta_training_beats_untrained_zero_shot() -> None:
     )
     assert after["zero_shot_rate"] >= before["zero_shot_rate"] + 0.3
     assert after["success_after_3"] >= 0.5
+
+
+#: Reach2D on a CPU budget (also ``benchmarks/bench_reach2d.py``): about 15-20 min on 2 cores
+REACH2D_BUDGET = {
+    "n_train_tasks": 40,
+    "n_test_tasks": 10,
+    "n_epochs": 30,
+    "tasks_per_epoch": 16,
+    "meta_batch_size": 16,
+    "steps_prior": 240,
+    "steps_posterior": 120,
+    "initial_steps": 120,
+    "pretraining_steps": 1000,
+    "gradient_steps": 300,
+    "batch_size": 128,
+    "reward_scale": 25.0,
+    "seed": 0,
+    "device": "cpu",
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("variant", ["peril", "peril_a"])
+def test_reach2d_success_within_3_rollouts(variant: str) -> None:
+    model = PERIL("Reach2D-v0", variant=variant, **REACH2D_BUDGET)  # type: ignore[arg-type]
+    start = time.perf_counter()
+    model.learn()
+    metrics = model.evaluate_tasks(n_rollouts=3)
+    print(f"\nReach2D {variant}: {time.perf_counter() - start:.0f} s, within 3 rollouts {metrics['success_after_3']:.2f}")
+    assert metrics["success_after_3"] >= 0.8

@@ -15,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from stable_baselines3.common.vec_env import DummyVecEnv
@@ -682,8 +682,7 @@ def _wrist_distance(x: float, y: float, angle: float, tool: float) -> float:
     tool=st.sampled_from(TOOLS),
 )
 def test_arm_links_keep_their_lengths(x: float, y: float, angle: float, tool: float) -> None:
-    if not is_reachable(x, y, angle, tool) or _wrist_distance(x, y, angle, tool) < abs(LINKS[0] - LINKS[1]) + 1e-3:
-        return
+    assume(is_reachable(x, y, angle, tool) and _wrist_distance(x, y, angle, tool) > abs(LINKS[0] - LINKS[1]) + 1e-3)
     joints = arm_joints(x, y, angle, tool)
     assert joints.shape == (4, 2)
     np.testing.assert_allclose(joints[0], BASE)
@@ -691,15 +690,13 @@ def test_arm_links_keep_their_lengths(x: float, y: float, angle: float, tool: fl
     np.testing.assert_allclose(joints[3] + tool * np.array([math.cos(angle), math.sin(angle)]), (x, y), atol=1e-6)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="env bug: is_reachable ignores the arm's inner limit (wrist closer to the base than |L0 - L1| = 10 px), "
-    "and arm_joints then draws a second link of 375 px instead of 385",
-)
 def test_arm_inner_limit() -> None:
-    x, y, angle, tool = 200.0 + 230.0 + 275.0, 360.0, 0.0, 230.0  # the wrist on the base
-    assert is_reachable(x, y, angle, tool)
-    np.testing.assert_allclose(np.linalg.norm(np.diff(arm_joints(x, y, angle, tool), axis=0), axis=1), LINKS, atol=1e-6)
+    x, y, angle, tool = 200.0 + 230.0 + 275.0, 360.0, 0.0, 230.0  # the wrist on the base: the arm cannot fold so far
+    assert not is_reachable(x, y, angle, tool)
+    cx, cy = clamp_to_workspace(x, y, angle, tool)
+    assert is_reachable(cx, cy, angle, tool)
+    assert math.hypot(cx - x, cy - y) < 20.0  # moved out of the inner limit only
+    np.testing.assert_allclose(np.linalg.norm(np.diff(arm_joints(cx, cy, angle, tool), axis=0), axis=1), LINKS, atol=1e-6)
 
 
 @settings(max_examples=300, deadline=None)
@@ -717,11 +714,6 @@ def test_clamp_keeps_tip_in_domain(x: float, y: float, angle: float, tool: float
     assert _wrist_distance(cx, cy, angle, tool) <= LINKS[0] + LINKS[1] + 10.0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="env bug: clamp_to_workspace clips to the domain after pulling the wrist in, so its result can be out of "
-    "reach again (wrist 761.5 px from the base > WRIST_REACH 758): not idempotent",
-)
 def test_clamp_result_is_reachable() -> None:
     x, y, angle, tool = 2928.848175982096, 140.1225952197583, 4.802206004259867, 180.0
     cx, cy = clamp_to_workspace(x, y, angle, tool)

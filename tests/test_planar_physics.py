@@ -449,11 +449,6 @@ def test_reach_full_speed_to_the_borders_stays_near_the_domain(action: tuple[flo
     assert min(x0, y0, DOMAIN[0] - x1, DOMAIN[1] - y1) < 50.0, "the push never reached a border"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="env bug: the drive's acceleration limit overshoots clamp_to_workspace's border, so the tip leaves the domain "
-    "(Reach2D, action (1, 1, 1): y up to 736 px; (-1, -1, 0): x down to -5.8 px)",
-)
 def test_tip_stays_in_domain() -> None:
     for action in REACH_PUSHES:
         x0, x1, y0, y1 = _reach_extremes(action)
