@@ -68,7 +68,7 @@ class PlanarTaskEnv(TaskEnv):
         super().__init__()
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
-        self.family = family
+        self._default_family = family
         self.families = (family.name,)
         self.render_mode = render_mode
         self.terminate_on_success = bool(terminate_on_success)
@@ -83,12 +83,17 @@ class PlanarTaskEnv(TaskEnv):
         self._goal = (0.0, 0.0)
 
     # ------------------------------------------------------------------ tasks
+    @property
+    def family(self) -> PlanarFamily:
+        """The family of the current episode (Multi2D: of its task)."""
+        return self._active_family
+
     def family_of(self, task: Task) -> PlanarFamily:
         """The family object that runs ``task``."""
-        return self.family
+        return self._default_family
 
     def _draw_task(self, rng: np.random.Generator, index: int | None = None) -> Task:
-        return self.family.sample_task(rng)
+        return self._default_family.sample_task(rng)
 
     def task_descriptor(self, task: Task | None = None) -> np.ndarray:
         goal = (task or self.get_task()).goal
