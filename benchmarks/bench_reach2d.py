@@ -33,7 +33,7 @@ CPU_BUDGET = {
     "pretraining_steps": 1000,
     "gradient_steps": 300,
     "batch_size": 128,
-    "reward_scale": 25.0,
+    "reward_scale": 1.0,
 }
 
 
@@ -43,10 +43,16 @@ def main() -> None:
     parser.add_argument("--variant", default="peril")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--gradient-steps", type=int, default=CPU_BUDGET["gradient_steps"])
+    parser.add_argument("--batch-size", type=int, default=CPU_BUDGET["batch_size"])
+    parser.add_argument("--hidden", type=int, default=256, help="width of the actor/critic/encoder hidden layers")
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
     th.set_num_threads(args.threads)
-    model = PERIL("Reach2D-v0", variant=args.variant, n_epochs=args.epochs, seed=args.seed, **CPU_BUDGET)  # type: ignore[arg-type]
+    config = {**CPU_BUDGET, "gradient_steps": args.gradient_steps, "batch_size": args.batch_size}
+    h = args.hidden
+    config["policy_kwargs"] = {"net_arch": [h, h], "encoder_arch": [h, h], "encoder_feature_dim": min(64, h // 2)}
+    model = PERIL("Reach2D-v0", variant=args.variant, n_epochs=args.epochs, seed=args.seed, **config)  # type: ignore[arg-type]
     untrained = model.evaluate_tasks(n_rollouts=3)
     start = time.perf_counter()
     model.learn()
@@ -56,7 +62,7 @@ def main() -> None:
         f"command: python {' '.join(sys.argv)}",
         f"date: {datetime.datetime.now(datetime.timezone.utc).isoformat(timespec='seconds')}",
         f"machine: {platform.node()}, {os.cpu_count()} cpus, torch {th.__version__} with {th.get_num_threads()} threads",
-        f"config: variant={args.variant} epochs={args.epochs} {CPU_BUDGET}",
+        f"config: variant={args.variant} epochs={args.epochs} {config}",
         f"training: {model.num_timesteps} env steps, {model._n_updates} gradient steps, {wall:.0f} s wall-clock",
         f"untrained: zero-shot {untrained['zero_shot_rate']:.2f}, "
         f"success within 3 rollouts {untrained['success_after_3']:.2f}",

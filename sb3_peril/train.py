@@ -14,6 +14,23 @@ Every flag of ``python -m rl_zoo3.train`` works (``-n``, ``--eval-freq``, ``--ev
 
 Runs go where the zoo puts them: ``logs/<algo>/<env>_<n>/`` with ``<env>.zip``, ``evaluations.npz``,
 ``best_model.zip`` and ``<env>/config.yml``.
+
+Tuning (``-optimize``) samples PERIL's own hyperparameters (:data:`sb3_peril.zoo.SEARCH_SPACE`) and scores each trial
+by :func:`sb3_peril.zoo.meta_test_score` (success after 3 rollouts on the test tasks). Several processes, on one
+machine or many, tune one study through a shared Optuna storage: a journal file (``--storage study.log``, works on
+a shared file system) or a database URL. Tested example (two workers on one machine)::
+
+    sb3-peril train --algo peril --env Reach2D-v0 --budget cpu -optimize --n-trials 10 --n-evaluations 4 \
+        --storage logs/peril_reach2d.log --study-name peril-reach2d --seed 1 &
+    sb3-peril train --algo peril --env Reach2D-v0 --budget cpu -optimize --n-trials 10 --n-evaluations 4 \
+        --storage logs/peril_reach2d.log --study-name peril-reach2d --seed 2 &
+    wait
+
+With SQLite/PostgreSQL (``--storage sqlite:///peril.db``) create the study once before starting several workers at
+the same instant (``optuna create-study --storage sqlite:///peril.db --study-name peril-reach2d --direction
+maximize``): workers creating a fresh database schema together race. Give each worker its own ``--seed`` (the
+samplers are seeded with it). Train with the best trial's values with ``--storage ... --study-name ...
+--trial-id N`` (N > 0: the zoo ignores trial 0).
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Learning smoke test: meta-training lifts zero-shot success on held-out tasks well above an untrained model's.
 
 On ``PointTasks-v0`` (a point must reach a hidden goal on a half circle; 20 training and 10 held-out tasks), with
-PERIL-A's preset (PERIL + the auxiliary belief loss): about a minute on one CPU thread.
+the ``peril`` preset, 64-unit networks and 5000 gradient steps: about 100 s on one CPU thread.
 """
 
 from __future__ import annotations
@@ -17,22 +17,24 @@ SMOKE_CONFIG = {
     "n_train_tasks": 20,
     "n_test_tasks": 10,
     "expert": point_expert,
-    "n_epochs": 8,
+    "n_epochs": 20,
     "tasks_per_epoch": 8,
     "meta_batch_size": 8,
     "steps_prior": 40,
     "steps_posterior": 40,
     "initial_steps": 40,
     "pretraining_steps": 200,
-    "gradient_steps": 100,
+    "gradient_steps": 250,
     "batch_size": 64,
+    "reward_scale": 5.0,
     "seed": 0,
     "device": "cpu",
+    "policy_kwargs": {"net_arch": [64, 64], "encoder_arch": [64, 64], "encoder_feature_dim": 32, "factor_arch": [32]},
 }
 
 
 def test_meta_training_beats_untrained_zero_shot() -> None:
-    model = PERIL(ENV_ID, variant="peril_a", **SMOKE_CONFIG)  # type: ignore[arg-type]
+    model = PERIL(ENV_ID, variant="peril", **SMOKE_CONFIG)  # type: ignore[arg-type]
     before = model.evaluate_tasks(n_rollouts=3)
     start = time.perf_counter()
     model.learn()
@@ -59,7 +61,7 @@ REACH2D_BUDGET = {
     "pretraining_steps": 1000,
     "gradient_steps": 300,
     "batch_size": 128,
-    "reward_scale": 25.0,
+    "reward_scale": 1.0,
     "seed": 0,
     "device": "cpu",
 }

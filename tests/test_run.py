@@ -79,6 +79,13 @@ def test_several_envs_collect_their_own_tasks() -> None:
         np.testing.assert_allclose(buffers.descriptors[i], task.goal, atol=1e-6)
 
 
+def test_env_id_with_several_envs() -> None:
+    model = tiny_peril(n_envs=2)
+    assert model.env is not None and model.env.num_envs == 2
+    model.learn(total_timesteps=60)
+    assert model.num_timesteps == 60
+
+
 def test_ent_coef_auto() -> None:
     model = tiny_peril(ent_coef="auto")
     model.learn(log_interval=10)

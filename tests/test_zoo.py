@@ -214,7 +214,11 @@ def test_optimize_runs_two_trials_in_memory(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_optimize_two_workers_share_a_sqlite_storage(tmp_path: Path) -> None:
-    study = _two_workers(tmp_path, f"sqlite:///{tmp_path / 'peril_study.db'}", "peril-reach2d-sqlite")
+    # two workers creating the SQLite schema at the same instant race (alembic_version UNIQUE constraint): create
+    # the study once first, as the documented recipe says; the journal file storage needs no such step
+    storage = f"sqlite:///{tmp_path / 'peril_study.db'}"
+    optuna.create_study(storage=storage, study_name="peril-reach2d-sqlite", direction="maximize")
+    study = _two_workers(tmp_path, storage, "peril-reach2d-sqlite")
     assert [t.state for t in study.trials] == [optuna.trial.TrialState.COMPLETE] * 2
 
 
