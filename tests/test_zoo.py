@@ -268,11 +268,12 @@ def test_hyperparameter_files_have_valid_entries_for_every_env(algo: str, budget
     entries = yaml.safe_load(path.read_text())
     assert set(entries) == set(peril_envs.ENV_IDS)
     accepted = set(inspect.signature(PERIL.__init__).parameters) | {"n_timesteps", "n_envs"}
-    text = path.read_text()
+    lines = path.read_text().splitlines()
     for env_id, entry in entries.items():
         assert set(entry) <= accepted, (env_id, set(entry) - accepted)
         assert entry["policy"] == "MlpPolicy"
-        assert f"{env_id}:" in text and "budget:" in text.split(f"{env_id}:")[1].split("\n")[1]  # a comment per entry
+        key_line = lines.index(next(line for line in lines if line.startswith(f"{env_id}:")))
+        assert lines[key_line + 1].strip().startswith("# budget:"), env_id  # a budget comment per entry
         if budget == "paper":
             assert entry["n_timesteps"] == _paper_steps(entry)
             assert (entry["latent_dim"], entry["gamma"], entry["meta_batch_size"], entry["tasks_per_epoch"]) == (
