@@ -64,10 +64,8 @@ class DrivenEffector:
             if not isinstance(shape, pymunk.Poly):
                 raise TypeError(f"make_shapes must build pymunk.Poly shapes, got {type(shape).__name__}")
             outlines.append(np.array([tuple(v) for v in shape.get_vertices()], dtype=np.float64))
-        self._vertices = np.concatenate(outlines)
-        self._starts = np.cumsum([0] + [len(outline) for outline in outlines[:-1]])
         #: distance from the tip to the farthest point of the effector
-        self.reach = float(np.max(np.linalg.norm(self._vertices, axis=1)))
+        self.reach = float(np.max(np.linalg.norm(np.concatenate(outlines), axis=1)))
         inertia_about_tip = self.body.moment + self.body.mass * self.body.center_of_gravity.length_squared
         pivot = pymunk.PivotJoint(self.control, self.body, (0.0, 0.0), (0.0, 0.0))
         pivot.max_bias = 0.0
@@ -84,20 +82,3 @@ class DrivenEffector:
         control.angle = self.body.angle
         control.velocity = (vx, vy)
         control.angular_velocity = omega
-
-    def bounds(self) -> np.ndarray:
-        """Bounding boxes ``[left, bottom, right, top]`` of the effector's shapes now, shape ``(n_shapes, 4)``."""
-        body = self.body
-        c, s = np.cos(body.angle), np.sin(body.angle)
-        x, y = body.position
-        vx, vy = self._vertices[:, 0], self._vertices[:, 1]
-        wx, wy = x + c * vx - s * vy, y + s * vx + c * vy
-        return np.stack(
-            [
-                np.minimum.reduceat(wx, self._starts),
-                np.minimum.reduceat(wy, self._starts),
-                np.maximum.reduceat(wx, self._starts),
-                np.maximum.reduceat(wy, self._starts),
-            ],
-            axis=1,
-        )

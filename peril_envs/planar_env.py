@@ -78,7 +78,7 @@ class PlanarTaskEnv(TaskEnv):
         self._space: pymunk.Space | None = None
         self._effector: DrivenEffector | None = None
         self._obstacles = Obstacles()
-        self._obstacle_bounds = np.zeros((0, 4))
+        self._obstacle_boxes: list[tuple[float, ...]] = []
         self._active_family = family
         self._goal = (0.0, 0.0)
 
@@ -118,7 +118,7 @@ class PlanarTaskEnv(TaskEnv):
             family.effector_friction,
         )
         self._space, self._effector, self._obstacles = space, effector, obstacles
-        self._obstacle_bounds = obstacles.bounds()
+        self._obstacle_boxes = [tuple(map(float, row)) for row in obstacles.bounds()]
         self._active_family, self._goal = family, (task.goal[0], task.goal[1])
         obs, _, info = self._observe(task)
         return obs, info
@@ -225,14 +225,13 @@ class PlanarTaskEnv(TaskEnv):
         sweep = (speed + spin * effector.reach) * duration
         if sweep <= CONTACT_STEP:
             return 0.0
-        mine, theirs = effector.bounds()[:, None, :], self._obstacle_bounds[None, :, :]
-        near = (
-            (mine[..., 0] - sweep <= theirs[..., 2])
-            & (mine[..., 2] + sweep >= theirs[..., 0])
-            & (mine[..., 1] - sweep <= theirs[..., 3])
-            & (mine[..., 3] + sweep >= theirs[..., 1])
-        )
-        return sweep if near.any() else 0.0
+        for shape in effector.shapes:
+            bb = shape.bb  # as of the last physics step
+            left, bottom, right, top = bb.left - sweep, bb.bottom - sweep, bb.right + sweep, bb.top + sweep
+            for o_left, o_bottom, o_right, o_top in self._obstacle_boxes:
+                if left <= o_right and right >= o_left and bottom <= o_top and top >= o_bottom:
+                    return sweep
+        return 0.0
 
     # ------------------------------------------------------------------ state
     @property
