@@ -3,7 +3,7 @@
 Reports the zero-shot rate, the success within 3 rollouts (K < 3, the acceptance goal is >= 80%), the K-shot
 statistics and the wall-clock of training, for a configuration sized for 2 CPU cores.
 
-    python benchmarks/bench_reach2d.py [--epochs 30] [--variant peril] [--threads 1]
+    python benchmarks/bench_reach2d.py [--epochs 40] [--variant peril] [--threads 1] [--hidden 128]
 
 The printed report is also written to ``benchmarks/results/bench_reach2d_<variant>.txt``.
 """
@@ -21,7 +21,8 @@ import torch as th
 
 from sb3_peril import PERIL
 
-#: a CPU budget: 40 train tasks, 16 collected per epoch, 240 + 120 steps each, 300 gradient steps per epoch
+#: a CPU budget: 40 train tasks, 16 collected per epoch, 240 + 120 steps each, 300 gradient steps per epoch (R=16 x 64),
+#: 128-unit networks; 40 epochs took 1089 s on 1 thread (zero-shot 0.8, success within 3 rollouts 0.9)
 CPU_BUDGET = {
     "n_train_tasks": 40,
     "n_test_tasks": 10,
@@ -32,20 +33,20 @@ CPU_BUDGET = {
     "initial_steps": 120,
     "pretraining_steps": 1000,
     "gradient_steps": 300,
-    "batch_size": 128,
+    "batch_size": 64,
     "reward_scale": 1.0,
 }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--epochs", type=int, default=30)
+    parser.add_argument("--epochs", type=int, default=40)
     parser.add_argument("--variant", default="peril")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--gradient-steps", type=int, default=CPU_BUDGET["gradient_steps"])
     parser.add_argument("--batch-size", type=int, default=CPU_BUDGET["batch_size"])
-    parser.add_argument("--hidden", type=int, default=256, help="width of the actor/critic/encoder hidden layers")
+    parser.add_argument("--hidden", type=int, default=128, help="width of the actor/critic/encoder hidden layers")
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
     th.set_num_threads(args.threads)

@@ -70,6 +70,7 @@ def main() -> None:
     parser.add_argument("--env", default="Reach2D-v0")
     parser.add_argument("--steps", type=int, default=30, help="gradient steps timed per model")
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--rounds", type=int, default=5, help="interleaved PERIL/SAC timing rounds")
     parser.add_argument("--collect-steps", type=int, default=2400)
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results", "bench_train.txt"))
@@ -92,7 +93,6 @@ def main() -> None:
     from stable_baselines3.common.logger import configure
 
     peril.set_logger(configure(None, []))
-    t_peril = time_steps(lambda n: peril.train(n, 256), args.steps)
 
     sac = SAC("MlpPolicy", env, gamma=0.98, ent_coef=0.1, buffer_size=50_000, device=args.device, seed=0)
     sac.set_logger(configure(None, []))
@@ -104,12 +104,23 @@ def main() -> None:
     buffer.actions[:n] = rng.uniform(-1, 1, buffer.actions[:n].shape)
     buffer.rewards[:n] = rng.normal(size=buffer.rewards[:n].shape)
     buffer.pos = n
-    t_sac = time_steps(lambda k: sac.train(k, 4096), args.steps)
+    # interleaved rounds, so that a change of load on a shared machine hits both models alike
+    rounds = max(args.rounds, 1)
+    per_round = max(args.steps // rounds, 1)
+    peril.train(3, 256)
+    sac.train(3, 4096)
+    peril_times, sac_times = [], []
+    for _ in range(rounds):
+        peril_times.append(time_steps(lambda n: peril.train(n, 256), per_round, warmup=1))
+        sac_times.append(time_steps(lambda k: sac.train(k, 4096), per_round, warmup=1))
+    ratios = [p / q for p, q in zip(peril_times, sac_times)]
+    t_peril, t_sac = float(np.median(peril_times)), float(np.median(sac_times))
     lines += [
         f"PERIL gradient step (R=16 x 256 = 4096 rows, encoder on 16 x {3 * 60 + 64 + 60} context rows, BC 16 x 64): "
-        f"{1000 * t_peril:.1f} ms",
-        f"SB3 SAC gradient step (batch 4096): {1000 * t_sac:.1f} ms",
-        f"ratio PERIL / SAC: {t_peril / t_sac:.2f}x (goal <= 1.6x)",
+        f"{1000 * t_peril:.1f} ms (median)",
+        f"SB3 SAC gradient step (batch 4096): {1000 * t_sac:.1f} ms (median)",
+        f"ratio PERIL / SAC: {float(np.median(ratios)):.2f}x median of {rounds} interleaved rounds "
+        f"(min {min(ratios):.2f}x, max {max(ratios):.2f}x; goal <= 1.6x)",
     ]
 
     # collection: env steps/s of PERIL's meta-training loop without gradient steps, vs the raw env

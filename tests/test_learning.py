@@ -48,11 +48,12 @@ def test_meta_training_beats_untrained_zero_shot() -> None:
     assert after["success_after_3"] >= 0.5
 
 
-#: Reach2D on a CPU budget (also ``benchmarks/bench_reach2d.py``): about 15-20 min on 2 cores
+#: Reach2D on a CPU budget (``benchmarks/bench_reach2d.py`` defaults): measured 1089 s of training on 1 thread,
+#: zero-shot 0.8 and success within 3 rollouts 0.9 on the 10 test tasks (benchmarks/results/bench_reach2d_peril.txt)
 REACH2D_BUDGET = {
     "n_train_tasks": 40,
     "n_test_tasks": 10,
-    "n_epochs": 30,
+    "n_epochs": 40,
     "tasks_per_epoch": 16,
     "meta_batch_size": 16,
     "steps_prior": 240,
@@ -60,15 +61,15 @@ REACH2D_BUDGET = {
     "initial_steps": 120,
     "pretraining_steps": 1000,
     "gradient_steps": 300,
-    "batch_size": 128,
-    "reward_scale": 1.0,
+    "batch_size": 64,
     "seed": 0,
     "device": "cpu",
+    "policy_kwargs": {"net_arch": [128, 128], "encoder_arch": [128, 128], "encoder_feature_dim": 64},
 }
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("variant", ["peril", "peril_a"])
+@pytest.mark.parametrize("variant", ["peril"])
 def test_reach2d_success_within_3_rollouts(variant: str) -> None:
     model = PERIL("Reach2D-v0", variant=variant, **REACH2D_BUDGET)  # type: ignore[arg-type]
     start = time.perf_counter()

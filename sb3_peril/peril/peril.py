@@ -940,8 +940,13 @@ class PERIL(SAC):
         else:
             aux_loss = th.zeros((), device=self.device)
 
-        # L_actor (Eq. 12): z detached
-        q_pi = th.cat(self.critic(self.policy.actor_input(obs, z_rl_bar), actions_pi), dim=1)
+        # L_actor (Eq. 12): z detached; the critic's weights are frozen here (the actor step never updates them,
+        # so their gradients need not be computed)
+        self.critic.requires_grad_(False)
+        try:
+            q_pi = th.cat(self.critic(self.policy.actor_input(obs, z_rl_bar), actions_pi), dim=1)
+        finally:
+            self.critic.requires_grad_(True)
         min_q_pi, _ = th.min(q_pi, dim=1, keepdim=True)
         actor_loss = (ent_coef * log_prob - min_q_pi).mean()
 
@@ -968,7 +973,7 @@ class PERIL(SAC):
             self.ent_coef_optimizer.zero_grad()
             losses["ent_coef_loss"].backward()
             self.ent_coef_optimizer.step()
-        # actor step: L_actor + w_bc L_bc (its backward also fills critic grads, cleared below)
+        # actor step: L_actor + w_bc L_bc
         self.actor.optimizer.zero_grad()
         (losses["actor"] + self.w_bc * losses["bc"]).backward()
         # critic and encoder steps: the critic optimiser holds theta_Q, the encoder optimiser phi and lambda
