@@ -23,6 +23,7 @@ actor does not change during a collection epoch.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import pathlib
 import warnings
@@ -353,6 +354,8 @@ class PERIL(SAC):
             self.env.env_method("set_task", self.train_tasks[0], indices=0)
         except (TypeError, ValueError) as error:
             raise ValueError(f"train_tasks: the env rejects the task {self.train_tasks[0]!r}: {error}") from error
+        with contextlib.suppress(TypeError, ValueError):  # leave the env drawing its own tasks, as it was given
+            self.env.env_method("set_task", None, indices=0)
         if self._env_has(self.env, "task_descriptor"):
             descriptor = np.asarray(self.env.env_method("task_descriptor", self.train_tasks[0], indices=0)[0])
             self.descriptor_dim = max(int(descriptor.size), 1)
