@@ -95,3 +95,13 @@ def patched_argv(argv: Sequence[str]) -> Iterator[None]:
         yield
     finally:
         sys.argv = saved
+
+
+def with_run_defaults(argv: Sequence[str]) -> list[str]:
+    """``argv`` with ``--algo peril`` and ``--folder logs`` added where they are not given (enjoy, record_video)."""
+    args = list(argv)
+    if not has_flag(args, "--algo"):
+        args = ["--algo", "peril", *args]
+    if not has_flag(args, "-f", "--folder"):
+        args += ["--folder", "logs"]
+    return args

@@ -16,7 +16,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
-from sb3_peril._argv import ensure_gym_package, has_flag, patched_argv, pop_option, pop_switch
+from sb3_peril._argv import ensure_gym_package, patched_argv, pop_option, pop_switch, with_run_defaults
 
 
 def prepare_argv(argv: Sequence[str]) -> list[str]:
@@ -24,11 +24,7 @@ def prepare_argv(argv: Sequence[str]) -> list[str]:
 
     :param argv: the arguments (without the program name).
     """
-    args = list(argv)
-    if not has_flag(args, "--algo"):
-        args = ["--algo", "peril", *args]
-    if not has_flag(args, "-f", "--folder"):
-        args += ["--folder", "logs"]
+    args = with_run_defaults(argv)
     if "--no-render" not in args:
         args.append("--no-render")
     return ensure_gym_package(args)

@@ -12,7 +12,7 @@ import runpy
 import sys
 from collections.abc import Sequence
 
-from sb3_peril._argv import has_flag, patched_argv
+from sb3_peril._argv import patched_argv, with_run_defaults
 
 
 def prepare_argv(argv: Sequence[str]) -> list[str]:
@@ -20,12 +20,7 @@ def prepare_argv(argv: Sequence[str]) -> list[str]:
 
     :param argv: the arguments (without the program name).
     """
-    args = list(argv)
-    if not has_flag(args, "--algo"):
-        args = ["--algo", "peril", *args]
-    if not has_flag(args, "-f", "--folder"):
-        args += ["--folder", "logs"]
-    return args
+    return with_run_defaults(argv)
 
 
 def main(argv: Sequence[str] | None = None) -> None:
