@@ -10,10 +10,10 @@
 
 Reach2D-v0: &cpu
   # budget: 100,000 env steps (2,400 initial + 50 epochs x 8 tasks x 240), about 10,000 updates of 8 x 128.
-  # Measured (PERIL, `--budget cpu --num-threads 1 --seed 0`, nice 19 on a 2-core machine shared at load average
-  # 3.7-4.6): 36 min wall-clock, epochs 28-55 s (28 s once the machine was less busy, i.e. about 25 min in all);
-  # meta-test success after 3 rollouts on the 10 test tasks 20% / 30% / 80% / 80% at 25k / 50k / 75k / 100k
-  # steps, zero-shot 50% at the end.
+  # Measured as a new user would (fresh clone and venv, README's first command
+  # `sb3-peril train --algo peril --env Reach2D-v0 --budget cpu`, 2 quiet CPU cores, 2026-12-13): 1211 s (20 min)
+  # wall-clock, evaluations included; meta-test on the 10 test tasks, success after 3 rollouts 0% / 30% / 40% / 70%
+  # and zero-shot 0% / 10% / 20% / 50% at 25k / 50k / 75k / 100k steps (K-mean 1.2 at the end).
   n_timesteps: 100000
   policy: MlpPolicy
   n_epochs: 50
