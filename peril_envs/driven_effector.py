@@ -13,9 +13,6 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import pymunk
 
-#: the collision category of effector shapes, so that the effector is told apart in contact queries
-EFFECTOR_CATEGORY = 0b10
-
 
 class DrivenEffector:
     """A dynamic effector whose origin (the tip ``P``) is driven at commanded linear and angular velocities.
@@ -57,7 +54,6 @@ class DrivenEffector:
         for shape in self.shapes:
             shape.mass = mass * shape.area / total_area
             shape.friction = friction
-            shape.filter = pymunk.ShapeFilter(categories=EFFECTOR_CATEGORY)
         space.add(self.control, self.body, *self.shapes)
         outlines = []
         for shape in self.shapes:

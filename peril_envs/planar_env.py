@@ -107,7 +107,7 @@ class PlanarTaskEnv(TaskEnv):
         space.iterations = SOLVER_ITERATIONS
         space.collision_bias = COLLISION_BIAS
         obstacles = family.build_obstacles(space, task)
-        position, angle = self._sample_start(family, task, space, obstacles)
+        position, angle = self._sample_start(family, task, space)
         effector = DrivenEffector(
             space,
             position,
@@ -123,9 +123,7 @@ class PlanarTaskEnv(TaskEnv):
         obs, _, info = self._observe(task)
         return obs, info
 
-    def _sample_start(
-        self, family: PlanarFamily, task: Task, space: pymunk.Space, obstacles: Obstacles
-    ) -> tuple[tuple[float, float], float]:
+    def _sample_start(self, family: PlanarFamily, task: Task, space: pymunk.Space) -> tuple[tuple[float, float], float]:
         """An initial tip pose from the family's distribution that the arm can hold and that overlaps nothing."""
         rng = self.np_random
         ex, ey = family.entry_point(task)
