@@ -25,7 +25,6 @@ Reach2D-v0: &paper
   tasks_per_epoch: 32
   steps_prior: 240
   steps_posterior: 240
-  pretraining_steps: 0      # no demonstration pre-training in this baseline
   gradient_steps: 1000
   meta_batch_size: 16
   batch_size: 256
@@ -36,7 +35,6 @@ Reach2D-v0: &paper
   gamma: 0.98
   tau: 0.005
   ent_coef: 0.1
-  w_kl: 0.1
 
 Peg2D-v0:
   # budget: as Reach2D-v0 (1,540,800 env steps, 100,000 updates of 16 x 256); about 4-7 h on 2 CPU cores

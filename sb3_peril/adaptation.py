@@ -18,6 +18,7 @@ import numpy as np
 import torch as th
 
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
+from sb3_peril.presets import LATENT_SCHEDULES, check_choice
 
 if TYPE_CHECKING:
     from sb3_peril.peril.peril import PERIL
@@ -58,30 +59,49 @@ def _demos_for(model: PERIL, env: gym.Env, tasks: Sequence[Any], seed: int) -> l
     )
 
 
+def _episode_latent(policy: Any, context: th.Tensor, schedule: str, exploring: bool, generator: th.Generator) -> th.Tensor:
+    """``z`` for one rollout: the posterior mean, or a draw from the posterior (``"sample"``, or ``"explore"``
+    while ``exploring``)."""
+    mu, var = policy.posterior(context)
+    if schedule == "sample" or (schedule == "explore" and exploring):
+        return mu + var.sqrt() * th.randn(mu.shape, generator=generator, device=policy.device)
+    return mu
+
+
 def adapt(
     model: PERIL,
     task: Any,
     demos: Demonstrations | None = None,
     n_rollouts: int = 3,
-    deterministic: bool = True,
-    sample_latent: bool = True,
+    deterministic: bool = False,
+    latent_schedule: str | None = None,
     env: gym.Env | None = None,
     seed: int | None = 0,
+    frozen: bool = False,
 ) -> AdaptationResult:
-    """Adapt ``model`` to ``task`` (Algorithm 3).
+    """Adapt ``model`` to ``task`` (Algorithm 3): one trial of ``n_rollouts`` rollouts, all from the same start.
 
     :param model: a (trained) PERIL model.
     :param task: the task.
     :param demos: its demonstrations (``None``: generated with the model's expert unless the model uses no
         demonstration context, e.g. PEARL).
     :param n_rollouts: number ``R`` of rollouts.
-    :param deterministic: deterministic actions.
-    :param sample_latent: draw ``z`` from the posterior (Algorithm 3); ``False`` uses its mean.
+    :param deterministic: deterministic actions (the mean of the squashed Gaussian). The default acts as the
+        policy was trained and collected, stochastically: in the contact families a deterministic policy jams where
+        the stochastic one slides in.
+    :param latent_schedule: ``"sample"`` (a fresh ``z ~ q(z|c)`` each rollout, Algorithm 3), ``"mean"`` (the posterior
+        mean), or ``"explore"`` (the mean at the first rollout and once a rollout of this trial succeeded, a sampled
+        ``z`` otherwise); ``None``: the model's ``latent_schedule``.
     :param env: a single env (default: a copy of the model's env).
-    :param seed: seeds the rollouts' resets (``seed + r``) and the latent draws; ``None`` for unseeded.
+    :param seed: seeds the start pose (every rollout of the trial resets with it) and the latent draws; ``None`` for
+        unseeded.
+    :param frozen: keep the context at the demonstrations (the ablation that measures what exploring adds).
     """
     if int(n_rollouts) != n_rollouts or n_rollouts < 1:
         raise ValueError(f"n_rollouts must be a positive integer, got {n_rollouts!r}")
+    schedule = check_choice(
+        "latent_schedule", model.latent_schedule if latent_schedule is None else latent_schedule, LATENT_SCHEDULES
+    )
     env = model.make_single_env() if env is None else env
     policy = model.policy
     policy.set_training_mode(False)
@@ -99,17 +119,16 @@ def adapt(
     if seed is not None:
         generator.manual_seed(int(seed))
     _set_task(env, task)
-    returns, successes, latents, lengths = [], [], [], []
+    returns: list[float] = []
+    successes: list[bool] = []
+    latents: list[np.ndarray] = []
+    lengths: list[int] = []
     max_steps = int(model.max_episode_steps or 60)
     for r in range(int(n_rollouts)):
+        exploring = r > 0 and not any(successes)
         with th.no_grad():
-            mu, var = policy.posterior(policy.cap_context(demo_rows, explore_rows))
-            if sample_latent:
-                noise = th.randn(mu.shape, generator=generator, device=policy.device)
-                z = mu + var.sqrt() * noise
-            else:
-                z = mu
-        obs, _ = env.reset(seed=None if seed is None else int(seed) + r)
+            z = _episode_latent(policy, policy.cap_context(demo_rows, explore_rows), schedule, exploring, generator)
+        obs, _ = env.reset(seed=None if seed is None else int(seed))
         rows, total, success, steps = [], 0.0, False, 0
         for _ in range(max_steps):
             with th.no_grad():
@@ -127,8 +146,8 @@ def adapt(
             obs = next_obs
             if terminated or truncated:
                 break
-        # context update c <- c U tau (Algorithm 3, line 5)
-        explore_rows = th.cat([explore_rows, policy.as_context(np.stack(rows))])
+        if not frozen:  # context update c <- c U tau (Algorithm 3, line 5)
+            explore_rows = th.cat([explore_rows, policy.as_context(np.stack(rows))])
         returns.append(total)
         successes.append(success)
         latents.append(z.cpu().numpy())
@@ -144,27 +163,47 @@ def adapt(
 
 
 def summarize(results: Sequence[AdaptationResult]) -> dict[str, Any]:
-    """K-min / K-mean / K-max, zero-shot rate and success within 3 rollouts over adaptation results.
+    """K-shot metrics over adaptation trials (one :class:`AdaptationResult` per trial).
 
-    ``success_after_3`` is the fraction of tasks solved within their first 3 rollouts (``K < 3``);
-    ``success_rate_per_rollout[r]`` the fraction of tasks whose rollout ``r`` succeeded.
+    ``k_mean`` is the mean K-shot, ``inf`` as soon as one trial never succeeds (as the paper's Table 1 counts it);
+    ``k_mean_capped`` counts a trial that never succeeds as ``R`` (the number of rollouts), and ``unsolved_rate`` is
+    the fraction of such trials. ``success_after_3`` is the fraction of trials solved within their first 3 rollouts
+    (``K < 3``); ``success_rate_per_rollout[r]`` the fraction of trials whose rollout ``r`` succeeded.
     """
     if not results:
         raise ValueError("summarize needs at least one adaptation result")
     k = np.array([r.k_shot for r in results], dtype=np.float64)
     successes = np.stack([r.successes for r in results])
+    n_rollouts = successes.shape[1]
     return {
         "k_shots": k.tolist(),
         "k_min": float(k.min()),
         "k_mean": float(k.mean()),
         "k_max": float(k.max()),
+        "k_mean_capped": float(np.minimum(k, n_rollouts).mean()),
+        "unsolved_rate": float(np.mean(np.isinf(k))),
         "zero_shot_rate": float(np.mean(k == 0)),
         "success_after_3": float(np.mean(k < 3)),
         "success_rate_per_rollout": successes.mean(axis=0).tolist(),
         "mean_return_per_rollout": np.stack([r.returns for r in results]).mean(axis=0).tolist(),
-        "n_tasks": len(results),
+        "n_tasks": len({id(r.task) for r in results}) if results else 0,
+        "n_trials": len(results),
         "results": list(results),
     }
+
+
+def _demo_list(
+    model: Any, env: gym.Env, tasks: list[Any], demos: Sequence[Demonstrations] | dict[Any, Demonstrations] | None, seed: int
+) -> list[Demonstrations | None]:
+    if isinstance(demos, dict):
+        return [demos[t] for t in tasks]
+    if demos is not None:
+        if len(demos) != len(tasks):
+            raise ValueError(f"demos: expected one Demonstrations per task ({len(tasks)}), got {len(demos)}")
+        return list(demos)
+    if model.use_demo_context:
+        return list(_demos_for(model, env, tasks, seed))
+    return [None] * len(tasks)
 
 
 def evaluate_tasks(
@@ -172,32 +211,34 @@ def evaluate_tasks(
     tasks: Sequence[Any] | None = None,
     demos: Sequence[Demonstrations] | dict[Any, Demonstrations] | None = None,
     n_rollouts: int = 10,
-    deterministic: bool = True,
-    sample_latent: bool = True,
+    deterministic: bool = False,
+    latent_schedule: str | None = None,
     env: gym.Env | None = None,
     seed: int = 0,
+    n_trials: int = 1,
+    frozen: bool = False,
 ) -> dict[str, Any]:
-    """Adapt to each task and aggregate (see :func:`summarize`).
+    """``n_trials`` independent adaptation trials per task, aggregated (see :func:`summarize`).
+
+    Every rollout of a trial starts from the same pose; each trial has its own (seed ``seed + 100 * task + trial``).
 
     :param tasks: the tasks (default: the model's test tasks).
     :param demos: one ``Demonstrations`` per task (list in order, or dict by task); ``None`` generates them.
+    :param n_trials: trials per task.
+    :param frozen: keep every trial's context at the demonstrations (see :func:`adapt`).
     """
     tasks = list(model.test_tasks if tasks is None else tasks)
     if not tasks:
         raise ValueError("tasks: no tasks to evaluate (the model has no test tasks)")
+    if int(n_trials) != n_trials or n_trials < 1:
+        raise ValueError(f"n_trials must be a positive integer, got {n_trials!r}")
     env = model.make_single_env() if env is None else env
-    if isinstance(demos, dict):
-        demo_list: list[Demonstrations | None] = [demos[t] for t in tasks]
-    elif demos is not None:
-        if len(demos) != len(tasks):
-            raise ValueError(f"demos: expected one Demonstrations per task ({len(tasks)}), got {len(demos)}")
-        demo_list = list(demos)
-    elif model.use_demo_context:
-        demo_list = list(_demos_for(model, env, tasks, seed))
-    else:
-        demo_list = [None] * len(tasks)
+    demo_list = _demo_list(model, env, tasks, demos, seed)
     results = [
-        adapt(model, task, d, n_rollouts, deterministic, sample_latent, env, seed + 100 * i)
+        adapt(model, task, d, n_rollouts, deterministic, latent_schedule, env, seed + 100 * i + trial, frozen)
         for i, (task, d) in enumerate(zip(tasks, demo_list))
+        for trial in range(int(n_trials))
     ]
-    return summarize(results)
+    summary = summarize(results)
+    summary["n_tasks"] = len(tasks)
+    return summary

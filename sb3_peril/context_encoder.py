@@ -13,6 +13,7 @@ mask ``[tasks, n]`` so that many tasks are encoded in one forward pass.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import torch as th
 from stable_baselines3.common.torch_layers import create_mlp
@@ -63,6 +64,30 @@ class ContextEncoder(nn.Module):
         )
         # [d, 64, 64, 2|z|]: mean and (pre-softplus) variance of one Gaussian factor
         self.factor_net = nn.Sequential(*create_mlp(self.feature_dim, 2 * self.latent_dim, self.factor_arch, activation_fn))
+        # per-feature standardisation of the transitions, fitted once on data (see fit_normalization)
+        self.input_shift: th.Tensor
+        self.input_scale: th.Tensor
+        self.register_buffer("input_shift", th.zeros(self.transition_dim))
+        self.register_buffer("input_scale", th.ones(self.transition_dim))
+
+    def _load_from_state_dict(self, state_dict: dict, prefix: str, *args: Any, **kwargs: Any) -> None:  # type: ignore[override]
+        # models saved before the standardisation existed load with the identity (shift 0, scale 1)
+        for name in ("input_shift", "input_scale"):
+            state_dict.setdefault(prefix + name, getattr(self, name).detach().clone())
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
+
+    def fit_normalization(self, rows: th.Tensor, min_scale: float = 1e-2) -> None:
+        """Standardise each transition feature by the mean and std of ``rows`` (``[n, transition_dim]``).
+
+        The task's goal moves the transitions by little in raw units (in the 2D families a goal spreads over a
+        few percent of the normalised observation range), which a ReLU network resolves poorly; standardised inputs
+        let the encoder tell tasks apart to the precision an insertion needs. ``min_scale`` keeps constant features
+        finite.
+        """
+        self.check_context(rows, "rows")
+        rows = rows.reshape(-1, self.transition_dim).to(self.input_shift)
+        self.input_shift.copy_(rows.mean(0))
+        self.input_scale.copy_(rows.std(0).clamp_min(min_scale))
 
     # ------------------------------------------------------------------ factors
     def check_context(self, context: th.Tensor, name: str = "context") -> None:
@@ -76,7 +101,7 @@ class ContextEncoder(nn.Module):
     def factors(self, context: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """Mean and variance of the Gaussian factor of every transition of ``context`` (``[..., transition_dim]``)."""
         self.check_context(context)
-        params = self.factor_net(self.transition_net(context))
+        params = self.factor_net(self.transition_net((context - self.input_shift) / self.input_scale))
         mu, var_raw = params.split(self.latent_dim, dim=-1)
         return mu, F.softplus(var_raw).clamp_min(MIN_VARIANCE)
 

@@ -6,9 +6,12 @@ defaults to ``peril``, ``--gym-packages peril_envs`` is implied, ``-f`` defaults
 use ``record_video`` for pictures).
 
 The zoo's loop calls ``model.predict(obs, state, episode_start)``: PERIL carries its task posterior in ``state``,
-starting from the prior (no demonstrations) and updated online, on tasks the env draws at each reset. For
-meta-test adaptation from demonstrations on the held-out test tasks, use ``--meta-test`` (an sb3-peril flag):
-it loads the same model and prints the K-shot metrics of ``PERIL.evaluate_tasks`` over ``--n-rollouts`` rollouts.
+starting from the prior (no demonstrations); the loop never sees the sparse reward, so the posterior stays the prior
+(``predict`` never invents a reward) and the agent acts task-agnostically on tasks the env draws at each reset. For
+meta-test adaptation from demonstrations on the held-out test tasks, with the true sparse rewards entering the
+context, use ``--meta-test`` (an sb3-peril flag): it loads the same model and prints the K-shot metrics of
+``PERIL.evaluate_tasks`` over ``--n-rollouts`` rollouts (stochastic actions as in training, ``--deterministic`` for the
+mean action).
 """
 
 from __future__ import annotations
@@ -55,7 +58,7 @@ def meta_test(argv: Sequence[str], n_rollouts: int) -> dict[str, float]:
     parser.add_argument("--load-last-checkpoint", action="store_true")
     parser.add_argument("--device", default="auto")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--stochastic", action="store_true")
+    parser.add_argument("--deterministic", action="store_true")
     args, _ = parser.parse_known_args(list(argv))
     _, model_path, _ = get_model_path(
         args.exp_id, args.folder, args.algo, args.env, args.load_best, args.load_checkpoint, args.load_last_checkpoint
@@ -64,7 +67,7 @@ def meta_test(argv: Sequence[str], n_rollouts: int) -> dict[str, float]:
     model = ALGOS[args.algo].load(model_path, device=args.device)
     if not hasattr(model, "evaluate_tasks"):
         raise SystemExit(f"--meta-test needs a PERIL model (--algo peril, peril_a, metail or pearl), got --algo {args.algo}")
-    summary = model.evaluate_tasks(n_rollouts=n_rollouts, deterministic=not args.stochastic, seed=args.seed)
+    summary = model.evaluate_tasks(n_rollouts=n_rollouts, deterministic=args.deterministic, seed=args.seed)
     metrics = {key: float(summary[key]) for key in ("k_min", "k_mean", "k_max", "zero_shot_rate", "success_after_3")}
     print(f"Meta-test on {summary['n_tasks']} held-out test tasks, {n_rollouts} rollouts each:")
     for key, value in metrics.items():

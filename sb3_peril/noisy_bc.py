@@ -131,8 +131,8 @@ class NoisyBC:
         low, high = env.action_space.low, env.action_space.high  # type: ignore[attr-defined]
         rng = np.random.default_rng(base)
         returns, successes, lengths = [], [], []
-        for r in range(int(n_rollouts)):
-            obs, _ = env.reset(seed=None if seed is None else base + r)
+        for _r in range(int(n_rollouts)):
+            obs, _ = env.reset(seed=None if seed is None else base)  # every rollout of a trial from the same start
             total, success, steps = 0.0, False, 0
             for _ in range(self.max_episode_steps):
                 with th.no_grad():
@@ -164,13 +164,20 @@ class NoisyBC:
         n_rollouts: int = 10,
         deterministic: bool = False,
         seed: int = 0,
+        n_trials: int = 1,
     ) -> dict[str, Any]:
-        """K-shot metrics over ``tasks`` (see :func:`sb3_peril.adaptation.summarize`)."""
+        """K-shot metrics over ``n_trials`` trials per task, seeded as :func:`sb3_peril.adaptation.evaluate_tasks`
+        (see :func:`sb3_peril.adaptation.summarize`)."""
         tasks = list(tasks)
         if demos is not None and len(demos) != len(tasks):
             raise ValueError(f"demos: expected one Demonstrations per task ({len(tasks)}), got {len(demos)}")
+        if int(n_trials) != n_trials or n_trials < 1:
+            raise ValueError(f"n_trials must be a positive integer, got {n_trials!r}")
         results = [
-            self.adapt(task, None if demos is None else demos[i], n_rollouts, deterministic, seed=seed + 100 * i)
+            self.adapt(task, None if demos is None else demos[i], n_rollouts, deterministic, seed=seed + 100 * i + trial)
             for i, task in enumerate(tasks)
+            for trial in range(int(n_trials))
         ]
-        return summarize(results)
+        summary = summarize(results)
+        summary["n_tasks"] = len(tasks)
+        return summary

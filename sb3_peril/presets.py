@@ -1,42 +1,135 @@
 """The variants of the paper as presets of one algorithm: each is only a set of flags and weights.
 
-============  ===========  =====  =====  =====  ============  ============  ================
-variant       demo context  w_bc   w_mi   w_aux  augmentation  pre-training  paper
-============  ===========  =====  =====  =====  ============  ============  ================
-``peril``     yes           0.5    0.2    0.0    yes           1000          PERIL
-``peril_a``   yes           0.5    0.2    4.0    yes           1000          PERIL-A
-``metail``    yes           0.0    0.0    0.0    no            0             MetaIL
-``pearl``     no            0.0    0.0    0.0    no            0             PEARL (sparse context)
-============  ===========  =====  =====  =====  ============  ============  ================
+============== ============ ===== ===== ===== ============ ============ =========== =========== ======================
+variant        demo context w_kl  w_bc  w_mi  w_aux        augmentation pre-training task inference           paper
+============== ============ ===== ===== ===== ============ ============ =========== =========== ======================
+``peril``      yes          0.001 1.0   0.2   0.0          yes          2000        ours        PERIL, fixed (below)
+``peril_a``    yes          0.001 1.0   0.2   4.0          yes          2000        ours        PERIL-A, fixed
+``peril_paper`` yes         0.1   0.5   0.2   0.0          yes          1000        paper       PERIL as written
+``metail``     yes          0.1   0.0   0.0   0.0          no           0           paper       MetaIL
+``pearl``      no           0.1   0.0   0.0   0.0          no           0           paper       PEARL (sparse context)
+============== ============ ===== ===== ===== ============ ============ =========== =========== ======================
 
-All share ``w_kl = 0.1``. "demo context" means the context starts from the task's demonstrations (at collection,
-in training and at meta-test); without it (PEARL) the prior context is empty and no demonstration is used anywhere.
-Any value given explicitly to :class:`~sb3_peril.PERIL` overrides its preset.
+"demo context" means the context starts from the task's demonstrations (at collection, in training and at meta-test);
+without it (PEARL) the prior context is empty and no demonstration is used anywhere. Any value given explicitly to
+:class:`~sb3_peril.PERIL` overrides its preset.
+
+**Task inference, paper against ours.** The paper's recipe as written (``peril_paper``) does not learn to tell tasks
+apart on our families: its encoder is reached in pre-training by ``L_KL`` alone and collapses to the prior, and the
+critic's gradient is too weak and too noisy to pull it out in a CPU budget (see README, "Learning results"). The
+fixed presets change seven things, each a named option of :class:`~sb3_peril.PERIL`:
+
+- ``bc_to_encoder`` (paper ``False``): ``L_bc`` also trains the encoder, i.e. ``z`` is not detached in Eq. 15.
+  Cloning the task's demonstrated actions is then a supervised signal that forces ``z`` to carry the task.
+- ``bc_loss`` (paper ``"nll"``, the log-likelihood of Eq. 15): ``"mse"`` is the squared error of the squashed actor
+  mean against the demonstrated action. The log-likelihood's gradient is dominated by the log-std of saturated
+  (|a| near 1) expert actions; the squared error is the same maximum-likelihood fit at a fixed std.
+- ``w_kl`` 0.001 (paper 0.1): the KL of a product of ~200 factors to the prior is large against a BC loss of ~0.1;
+  at 0.1 it squeezes the posterior means of all tasks together.
+- ``n_heldout_demos`` (paper 0): ``L_bc`` clones demonstrations of the task that are not in the context ``z`` was
+  inferred from (3 more are generated per training task). Cloning the context's own demonstrations lets ``z``
+  memorise those trajectories instead of the task, and the encoder then fails on new demonstrations.
+- ``normalize_context`` (paper ``False``): the encoder standardises each transition feature by the mean and std of
+  the training demonstrations. A goal moves the raw observations by a few percent of their range (Peg2D's hole
+  needs its height to within 4 px of 720), too fine for an MLP on raw inputs to resolve.
+- ``training_context`` (paper ``"demos"``, every training context holds all ``k`` demonstrations plus rows of
+  ``X_i``): ``"mixed"`` draws each task's context like a meta-test context: demonstrations only, demonstrations plus
+  whole trajectories of the agent's own, or the agent's own only, and posterior-phase trajectories also reach
+  ``X_i``. ``L_bc`` then takes its ``z`` from that same context, so the encoder learns to read the agent's own
+  transitions (a success's sparse reward marks the goal as a demonstration's does).
+- ``latent_schedule`` (paper ``"sample"``, a fresh ``z ~ q(z|c)`` each rollout): ``"explore"`` acts on the
+  posterior mean at the first rollout and once the agent has succeeded in the task, and samples ``z`` while it has
+  not.
+
+At meta-test, actions are stochastic by default (``deterministic=False`` in ``adapt`` / ``evaluate_tasks``), as they
+were in training and collection: in the contact families the mean action jams at the mouth where the stochastic
+policy slides in (measured on Peg2D validation tasks: 70% zero-shot deterministic, 97% stochastic).
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+#: accepted values of the string options
+BC_LOSSES = ("nll", "mse")
+TRAINING_CONTEXTS = ("demos", "mixed")
+LATENT_SCHEDULES = ("sample", "mean", "explore")
+
+_PAPER_INFERENCE: dict[str, Any] = {
+    "bc_to_encoder": False,
+    "bc_loss": "nll",
+    "training_context": "demos",
+    "latent_schedule": "sample",
+    "n_heldout_demos": 0,
+    "normalize_context": False,
+    "pretraining_learning_rate": None,
+    "critic_encoder_weight": 1.0,
+    "actor_q_scale": None,
+}
+_FIXED_INFERENCE: dict[str, Any] = {
+    "bc_to_encoder": True,
+    "bc_loss": "mse",
+    "training_context": "mixed",
+    "latent_schedule": "explore",
+    "n_heldout_demos": 3,
+    "normalize_context": True,
+    "pretraining_learning_rate": 1e-3,
+    "critic_encoder_weight": 0.1,
+    "actor_q_scale": 1.0,
+}
 
 #: the presets, by variant name
-def _preset(**flags: Any) -> dict[str, Any]:
-    return flags
-
-
 PRESETS: dict[str, dict[str, Any]] = {
-    "peril": _preset(
-        use_demo_context=True, w_kl=0.1, w_bc=0.5, w_mi=0.2, w_aux=0.0, demo_augmentation=True, pretraining_steps=1000
-    ),
-    "peril_a": _preset(
-        use_demo_context=True, w_kl=0.1, w_bc=0.5, w_mi=0.2, w_aux=4.0, demo_augmentation=True, pretraining_steps=1000
-    ),
-    "metail": _preset(
-        use_demo_context=True, w_kl=0.1, w_bc=0.0, w_mi=0.0, w_aux=0.0, demo_augmentation=False, pretraining_steps=0
-    ),
-    "pearl": _preset(
-        use_demo_context=False, w_kl=0.1, w_bc=0.0, w_mi=0.0, w_aux=0.0, demo_augmentation=False, pretraining_steps=0
-    ),
+    "peril": {
+        "use_demo_context": True,
+        "w_kl": 1e-4,
+        "w_bc": 1.0,
+        "w_mi": 0.2,
+        "w_aux": 0.0,
+        "demo_augmentation": True,
+        "pretraining_steps": 6000,
+        **_FIXED_INFERENCE,
+    },
+    "peril_a": {
+        "use_demo_context": True,
+        "w_kl": 1e-4,
+        "w_bc": 1.0,
+        "w_mi": 0.2,
+        "w_aux": 4.0,
+        "demo_augmentation": True,
+        "pretraining_steps": 6000,
+        **_FIXED_INFERENCE,
+    },
+    "peril_paper": {
+        "use_demo_context": True,
+        "w_kl": 0.1,
+        "w_bc": 0.5,
+        "w_mi": 0.2,
+        "w_aux": 0.0,
+        "demo_augmentation": True,
+        "pretraining_steps": 1000,
+        **_PAPER_INFERENCE,
+    },
+    "metail": {
+        "use_demo_context": True,
+        "w_kl": 0.1,
+        "w_bc": 0.0,
+        "w_mi": 0.0,
+        "w_aux": 0.0,
+        "demo_augmentation": False,
+        "pretraining_steps": 0,
+        **_PAPER_INFERENCE,
+    },
+    "pearl": {
+        "use_demo_context": False,
+        "w_kl": 0.1,
+        "w_bc": 0.0,
+        "w_mi": 0.0,
+        "w_aux": 0.0,
+        "demo_augmentation": False,
+        "pretraining_steps": 0,
+        **_PAPER_INFERENCE,
+    },
 }
 
 #: variant names
@@ -51,3 +144,10 @@ def get_preset(variant: str) -> dict[str, Any]:
     if not isinstance(variant, str) or variant.lower() not in PRESETS:
         raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {variant!r}")
     return dict(PRESETS[variant.lower()])
+
+
+def check_choice(name: str, value: Any, accepted: tuple[str, ...]) -> str:
+    """``value`` if it is one of ``accepted``, else a ``ValueError`` naming ``name`` and the accepted values."""
+    if not isinstance(value, str) or value not in accepted:
+        raise ValueError(f"{name} must be one of {', '.join(repr(a) for a in accepted)}, got {value!r}")
+    return value

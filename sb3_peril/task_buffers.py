@@ -274,18 +274,43 @@ class TaskBuffers:
         mask = (np.arange(self.horizon)[None, None, :] < lengths[:, :, None]).reshape(len(tasks), -1)
         return context, mask
 
-    def sample_context(self, tasks: np.ndarray, n_demos: int, n_explore: int, rng: np.random.Generator) -> ContextSamples:
+    def split_demo_rows(
+        self, tasks: np.ndarray, n_demos: int, n_heldout: int, rng: np.random.Generator
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``n_demos`` demonstrations for each task's context and up to ``n_heldout`` others of the same task for
+        ``L_bc`` to clone, as padded rows ``[R, (n_demos + n_heldout) * H, width]``.
+
+        :return: the rows, the mask of the context rows and the mask of the rows to clone: the held-out ones, or
+            the context's own where a task has no other demonstration.
+        """
+        tasks = self._check_tasks(tasks)
+        n_demos = min(int(n_demos), self.max_demos)
+        n_all = min(n_demos + max(int(n_heldout), 0), self.max_demos)
+        rows, mask = self.demo_rows(tasks, n_all, rng)
+        split = n_demos * self.horizon
+        in_context = mask.copy()
+        in_context[:, split:] = False
+        heldout = mask.copy()
+        heldout[:, :split] = False
+        no_heldout = ~heldout.any(axis=1)
+        heldout[no_heldout] = in_context[no_heldout]
+        return rows, in_context, heldout
+
+    def sample_context(
+        self, tasks: np.ndarray, n_demos: int, n_explore: int, rng: np.random.Generator, n_heldout: int = 0
+    ) -> ContextSamples:
         """Hybrid contexts ``c_i = {tau_E} U {x_i}``: ``n_demos`` demos of ``D_i`` and ``n_explore`` rows of ``X_i``.
 
-        Rows of an empty ``X_i`` (or missing demos) are masked out.
+        Rows of an empty ``X_i`` (or missing demos) are masked out. ``demo_mask`` marks the demonstration rows
+        ``L_bc`` clones: ``n_heldout`` demonstrations that are not in the context (see :meth:`split_demo_rows`).
         """
         tasks = self._check_tasks(tasks)
         parts, masks, demo_masks = [], [], []
         if n_demos > 0:
-            demo_context, demo_mask = self.demo_rows(tasks, n_demos, rng)
+            demo_context, demo_mask, bc_mask = self.split_demo_rows(tasks, n_demos, n_heldout, rng)
             parts.append(demo_context)
             masks.append(demo_mask)
-            demo_masks.append(demo_mask)
+            demo_masks.append(bc_mask)
         if n_explore > 0:
             sizes = self.enc_size[tasks]
             idx = (rng.random((len(tasks), n_explore)) * np.maximum(sizes, 1)[:, None]).astype(np.int64)
@@ -299,6 +324,47 @@ class TaskBuffers:
             context=self._tensor(np.concatenate(parts, axis=1)),
             mask=self._tensor(np.concatenate(masks, axis=1)),
             demo_mask=self._tensor(np.concatenate(demo_masks, axis=1)),
+        )
+
+    def sample_mixed_context(
+        self, tasks: np.ndarray, n_demos: int, max_own: int, rng: np.random.Generator, n_heldout: int = 0
+    ) -> ContextSamples:
+        """Contexts drawn like meta-test contexts: per task, at random, its ``n_demos`` demonstrations only, the
+        demonstrations plus 1 to ``max_own`` whole trajectories of ``X_i``, or those trajectories only.
+
+        ``mask`` marks the rows in each context; ``demo_mask`` the demonstration rows ``L_bc`` clones, in the context
+        or not (``n_heldout`` held-out ones, see :meth:`split_demo_rows`). A task without trajectories in ``X_i``
+        gets its demonstrations only.
+        """
+        tasks = self._check_tasks(tasks)
+        n, horizon = len(tasks), self.horizon
+        demo_context, demo_exists, bc_mask = self.split_demo_rows(tasks, max(n_demos, 1), n_heldout, rng)
+        if n_demos <= 0:
+            demo_exists = np.zeros_like(demo_exists)
+            bc_mask = np.zeros_like(bc_mask)
+        # 1..max_own distinct whole trajectories of X_i per task
+        max_traj = self.enc_traj_start.shape[1]
+        keys = rng.random((n, max_traj))
+        keys[np.arange(max_traj)[None, :] >= self.enc_traj_count[tasks][:, None]] = np.inf
+        chosen = np.argsort(keys, axis=1)[:, :max_own]
+        exists = np.take_along_axis(keys, chosen, axis=1) < np.inf
+        exists &= np.arange(max_own)[None, :] < rng.integers(1, max_own + 1, size=(n, 1))
+        steps = np.arange(horizon)[None, None, :]
+        start = self.enc_traj_start[tasks[:, None], chosen]
+        length = np.where(exists, self.enc_traj_len[tasks[:, None], chosen], 0)
+        idx = np.minimum(start[:, :, None] + steps, self.encoder_capacity - 1).reshape(n, -1)
+        own_context = self.enc_context[tasks[:, None], idx]
+        own_mask = (steps < length[:, :, None]).reshape(n, -1)
+        # 0: demonstrations only, 1: demonstrations and own, 2: own only
+        mode = rng.integers(0, 3, size=n) if n_demos > 0 else np.full(n, 2)
+        has_own = own_mask.any(axis=1)
+        mode = np.where(has_own, mode, 0)
+        use_demos = (mode < 2)[:, None] & demo_exists
+        use_own = (mode > 0)[:, None] & own_mask
+        return ContextSamples(
+            context=self._tensor(np.concatenate([demo_context, own_context], axis=1)),
+            mask=self._tensor(np.concatenate([use_demos, use_own], axis=1)),
+            demo_mask=self._tensor(np.concatenate([bc_mask, np.zeros_like(own_mask)], axis=1)),
         )
 
     def sample_trajectories(self, tasks: np.ndarray, rng: np.random.Generator) -> TrajectorySamples:

@@ -162,7 +162,7 @@ SEARCH_SPACE: dict[str, str] = {
     "ent_coef": "categorical 0.05, 0.1, 0.2, auto",
     "latent_dim": "categorical 4, 8, 16",
     "reward_scale": "categorical 1, 5, 25",
-    "w_kl": "log-uniform [0.01, 1]",
+    "w_kl": "log-uniform [1e-5, 1]",
     "w_bc": "log-uniform [0.1, 2] (peril, peril_a)",
     "w_mi": "log-uniform [0.05, 1] (peril, peril_a)",
     "w_aux": "log-uniform [1, 8] (peril_a)",
@@ -187,7 +187,7 @@ def sample_peril_params(
     trial.suggest_categorical("ent_coef", ["0.05", "0.1", "0.2", "auto"])
     trial.suggest_categorical("latent_dim", [4, 8, 16])
     trial.suggest_categorical("reward_scale", [1.0, 5.0, 25.0])
-    trial.suggest_float("w_kl", 0.01, 1.0, log=True)
+    trial.suggest_float("w_kl", 1e-5, 1.0, log=True)
     if variant in ("peril", "peril_a"):
         trial.suggest_float("w_bc", 0.1, 2.0, log=True)
         trial.suggest_float("w_mi", 0.05, 1.0, log=True)
@@ -332,7 +332,7 @@ class MetaTestEvalCallback(EvalCallback):
         eval_freq: int = 10000,
         log_path: str | None = None,
         best_model_save_path: str | None = None,
-        deterministic: bool = True,
+        deterministic: bool = False,
         render: bool = False,
         verbose: int = 1,
         warn: bool = True,
@@ -508,7 +508,7 @@ class MetaTestTrialEvalCallback(TrialEvalCallback, MetaTestEvalCallback):
         trial: optuna.Trial,
         n_eval_episodes: int = 5,
         eval_freq: int = 10000,
-        deterministic: bool = True,
+        deterministic: bool = False,
         verbose: int = 0,
         best_model_save_path: str | None = None,
         log_path: str | None = None,
@@ -555,7 +555,7 @@ class PERILExperimentManager(ExperimentManager):
                     n_eval_episodes=self.n_eval_episodes,
                     log_path=self.save_path,
                     eval_freq=self.eval_freq,
-                    deterministic=self.deterministic_eval,
+                    deterministic=False,  # meta-test acts as the policy was trained (see PERIL.evaluate_tasks)
                     verbose=self.verbose,
                 )
             )

@@ -109,3 +109,19 @@ def test_belief_module_nll() -> None:
     expected = -th.distributions.Normal(mean, log_std.exp()).log_prob(b).sum(-1)
     assert th.allclose(belief.nll(z, b), expected, atol=1e-5)
     assert np.isfinite(belief.nll(z, b).detach().numpy()).all()
+
+
+def test_standardisation_is_fitted_and_old_state_dicts_load_as_identity() -> None:
+    encoder = make_encoder()
+    rows = th.randn(50, encoder.transition_dim) * 3.0 + 5.0
+    encoder.fit_normalization(rows)
+    assert th.allclose(encoder.input_shift, rows.mean(0)) and th.allclose(encoder.input_scale, rows.std(0))
+    standardised = make_encoder()
+    standardised.load_state_dict(encoder.state_dict())
+    assert th.allclose(standardised(rows.unsqueeze(0))[0], encoder(rows.unsqueeze(0))[0])
+    # a state dict saved before the standardisation existed: the identity
+    old = {k: v for k, v in make_encoder().state_dict().items() if not k.startswith("input_")}
+    loaded = make_encoder()
+    loaded.load_state_dict(old)
+    assert th.equal(loaded.input_shift, th.zeros(encoder.transition_dim))
+    assert th.equal(loaded.input_scale, th.ones(encoder.transition_dim))

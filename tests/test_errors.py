@@ -37,7 +37,7 @@ def test_unknown_env_id_and_type() -> None:
 
 
 def test_unknown_variant_and_policy() -> None:
-    with pytest.raises(ValueError, match="variant must be one of peril, peril_a, metail, pearl"):
+    with pytest.raises(ValueError, match="variant must be one of peril, peril_a, peril_paper, metail, pearl"):
         tiny_peril(variant="maml")
     with pytest.raises(ValueError, match="policy"):
         tiny_peril(policy="CnnPolicy")

@@ -50,7 +50,18 @@ def test_actor_loss_does_not_reach_the_encoder(model: PERIL) -> None:
     assert reached["actor"] and not reached["encoder"] and not reached["belief"]
 
 
-def test_bc_loss_reaches_the_actor_only(model: PERIL) -> None:
+def test_bc_loss_reaches_actor_and_encoder_with_bc_to_encoder(model: PERIL) -> None:
+    assert model.bc_to_encoder
+    reached = grads_of(model, losses(model)["bc"])
+    assert reached == {"actor": True, "critic": False, "critic_target": False, "encoder": True, "belief": False}
+
+
+@pytest.mark.parametrize("training_context", ["demos", "mixed"])
+def test_bc_loss_reaches_the_actor_only_as_in_the_paper(training_context: str) -> None:
+    # Eq. 15 as written: z detached
+    model = tiny_peril(variant="peril_paper", training_context=training_context, gradient_steps=0, pretraining_steps=0)
+    model.learn()
+    assert not model.bc_to_encoder
     reached = grads_of(model, losses(model)["bc"])
     assert reached == {"actor": True, "critic": False, "critic_target": False, "encoder": False, "belief": False}
 

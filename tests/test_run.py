@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch as th
 from point_tasks import ENV_ID, single_thread, tiny_peril  # noqa: F401  (autouse fixture)
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
@@ -66,6 +67,18 @@ def test_callback_can_stop_training() -> None:
     assert model.num_timesteps == 30
 
 
+def test_no_update_after_a_callback_stops_training() -> None:
+    class StopInFirstEpoch(BaseCallback):
+        def _on_step(self) -> bool:
+            return self.num_timesteps < 6 * 20 + 10  # the initial collection is 6 tasks x 20 steps
+
+    model = tiny_peril()
+    model.learn(callback=StopInFirstEpoch())
+    assert model.num_timesteps == 130 and model._n_updates == 0
+    model.learn(total_timesteps=200)  # while the budget, not a callback, ends the last epoch after its update
+    assert model._n_updates > 0
+
+
 def test_several_envs_collect_their_own_tasks() -> None:
     venv = make_vec_env(ENV_ID, n_envs=2, seed=0)
     model = tiny_peril(venv, tasks_per_epoch=3)  # 3 tasks on 2 envs: one idle sub-env in the second group
@@ -98,9 +111,21 @@ def test_predict_carries_the_context_and_works_with_evaluate_policy() -> None:
     obs = np.zeros((3, 2), dtype=np.float32)
     actions, state = model.predict(obs, deterministic=True)
     assert actions.shape == (3, 2) and state.shape == (3, model.policy.state_dim)
-    _, state2 = model.predict(obs + 0.1, state=state, episode_start=np.zeros(3, dtype=bool), deterministic=True)
     count_col = 3 * model.latent_dim
-    assert (state2[:, count_col] == state[:, count_col] + 1).all()  # one transition joined each context
+    _, state2 = model.predict(obs + 0.1, state=state, episode_start=np.zeros(3, dtype=bool), deterministic=True)
+    # predict never writes a transition (with an invented reward) into the context: only observe does
+    np.testing.assert_array_equal(state2[:, model.latent_dim : count_col + 1], state[:, model.latent_dim : count_col + 1])
+    state3 = model.observe(state2, obs, actions, np.array([0.0, 1.0, 0.0]), obs + 0.1)
+    assert (state3[:, count_col] == state2[:, count_col] + 1).all()  # one transition joined each context
+    rows = np.concatenate([obs, model.policy.scale_action(actions), [[0.0], [1.0], [0.0]], obs + 0.1], axis=1)
+    with th.no_grad():
+        _mu_n, var_n = model.policy.encoder.factors(th.as_tensor(rows, dtype=th.float32))
+    # the posterior moved by exactly the factor of each observed transition, with the reward it was given
+    np.testing.assert_allclose(
+        state3[:, model.latent_dim : 2 * model.latent_dim] - state2[:, model.latent_dim : 2 * model.latent_dim],
+        (1.0 / var_n).numpy(),
+        rtol=1e-4,
+    )
     np.testing.assert_array_equal(state2[:, : model.latent_dim], state[:, : model.latent_dim])  # z fixed within episode
     single, _ = model.predict(obs[0], deterministic=True)
     assert single.shape == (2,)

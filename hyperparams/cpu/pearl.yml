@@ -26,7 +26,6 @@ Reach2D-v0: &cpu
   tasks_per_epoch: 8
   steps_prior: 120
   steps_posterior: 120
-  pretraining_steps: 0      # no demonstration pre-training in this baseline
   gradient_steps: 200
   meta_batch_size: 8
   batch_size: 128
@@ -37,7 +36,6 @@ Reach2D-v0: &cpu
   gamma: 0.98
   tau: 0.005
   ent_coef: 0.1
-  w_kl: 0.1
 
 Peg2D-v0:
   # budget: as Reach2D-v0 (100,000 env steps, about 10,000 updates of 8 x 128); about 25 min on 2 CPU cores

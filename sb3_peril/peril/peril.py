@@ -40,6 +40,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import polyak_update
+from stable_baselines3.common.utils import update_learning_rate as update_learning_rate_of
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from stable_baselines3.sac import SAC
 from torch.nn import functional as F
@@ -48,10 +49,13 @@ import peril_envs  # noqa: F401  (registers the environment ids)
 from sb3_peril.adaptation import AdaptationResult, adapt, evaluate_tasks
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
 from sb3_peril.peril.policies import MlpPolicy, PERILPolicy
-from sb3_peril.presets import get_preset
+from sb3_peril.presets import BC_LOSSES, LATENT_SCHEDULES, TRAINING_CONTEXTS, check_choice, get_preset
 from sb3_peril.task_buffers import TaskBuffers
 
 SelfPERIL = TypeVar("SelfPERIL", bound="PERIL")
+
+#: most of the agent's own trajectories in a "mixed" training context (meta-test contexts hold up to R - 1 of them)
+MIXED_OWN_TRAJECTORIES = 3
 
 #: demonstration actions are clipped to this magnitude for the BC log-likelihood (atanh stays finite)
 BC_ACTION_BOUND = 0.995
@@ -101,6 +105,8 @@ class PERIL(SAC):
     :param steps_posterior: ``K_post``, steps per task per epoch with posterior sampling.
     :param initial_steps: steps per training task of the initial collection.
     :param pretraining_steps: steps of ``L_bc + L_KL (+ L_aux)`` on the demonstrations before RL (default: preset).
+    :param pretraining_learning_rate: learning rate of pre-training (default: preset; ``None`` in it means
+        ``learning_rate``).
     :param context_batch_size: transitions of ``X_i`` in each training context.
     :param bc_batch_size: demonstration transitions per task in ``L_bc``.
     :param max_context_size: most transitions in a context.
@@ -110,6 +116,23 @@ class PERIL(SAC):
     :param w_mi: weight of ``L_info`` (default: preset).
     :param w_aux: weight of ``L_aux`` (default: preset).
     :param demo_augmentation: whether good trajectories join ``D_i`` (default: preset).
+    :param bc_to_encoder: whether ``L_bc`` also trains the encoder (``z`` not detached in Eq. 15; default: preset).
+    :param bc_loss: ``"nll"`` (Eq. 15's log-likelihood) or ``"mse"`` (squared error of the squashed actor mean against
+        the demonstrated action; default: preset).
+    :param training_context: ``"demos"`` (every training context holds the ``k`` demonstrations plus rows of
+        ``X_i``, as the paper) or ``"mixed"`` (demonstrations only, demonstrations plus own trajectories, or own
+        trajectories only, drawn per task; posterior-phase trajectories reach ``X_i`` too; default: preset).
+    :param n_heldout_demos: demonstrations generated per training task beyond the ``k`` of a context; ``L_bc``
+        clones demonstrations that are not in the context it takes ``z`` from, so that ``z`` must carry the task
+        rather than the trajectories it saw (0: it clones the context's own, as the paper; default: preset).
+    :param normalize_context: whether the encoder standardises its input transitions by the mean and std of the
+        training demonstrations (fitted once, before pre-training; default: preset).
+    :param critic_encoder_weight: factor on ``L_critic``'s gradient into the encoder (1 in the paper; default: preset).
+    :param actor_q_scale: if set, ``L_actor`` is divided by the mean ``|Q|`` of the batch and multiplied by this
+        (as TD3+BC), so that ``w_bc L_bc`` keeps its weight against a growing ``Q`` (default: preset).
+    :param latent_schedule: how meta-test adaptation picks ``z`` each rollout: ``"sample"`` (Algorithm 3),
+        ``"mean"``, or ``"explore"`` (the mean at the first rollout and after a success, a sampled ``z`` otherwise;
+        default: preset). See :mod:`sb3_peril.presets`.
     :param latent_dim: ``|z|``.
     :param reward_scale: factor on the dense reward the critic learns from.
     :param max_episode_steps: ``H`` (default: the env's ``max_episode_steps``, else 60).
@@ -158,6 +181,7 @@ class PERIL(SAC):
         steps_posterior: int = 240,
         initial_steps: int = 120,
         pretraining_steps: int | None = None,
+        pretraining_learning_rate: float | None = None,
         context_batch_size: int = 64,
         bc_batch_size: int = 64,
         max_context_size: int = 256,
@@ -167,6 +191,14 @@ class PERIL(SAC):
         w_mi: float | None = None,
         w_aux: float | None = None,
         demo_augmentation: bool | None = None,
+        bc_to_encoder: bool | None = None,
+        bc_loss: str | None = None,
+        training_context: str | None = None,
+        latent_schedule: str | None = None,
+        n_heldout_demos: int | None = None,
+        normalize_context: bool | None = None,
+        critic_encoder_weight: float | None = None,
+        actor_q_scale: float | None = None,
         latent_dim: int = 8,
         reward_scale: float = 1.0,
         max_episode_steps: int | None = None,
@@ -192,6 +224,25 @@ class PERIL(SAC):
         self.w_aux = float(preset["w_aux"] if w_aux is None else w_aux)
         self.demo_augmentation = bool(preset["demo_augmentation"] if demo_augmentation is None else demo_augmentation)
         self.pretraining_steps = int(preset["pretraining_steps"] if pretraining_steps is None else pretraining_steps)
+        self.bc_to_encoder = bool(preset["bc_to_encoder"] if bc_to_encoder is None else bc_to_encoder)
+        self.bc_loss = check_choice("bc_loss", preset["bc_loss"] if bc_loss is None else bc_loss, BC_LOSSES)
+        self.training_context = check_choice(
+            "training_context", preset["training_context"] if training_context is None else training_context, TRAINING_CONTEXTS
+        )
+        self.n_heldout_demos = int(preset["n_heldout_demos"] if n_heldout_demos is None else n_heldout_demos)
+        self.critic_encoder_weight = float(
+            preset["critic_encoder_weight"] if critic_encoder_weight is None else critic_encoder_weight
+        )
+        if not 0.0 <= self.critic_encoder_weight < math.inf:
+            raise ValueError(f"critic_encoder_weight must be a finite number >= 0, got {critic_encoder_weight!r}")
+        scale = preset["actor_q_scale"] if actor_q_scale is None else actor_q_scale
+        if scale is not None and not (isinstance(scale, (int, float)) and 0 < scale < math.inf):
+            raise ValueError(f"actor_q_scale must be a positive number or None, got {actor_q_scale!r}")
+        self.actor_q_scale = None if scale is None or scale == 0 else float(scale)
+        self.normalize_context = bool(preset["normalize_context"] if normalize_context is None else normalize_context)
+        self.latent_schedule = check_choice(
+            "latent_schedule", preset["latent_schedule"] if latent_schedule is None else latent_schedule, LATENT_SCHEDULES
+        )
         if not self.use_demo_context and (self.w_bc > 0 or self.w_mi > 0 or self.demo_augmentation):
             raise ValueError(
                 "use_demo_context=False (no demonstrations) cannot be combined with w_bc, w_mi or demo_augmentation"
@@ -217,19 +268,29 @@ class PERIL(SAC):
             ("context_batch_size", context_batch_size),
             ("bc_batch_size", bc_batch_size),
             ("gradient_steps", gradient_steps),
+            ("n_heldout_demos", self.n_heldout_demos),
         ):
             if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 0:
                 raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
         for name, weight in (("w_kl", self.w_kl), ("w_bc", self.w_bc), ("w_mi", self.w_mi), ("w_aux", self.w_aux)):
             if not math.isfinite(weight) or weight < 0:
                 raise ValueError(f"{name} must be a finite non-negative number, got {weight!r}")
-        if n_demos > max_demos:
-            raise ValueError(f"n_demos ({n_demos}) must not exceed max_demos ({max_demos})")
+        if n_demos + self.n_heldout_demos > max_demos:
+            raise ValueError(
+                f"n_demos + n_heldout_demos ({n_demos} + {self.n_heldout_demos}) must not exceed max_demos ({max_demos})"
+            )
 
         self.env_id: str | None = None
         if env is not None:
             env = self._make_and_check_env(env, n_envs)
 
+        if pretraining_learning_rate is None:
+            pretraining_learning_rate = preset["pretraining_learning_rate"]
+        if pretraining_learning_rate is not None and not (
+            isinstance(pretraining_learning_rate, (int, float)) and 0 < pretraining_learning_rate < math.inf
+        ):
+            raise ValueError(f"pretraining_learning_rate must be a positive number or None, got {pretraining_learning_rate!r}")
+        self.pretraining_learning_rate = None if pretraining_learning_rate is None else float(pretraining_learning_rate)
         self.n_epochs = int(n_epochs)
         self.tasks_per_epoch = int(tasks_per_epoch)
         self.meta_batch_size = int(meta_batch_size)
@@ -485,7 +546,12 @@ class PERIL(SAC):
             return
         env = self.make_single_env()
         self.demonstrations = generate_demonstrations(
-            env, self.train_tasks, self.n_demos, expert=self.expert, seed=self.demo_seed, cache_dir=self.demo_cache_dir
+            env,
+            self.train_tasks,
+            self.n_demos + self.n_heldout_demos,
+            expert=self.expert,
+            seed=self.demo_seed,
+            cache_dir=self.demo_cache_dir,
         )
         self._check_demonstrations(self.demonstrations)
 
@@ -501,7 +567,10 @@ class PERIL(SAC):
             self.action_space.shape[0],
             self.latent_dim,
             replay_capacity=max(self.buffer_size // n_tasks, horizon),
-            encoder_capacity=max(self.steps_prior, self.initial_steps, horizon) + horizon,
+            encoder_capacity=max(
+                self.steps_prior + self.steps_posterior * (self.training_context == "mixed"), self.initial_steps, horizon
+            )
+            + horizon,
             max_episode_steps=max([horizon] + ([d.horizon for d in self.demonstrations] if self.demonstrations else [])),
             max_demos=self.max_demos,
             descriptor_dim=self.descriptor_dim,
@@ -513,6 +582,9 @@ class PERIL(SAC):
                     scaled = self.policy.scale_action(actions)
                     buffers.add_demo(i, buffers.pack(obs, scaled, sparse, next_obs), 0.0)
                 buffers.demo_return[i, : demos.n_demos] = demos.returns
+            if self.normalize_context:
+                demo_rows = buffers.demo_context[buffers.demo_len[:, :, None] > np.arange(buffers.horizon)]
+                self.encoder.fit_normalization(self._tensor(demo_rows))
         self.task_buffers = buffers
         return buffers
 
@@ -556,7 +628,7 @@ class PERIL(SAC):
     ) -> bool:
         """Collect ``steps_prior + steps_posterior`` steps on each task, ``n_envs`` tasks at a time.
 
-        :return: whether training should continue (a callback returned False or the budget was reached).
+        :return: False if a callback asked to stop (as SB3, no update follows then); the budget ends collection early.
         """
         env, buffers = self.env, self.task_buffers
         assert env is not None and buffers is not None
@@ -639,7 +711,7 @@ class PERIL(SAC):
                         if episode[j]["obs"]:
                             self._store_episode(group[j], episode[j], latents[j], episode_start_step[j] < steps_prior)
                     callback.on_rollout_end()
-                    return False
+                    return True  # the budget is reached: learn() ends after this epoch's update
         callback.on_rollout_end()
         return True
 
@@ -673,7 +745,7 @@ class PERIL(SAC):
             np.asarray(ep["dones"], dtype=np.float32),
             latent.cpu().numpy(),
             np.asarray(ep["log_probs"], dtype=np.float32),
-            to_encoder=prior_phase,
+            to_encoder=prior_phase or self.training_context == "mixed",
             prior=prior_phase,
         )
         rows = buffers.pack(obs, actions, sparse, next_obs)
@@ -722,13 +794,15 @@ class PERIL(SAC):
             all_tasks = list(range(len(self.train_tasks)))
             continue_training = self._collect(all_tasks, self.initial_steps, 0, callback, total_timesteps)
             self._initial_collection_done = True
-            if self.pretraining_steps > 0 and self.use_demo_context:
+            if continue_training and self.pretraining_steps > 0 and self.use_demo_context:
                 self.pretrain(self.pretraining_steps)
         while continue_training and self.num_timesteps < total_timesteps:
             tasks = self._rng.choice(len(self.train_tasks), self.tasks_per_epoch, replace=False)
             continue_training = self._collect(
                 tasks.tolist(), self.steps_prior, self.steps_posterior, callback, total_timesteps
             )
+            if not continue_training:
+                break  # a callback returned False: SB3 makes no update after that
             if self.gradient_steps > 0 and np.count_nonzero(buffers.replay_size) >= self.meta_batch_size:
                 self.train(self.gradient_steps, self.batch_size)
             self.n_epochs_done += 1
@@ -752,14 +826,16 @@ class PERIL(SAC):
         return array
 
     def _bc_rows(self, context: th.Tensor, demo_mask: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
-        """``bc_batch_size`` demonstration transitions per task: observations, actions ``[R, n, .]`` and validity."""
-        # demonstration rows come first in the hybrid contexts: sample among those columns only
-        buffers = self.task_buffers
-        assert buffers is not None
-        n_rows = min(min(self.n_demos, buffers.max_demos) * buffers.horizon, context.shape[1])
-        idx = th.as_tensor(self._rng.integers(0, n_rows, (context.shape[0], self.bc_batch_size)), device=self.device)
+        """``bc_batch_size`` demonstration transitions per task (uniform among the rows of ``demo_mask``, with
+        replacement): observations, actions ``[R, n, .]`` and validity (False for a task without any)."""
+        weights = demo_mask.to(th.float32)
+        has_rows = weights.sum(1, keepdim=True) > 0
+        weights = th.where(has_rows, weights, th.ones_like(weights))
+        generator = th.Generator(device=weights.device)
+        generator.manual_seed(int(self._rng.integers(2**62)))
+        idx = th.multinomial(weights, self.bc_batch_size, replacement=True, generator=generator)
         rows = th.gather(context, 1, idx.unsqueeze(-1).expand(-1, -1, context.shape[-1]))
-        valid = th.gather(demo_mask, 1, idx)
+        valid = th.gather(demo_mask, 1, idx) & has_rows
         od, ad = self.policy.obs_dim, self.policy.action_dim
         return rows[..., :od], rows[..., od : od + ad].clamp(-BC_ACTION_BOUND, BC_ACTION_BOUND), valid
 
@@ -771,40 +847,56 @@ class PERIL(SAC):
         return cast(SquashedDiagGaussianDistribution, self.actor.action_dist)
 
     def pretrain(self, steps: int) -> None:
-        """Pre-training on the demonstrations: ``steps`` steps of ``L_bc`` (actor) and ``L_KL (+ L_aux)`` (encoder)."""
+        """Pre-training on the demonstrations: ``steps`` steps of ``L_bc`` (actor, and the encoder with
+        ``bc_to_encoder``) and ``L_KL (+ L_aux)`` (encoder), each context the ``k`` demonstrations of a task."""
         buffers = self.task_buffers
         assert buffers is not None
         self.policy.set_training_mode(True)
-        bc_losses, kl_losses, aux_losses = [], [], []
+        history = []
         n_tasks = len(self.train_tasks)
+        optimizers = [self.actor.optimizer, self.policy.encoder_optimizer]
+        lr = self.lr_schedule(self._current_progress_remaining)
+        for optimizer in optimizers:
+            update_learning_rate_of(
+                optimizer, lr if self.pretraining_learning_rate is None else self.pretraining_learning_rate
+            )
         for _ in range(steps):
             tasks = self._rng.choice(n_tasks, self.meta_batch_size, replace=False)
-            ctx = buffers.sample_context(tasks, self.n_demos, 0, self._rng)
+            ctx = buffers.sample_context(tasks, self.n_demos, 0, self._rng, self.n_heldout_demos)
             mu, var = self.encoder(ctx.context, ctx.mask)
             z = self.encoder.sample(mu, var)
             kl_loss = self.encoder.kl_to_prior(mu, var).mean()  # L_KL
             aux_loss = self.belief.nll(z, buffers.sample_descriptors(tasks)).mean() if self.w_aux > 0 else kl_loss * 0.0
             obs_d, act_d, valid = self._bc_rows(ctx.context, ctx.demo_mask)
+            z_bc = z if self.bc_to_encoder else z.detach()
             mean, log_std, _ = self.actor.get_action_dist_params(
-                self.policy.actor_input(obs_d, z.detach().unsqueeze(1)).flatten(0, 1)
+                self.policy.actor_input(obs_d, z_bc.unsqueeze(1)).flatten(0, 1)
             )
-            log_p = self._bc_log_prob(mean, log_std, act_d.flatten(0, 1)).reshape(valid.shape)
-            bc_loss = -(log_p * valid).sum() / valid.sum().clamp_min(1)  # L_bc, Eq. 15 (z detached)
-            values = self._check_finite(["bc", "kl", "aux"], th.stack([bc_loss, kl_loss, aux_loss]), "pre-training")
+            bc_loss = self._bc_term(mean, log_std, act_d.flatten(0, 1), valid)  # L_bc, Eq. 15
+            history.append(self._check_finite(["bc", "kl", "aux"], th.stack([bc_loss, kl_loss, aux_loss]), "pre-training"))
             self.actor.optimizer.zero_grad()
-            bc_loss.backward()
-            self.actor.optimizer.step()
             self.policy.encoder_optimizer.zero_grad()
-            (self.w_kl * kl_loss + self.w_aux * aux_loss).backward()
+            (bc_loss + self.w_kl * kl_loss + self.w_aux * aux_loss).backward()
+            self.actor.optimizer.step()
             self.policy.encoder_optimizer.step()
-            bc_losses.append(values[0])
-            kl_losses.append(values[1])
-            aux_losses.append(values[2])
+        for optimizer in optimizers:
+            update_learning_rate_of(optimizer, lr)
         if steps > 0:
-            self.logger.record("train/pretrain_bc_loss", float(np.mean(bc_losses)))
-            self.logger.record("train/pretrain_kl_loss", float(np.mean(kl_losses)))
+            bc_mean, kl_mean, aux_mean = np.mean(np.stack(history), axis=0)
+            self.logger.record("train/pretrain_bc_loss", float(bc_mean))
+            self.logger.record("train/pretrain_kl_loss", float(kl_mean))
             if self.w_aux > 0:
-                self.logger.record("train/pretrain_aux_loss", float(np.mean(aux_losses)))
+                self.logger.record("train/pretrain_aux_loss", float(aux_mean))
+
+    def _bc_term(self, mean: th.Tensor, log_std: th.Tensor, actions: th.Tensor, valid: th.Tensor) -> th.Tensor:
+        """``L_bc`` (Eq. 15) over demonstration rows ``[n]`` of the actor's ``(mean, log_std)``: the negative
+        log-likelihood (``bc_loss="nll"``) or the squared error of ``tanh(mean)`` (``"mse"``), averaged over valid rows."""
+        flat_valid = valid.reshape(-1).to(mean.dtype)
+        if self.bc_loss == "mse":
+            per_row = (th.tanh(mean) - actions).pow(2).sum(-1)
+        else:
+            per_row = -self._bc_log_prob(mean, log_std, actions)
+        return (per_row * flat_valid).sum() / flat_valid.sum().clamp_min(1)
 
     def train(self, gradient_steps: int, batch_size: int = 256) -> None:
         """``gradient_steps`` PERIL updates, each over ``meta_batch_size`` tasks x ``batch_size`` transitions."""
@@ -852,7 +944,11 @@ class PERIL(SAC):
             raise ValueError("compute_losses needs collected data: call learn()")
         n_tasks, zd = len(tasks), self.latent_dim
         rb = buffers.sample_replay(tasks, batch_size, self._rng)
-        ctx = buffers.sample_context(tasks, self.n_demos if self.use_demo_context else 0, self.context_batch_size, self._rng)
+        n_demos = self.n_demos if self.use_demo_context else 0
+        if self.training_context == "mixed":
+            ctx = buffers.sample_mixed_context(tasks, n_demos, MIXED_OWN_TRAJECTORIES, self._rng, self.n_heldout_demos)
+        else:
+            ctx = buffers.sample_context(tasks, n_demos, self.context_batch_size, self._rng, self.n_heldout_demos)
         use_info = self.w_mi > 0
         # one encoder pass over the hybrid contexts (and the L_info trajectories)
         if use_info:
@@ -880,18 +976,22 @@ class PERIL(SAC):
         n_rl = obs.shape[0]
         actor_rows = [self.policy.actor_input(obs, z_rl_bar)]
         if bc_on:
-            mu_demo, var_demo = self.encoder.combine(
-                *self.encoder.natural_params(mu_n[:, : ctx.context.shape[1]], var_n[:, : ctx.context.shape[1]], ctx.demo_mask)
-            )
-            z_demo = self.encoder.sample(mu_demo, var_demo).detach()  # z ~ q(z | tau_E), detached (Eq. 15)
+            if self.training_context == "mixed":
+                z_demo = z  # the z of the task's training context, demonstrations or not
+            else:
+                n_ctx = ctx.context.shape[1]
+                mu_demo, var_demo = self.encoder.combine(
+                    *self.encoder.natural_params(mu_n[:, :n_ctx], var_n[:, :n_ctx], ctx.demo_mask)
+                )
+                z_demo = self.encoder.sample(mu_demo, var_demo)  # z ~ q(z | tau_E)
+            z_demo = z_demo if self.bc_to_encoder else z_demo.detach()  # detached in Eq. 15 as written
             obs_d, act_d, valid_d = self._bc_rows(ctx.context, ctx.demo_mask)
             actor_rows.append(self.policy.actor_input(obs_d, z_demo.unsqueeze(1)).flatten(0, 1))
         mean, log_std, _ = self.actor.get_action_dist_params(th.cat(actor_rows, dim=0))
         actions_pi, log_prob = self._action_dist.log_prob_from_params(mean[:n_rl], log_std[:n_rl])
         log_prob = log_prob.reshape(-1, 1)
         if bc_on:
-            log_p_demo = self._bc_log_prob(mean[n_rl:], log_std[n_rl:], act_d.flatten(0, 1)).reshape(valid_d.shape)
-            bc_loss = -(log_p_demo * valid_d).sum() / valid_d.sum().clamp_min(1)  # L_bc (Eq. 15)
+            bc_loss = self._bc_term(mean[n_rl:], log_std[n_rl:], act_d.flatten(0, 1), valid_d)  # L_bc (Eq. 15)
         else:
             bc_loss = th.zeros((), device=self.device)
 
@@ -927,7 +1027,9 @@ class PERIL(SAC):
                 traj_weight = w.sum(1) / traj.mask.sum(1).clamp_min(1)
 
         # L_critic (Eq. 11): z keeps its graph, so the critic loss reaches the encoder
-        current_q = self.critic(self.policy.actor_input(obs, z_rl), actions)
+        # the encoder receives L_critic's gradient scaled by critic_encoder_weight (the critic its full gradient)
+        z_critic = z_rl if self.critic_encoder_weight == 1.0 else z_rl_bar + self.critic_encoder_weight * (z_rl - z_rl_bar)
+        current_q = self.critic(self.policy.actor_input(obs, z_critic), actions)
         critic_loss = 0.5 * sum(F.mse_loss(q, target_q) for q in current_q)
         assert isinstance(critic_loss, th.Tensor)
         kl_loss = self.encoder.kl_to_prior(mu, var).mean()  # L_KL
@@ -952,6 +1054,9 @@ class PERIL(SAC):
             self.critic.requires_grad_(True)
         min_q_pi, _ = th.min(q_pi, dim=1, keepdim=True)
         actor_loss = (ent_coef * log_prob - min_q_pi).mean()
+        if self.actor_q_scale is not None:
+            # L_actor on the scale of Q's mean magnitude (as TD3+BC), so that w_bc L_bc keeps its weight as Q grows
+            actor_loss = actor_loss * (self.actor_q_scale / min_q_pi.abs().mean().detach().clamp_min(1e-6))
 
         return {
             "critic": critic_loss,
@@ -976,14 +1081,15 @@ class PERIL(SAC):
             self.ent_coef_optimizer.zero_grad()
             losses["ent_coef_loss"].backward()
             self.ent_coef_optimizer.step()
-        # actor step: L_actor + w_bc L_bc
+        # actor step: L_actor + w_bc L_bc; critic and encoder steps: L_critic + w_kl L_KL + w_mi L_info + w_aux L_aux
+        # (the critic optimiser holds theta_Q, the encoder optimiser phi and lambda). The terms reach disjoint
+        # parameters, except L_bc, which also reaches the encoder with bc_to_encoder: one backward pass serves all.
         self.actor.optimizer.zero_grad()
-        (losses["actor"] + self.w_bc * losses["bc"]).backward()
-        # critic and encoder steps: the critic optimiser holds theta_Q, the encoder optimiser phi and lambda
         self.critic.optimizer.zero_grad()
         self.policy.encoder_optimizer.zero_grad()
+        actor_loss = losses["actor"] + self.w_bc * losses["bc"]
         encoder_loss = losses["critic"] + self.w_kl * losses["kl"] + self.w_mi * losses["info"] + self.w_aux * losses["aux"]
-        encoder_loss.backward()
+        (actor_loss + encoder_loss).backward()
         self.actor.optimizer.step()
         self.critic.optimizer.step()
         self.policy.encoder_optimizer.step()
@@ -995,26 +1101,29 @@ class PERIL(SAC):
         task: Any,
         demos: Demonstrations | None = None,
         n_rollouts: int = 3,
-        deterministic: bool = True,
-        sample_latent: bool = True,
+        deterministic: bool = False,
+        latent_schedule: str | None = None,
         env: gym.Env | None = None,
         seed: int | None = 0,
+        frozen: bool = False,
     ) -> AdaptationResult:
         """Meta-test adaptation (Algorithm 3) on ``task``; see :func:`sb3_peril.adaptation.adapt`."""
-        return adapt(self, task, demos, n_rollouts, deterministic, sample_latent, env, seed)
+        return adapt(self, task, demos, n_rollouts, deterministic, latent_schedule, env, seed, frozen)
 
     def evaluate_tasks(
         self,
         tasks: Sequence[Any] | None = None,
         demos: Sequence[Demonstrations] | dict[Any, Demonstrations] | None = None,
         n_rollouts: int = 10,
-        deterministic: bool = True,
-        sample_latent: bool = True,
+        deterministic: bool = False,
+        latent_schedule: str | None = None,
         env: gym.Env | None = None,
         seed: int = 0,
+        n_trials: int = 1,
+        frozen: bool = False,
     ) -> dict[str, Any]:
         """K-shot metrics over ``tasks`` (default: the test tasks); see :func:`sb3_peril.adaptation.evaluate_tasks`."""
-        return evaluate_tasks(self, tasks, demos, n_rollouts, deterministic, sample_latent, env, seed)
+        return evaluate_tasks(self, tasks, demos, n_rollouts, deterministic, latent_schedule, env, seed, n_trials, frozen)
 
     def predict(  # type: ignore[override]
         self,
@@ -1025,6 +1134,18 @@ class PERIL(SAC):
     ) -> tuple[np.ndarray, Any]:
         """Action(s) with the task context carried in ``state`` (see :meth:`PERILPolicy.predict`)."""
         return self.policy.predict(observation, state, episode_start, deterministic)
+
+    def observe(
+        self,
+        state: np.ndarray,
+        observation: np.ndarray,
+        action: np.ndarray,
+        sparse_reward: np.ndarray | float,
+        next_observation: np.ndarray,
+    ) -> np.ndarray:
+        """The ``predict`` state with the transitions of one step added to its context, with their true sparse
+        reward (see :meth:`PERILPolicy.observe`)."""
+        return self.policy.observe(state, observation, action, sparse_reward, next_observation)
 
     def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
         env = self._make_and_check_env(env, 1) if isinstance(env, str) else env

@@ -9,9 +9,9 @@
 Networks are built on the augmented observation space ``Box(|o| + |z|)``: callers concatenate ``[obs, z]``.
 
 ``predict(obs, state, episode_start)`` carries the task context in ``state`` (one row per env, see
-:meth:`PERILPolicy.initial_state`): the posterior's natural parameters are updated with each transition, and ``z`` is
-drawn from the posterior at each episode start (Algorithm 3). ``predict`` does not see rewards, so its transitions
-enter the context with a sparse reward of 0; :meth:`PERIL.adapt <sb3_peril.peril.peril.PERIL.adapt>` uses the true ones.
+:meth:`PERILPolicy.initial_state`) and draws ``z`` from its posterior at each episode start (Algorithm 3).
+``predict`` does not see rewards, so it never adds a transition to the context: :meth:`PERILPolicy.observe` does,
+with the true sparse reward, and :meth:`PERIL.adapt <sb3_peril.peril.peril.PERIL.adapt>` runs that loop.
 """
 
 from __future__ import annotations
@@ -205,12 +205,18 @@ class PERILPolicy(SACPolicy):
         return tensor
 
     def cap_context(self, demo_rows: th.Tensor, explore_rows: th.Tensor) -> th.Tensor:
-        """The context kept: demonstration rows first, then the most recent exploration rows, at most
-        ``max_context_size`` in all."""
+        """The context kept, at most ``max_context_size`` transitions: the demonstration rows first, then the
+        exploration rows with sparse reward (a success is never dropped for a failure), then the most recent others."""
         demo_rows = demo_rows[: self.max_context_size]
         room = self.max_context_size - len(demo_rows)
-        recent = explore_rows[len(explore_rows) - room :] if room > 0 else explore_rows[:0]
-        return th.cat([demo_rows, recent], dim=0)
+        if room <= 0:
+            return demo_rows
+        rewarded = explore_rows[:, self.obs_dim + self.action_dim] > 0
+        successes, others = explore_rows[rewarded], explore_rows[~rewarded]
+        successes = successes[max(len(successes) - room, 0) :]
+        room -= len(successes)
+        recent = others[len(others) - room :] if room > 0 else others[:0]
+        return th.cat([demo_rows, successes, recent], dim=0)
 
     def posterior(self, context: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """Posterior mean and variance ``[|z|]`` of one context ``[n, width]`` (the prior when ``n == 0``)."""
@@ -220,9 +226,8 @@ class PERILPolicy(SACPolicy):
     # ------------------------------------------------------- predict (state)
     @property
     def state_dim(self) -> int:
-        """Width of one row of the ``predict`` state: ``z, sum(1/var), sum(mu/var), count, z_set, prev_obs,
-        prev_action, has_prev``."""
-        return 3 * self.latent_dim + 2 + self.obs_dim + self.action_dim + 1
+        """Width of one row of the ``predict`` state: ``z, sum(1/var), sum(mu/var), count, z_set``."""
+        return 3 * self.latent_dim + 2
 
     def initial_state(self, n_envs: int = 1, context: Any = None) -> np.ndarray:
         """A ``predict`` state for ``n_envs`` envs whose posterior starts from ``context``.
@@ -242,6 +247,57 @@ class PERILPolicy(SACPolicy):
             state[:, 3 * zd] = count[0, 0].item()
         return state
 
+    def _check_state(self, state: Any, n_envs: int) -> np.ndarray:
+        state_array = np.array(state[0] if isinstance(state, tuple) else state, dtype=np.float32)
+        if state_array.ndim == 1:
+            state_array = state_array[None]
+        if state_array.shape != (n_envs, self.state_dim):
+            raise ValueError(
+                f"state must be an array of shape [{n_envs}, {self.state_dim}] (from PERILPolicy.initial_state or "
+                f"a previous predict), got shape {state_array.shape}"
+            )
+        return state_array
+
+    def observe(
+        self,
+        state: np.ndarray,
+        observation: np.ndarray,
+        action: np.ndarray,
+        sparse_reward: np.ndarray | float,
+        next_observation: np.ndarray,
+    ) -> np.ndarray:
+        """The ``predict`` state with one transition per env added to its context (Algorithm 3, line 5).
+
+        ``predict`` never adds a transition itself, since it does not see the reward: call this after each
+        ``env.step`` with the true sparse reward (``info["sparse_reward"]``) to adapt online. Once a context holds
+        ``max_context_size`` transitions, only transitions with a sparse reward join it (a success is never lost).
+
+        :param state: ``[n_envs, state_dim]`` from :meth:`initial_state` or :meth:`predict`.
+        :param observation: the observations the actions were taken in ``[n_envs, |o|]`` (or ``[|o|]``).
+        :param action: the actions, in the env's units, as ``predict`` returned them.
+        :param sparse_reward: the sparse rewards ``[n_envs]`` (or a scalar for one env).
+        :param next_observation: the observations after the step (before any auto-reset: with an SB3 VecEnv, take
+            ``info["terminal_observation"]`` where an episode ended).
+        """
+        obs = np.asarray(observation, dtype=np.float32).reshape(-1, self.obs_dim)
+        next_obs = np.asarray(next_observation, dtype=np.float32).reshape(-1, self.obs_dim)
+        n_envs = obs.shape[0]
+        state_array = self._check_state(state, n_envs)
+        actions = self.scale_action(np.asarray(action, dtype=np.float32).reshape(n_envs, self.action_dim))
+        reward = np.broadcast_to(np.asarray(sparse_reward, dtype=np.float32).reshape(-1), (n_envs,))
+        rows = np.concatenate([obs, actions, reward[:, None], next_obs], axis=1)
+        if next_obs.shape[0] != n_envs or not np.all(np.isfinite(rows)):
+            raise ValueError("observe: observation, action, sparse_reward and next_observation must be finite, one per env")
+        zd = self.latent_dim
+        with th.no_grad():
+            mu_n, var_n = self.encoder.factors(th.as_tensor(rows, device=self.device))
+        joins = (state_array[:, 3 * zd] < self.max_context_size) | (reward > 0)
+        weight = joins.astype(np.float32)[:, None]
+        state_array[:, zd : 2 * zd] += weight * (1.0 / var_n).cpu().numpy()
+        state_array[:, 2 * zd : 3 * zd] += weight * (mu_n / var_n).cpu().numpy()
+        state_array[:, 3 * zd] += weight[:, 0]
+        return state_array
+
     def predict(
         self,
         observation: np.ndarray | dict[str, np.ndarray],
@@ -249,59 +305,39 @@ class PERILPolicy(SACPolicy):
         episode_start: np.ndarray | None = None,
         deterministic: bool = False,
     ) -> tuple[np.ndarray, Any]:
-        """Action(s) for ``observation``, carrying the task context in ``state`` (a ``[n_envs, state_dim]`` array).
+        """Action(s) for ``observation``, with the task context carried in ``state`` (a ``[n_envs, state_dim]`` array).
 
-        At each episode start ``z`` is drawn from the posterior of the context so far (its mean if
-        ``deterministic``); within an episode each transition updates the posterior. ``state=None`` starts from the
-        prior.
+        At each episode start ``z`` is drawn from the posterior of the context (its mean if ``deterministic``) and
+        kept for the episode. ``predict`` never changes the context: :meth:`observe` adds transitions with their true
+        sparse reward. ``state=None`` starts from the prior; a new task needs a new state (:meth:`initial_state`).
         """
         self.set_training_mode(False)
         obs_tensor, vectorized_env = self.obs_to_tensor(observation)
         assert isinstance(obs_tensor, th.Tensor)
         obs_tensor = obs_tensor.float()
+        if not th.isfinite(obs_tensor).all():
+            raise ValueError(f"observation must be finite, got {observation!r}")
         n_envs = obs_tensor.shape[0]
         if state is None:
             state_array = self.initial_state(n_envs)
             starts = np.ones(n_envs, dtype=bool)
         else:
-            state_array = np.array(state[0] if isinstance(state, tuple) else state, dtype=np.float32)
-            if state_array.ndim == 1:
-                state_array = state_array[None]
-            if state_array.shape != (n_envs, self.state_dim):
-                raise ValueError(
-                    f"state must be an array of shape [{n_envs}, {self.state_dim}] (from PERILPolicy.initial_state or "
-                    f"a previous predict), got shape {state_array.shape}"
-                )
+            state_array = self._check_state(state, n_envs)
             starts = np.zeros(n_envs, dtype=bool) if episode_start is None else np.asarray(episode_start, dtype=bool)
             starts = np.broadcast_to(starts.reshape(-1), (n_envs,))
-        zd, od, ad = self.latent_dim, self.obs_dim, self.action_dim
+        zd = self.latent_dim
         s = th.as_tensor(state_array, device=self.device)
         z, precision, precision_mu = s[:, :zd], s[:, zd : 2 * zd], s[:, 2 * zd : 3 * zd]
         count, z_set = s[:, 3 * zd : 3 * zd + 1], s[:, 3 * zd + 1]
-        prev_obs = s[:, 3 * zd + 2 : 3 * zd + 2 + od]
-        prev_action = s[:, 3 * zd + 2 + od : 3 * zd + 2 + od + ad]
-        has_prev = s[:, -1]
-        start_t = th.as_tensor(starts.copy(), device=self.device)
         with th.no_grad():
-            # posterior update with the last transition (sparse reward unknown here: 0)
-            add = (has_prev > 0.5) & ~start_t
-            if bool(add.any()):
-                rows = th.cat([prev_obs, prev_action, th.zeros_like(prev_obs[:, :1]), obs_tensor], dim=-1)
-                mu_n, var_n = self.encoder.factors(rows)
-                weight = add.float().unsqueeze(-1)
-                precision = precision + weight / var_n
-                precision_mu = precision_mu + weight * mu_n / var_n
-                count = count + weight
             # new z at episode starts (Algorithm 3, line 3)
-            resample = start_t | (z_set < 0.5)
+            resample = th.as_tensor(starts.copy(), device=self.device) | (z_set < 0.5)
             if bool(resample.any()):
                 mu, var = self.encoder.combine(precision, precision_mu, count)
                 new_z = mu if deterministic else self.encoder.sample(mu, var)
                 z = th.where(resample.unsqueeze(-1), new_z, z)
             actions = self.actor(self.actor_input(obs_tensor, z), deterministic=deterministic)
-        new_state = th.cat(
-            [z, precision, precision_mu, count, th.ones_like(count), obs_tensor, actions, th.ones_like(count)], dim=-1
-        )
+        new_state = th.cat([z, precision, precision_mu, count, th.ones_like(count)], dim=-1)
         np_actions = actions.cpu().numpy().reshape((-1, *self.action_space.shape))  # type: ignore[misc]
         np_actions = self.unscale_action(np_actions)
         if not vectorized_env:

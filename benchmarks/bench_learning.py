@@ -1,0 +1,240 @@
+"""Learning results with the evaluation protocol: meta-train a family x variant x seed at a named budget, then
+meta-test on the held-out test tasks.
+
+The protocol: every test task gets ``--n-trials`` independent adaptation trials (each from its own start pose, every
+rollout of a trial from that same pose) of ``--n-rollouts`` rollouts, from the same demonstrations and start poses for
+every variant and seed; the same trials are run again with the posterior frozen at the demonstrations ("frozen"), so
+that what exploring adds is measured. ``noisy_bc`` fits Noisy-BC on the same demonstrations instead.
+
+    python benchmarks/bench_learning.py --env Peg2D-v0 --variant peril noisy_bc --seed 0 1 2 --budget cpu
+    python benchmarks/bench_learning.py --summary        # aggregate the JSONs into benchmarks/results/learning.md
+
+Each run writes ``benchmarks/results/learning/<env>_<variant>_s<seed>_<budget>.json`` (config, commit, machine, date,
+wall-clock, the protocol's numbers and every trial's K-shot); an existing JSON is skipped unless ``--force``. The
+summary gives, per family and variant over seeds, 95% stratified-bootstrap intervals from ``rliable`` over a
+``[seeds x tasks]`` score matrix (each task's mean over its trials).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+import yaml
+
+import peril_envs
+from sb3_peril import PERIL, NoisyBC
+from sb3_peril.demonstrations import generate_demonstrations
+from sb3_peril.zoo import default_config
+
+RESULTS = Path(__file__).resolve().parent / "results"
+#: seed of the test tasks' demonstrations and of the trials' start poses: the same for every variant and seed
+EVAL_SEED = 0
+#: demonstrations of the test tasks come from the expert with this seed (distinct from any training seed)
+TEST_DEMO_SEED = 104_729
+VARIANTS = ("peril", "peril_a", "peril_paper", "metail", "pearl", "noisy_bc")
+
+
+def budget_config(env_id: str, variant: str, budget: str) -> dict[str, Any]:
+    """The family's entry of the budget's hyperparameter file (the variant's own file, else ``peril.yml``)."""
+    path = default_config(variant, budget)
+    if not path.is_file():
+        path = default_config("peril", budget)
+    with open(path) as f:
+        config = dict(yaml.safe_load(f)[env_id])
+    config.pop("policy", None)
+    return config
+
+
+def _commit() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=RESULTS.parent, check=True)
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "sb3_peril", "hyperparams"],
+            capture_output=True,
+            text=True,
+            cwd=RESULTS.parent,
+            check=True,
+        ).stdout.strip()
+        return out.stdout.strip() + ("+dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def _strip(summary: dict[str, Any], n_tasks: int, n_trials: int) -> dict[str, Any]:
+    """The summary without its result objects, with each task's success within 3 rollouts (mean over trials)."""
+    out = {k: v for k, v in summary.items() if k != "results"}
+    k = np.asarray(summary["k_shots"], dtype=np.float64).reshape(n_tasks, n_trials)
+    out["k_shots"] = [[None if np.isinf(x) else x for x in row] for row in k.tolist()]
+    out["per_task_zero_shot"] = (k == 0).mean(axis=1).tolist()
+    out["per_task_success_after_3"] = (k < 3).mean(axis=1).tolist()
+    for key in ("k_min", "k_mean", "k_max"):
+        out[key] = None if np.isinf(out[key]) else out[key]
+    return out
+
+
+def run_one(
+    env_id: str, variant: str, seed: int, budget: str, n_trials: int, n_rollouts: int, n_timesteps: int | None
+) -> dict[str, Any]:
+    config = budget_config(env_id, variant if variant != "noisy_bc" else "peril", budget)
+    total = int(config.pop("n_timesteps") if n_timesteps is None else n_timesteps)
+    config.pop("n_timesteps", None)
+    n_train, n_test, k = config["n_train_tasks"], config["n_test_tasks"], config["n_demos"]
+    _, test_tasks = peril_envs.task_split(env_id, n_train, n_test)
+    env = gym.make(env_id)
+    test_demos = generate_demonstrations(env, test_tasks, k, seed=TEST_DEMO_SEED)
+    record: dict[str, Any] = {
+        "env": env_id,
+        "variant": variant,
+        "seed": seed,
+        "budget": budget,
+        "n_trials": n_trials,
+        "n_rollouts": n_rollouts,
+        "command": "python " + " ".join(sys.argv),
+        "commit": _commit(),
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "machine": f"{platform.node()}, {os.cpu_count()} cpus, torch {th.__version__} with {th.get_num_threads()} threads",
+    }
+    start = time.perf_counter()
+    if variant == "noisy_bc":
+        model: Any = NoisyBC(env, n_demos=k, seed=seed)
+        record["config"] = {"n_demos": k, "noise_fraction": model.noise_fraction, "n_steps": model.n_steps}
+        record["train_wall_s"] = 0.0
+        adaptive = model.evaluate_tasks(test_tasks, test_demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials)
+        frozen = adaptive  # Noisy-BC never adapts: its frozen posterior is itself
+    else:
+        model = PERIL(env_id, variant=variant, seed=seed, device="cpu", **config)
+        record["config"] = {**config, "n_timesteps": total}
+        model.learn(total_timesteps=total)
+        record["train_wall_s"] = time.perf_counter() - start
+        record["num_timesteps"] = int(model.num_timesteps)
+        start = time.perf_counter()
+        adaptive = model.evaluate_tasks(test_tasks, test_demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials)
+        frozen = model.evaluate_tasks(test_tasks, test_demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials, frozen=True)
+    record["eval_wall_s"] = time.perf_counter() - start
+    record["adaptive"] = _strip(adaptive, len(test_tasks), n_trials)
+    record["frozen"] = _strip(frozen, len(test_tasks), n_trials)
+    return record
+
+
+def result_path(out_dir: Path, env_id: str, variant: str, seed: int, budget: str) -> Path:
+    return out_dir / f"{env_id}_{variant}_s{seed}_{budget}.json"
+
+
+# ------------------------------------------------------------------------------------------------ summary
+def _interval(scores: np.ndarray) -> tuple[float, float, float]:
+    """Mean and 95% stratified-bootstrap interval (rliable) of a ``[runs x tasks]`` score matrix."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    point, interval = rly.get_interval_estimates({"x": scores}, lambda x: np.array([metrics.aggregate_mean(x)]), reps=2000)
+    return float(point["x"][0]), float(interval["x"][0, 0]), float(interval["x"][1, 0])
+
+
+def _fmt(stat: tuple[float, float, float]) -> str:
+    return f"{100 * stat[0]:.0f}% [{100 * stat[1]:.0f}, {100 * stat[2]:.0f}]"
+
+
+def summarize(out_dir: Path, budget: str) -> str:
+    records = [json.loads(p.read_text()) for p in sorted(out_dir.glob(f"*_{budget}.json"))]
+    if not records:
+        return f"no results in {out_dir} for budget {budget}"
+    lines = [
+        f"# Learning results, budget `{budget}` (generated by `python benchmarks/bench_learning.py --summary`)",
+        "",
+        "Held-out test tasks of each family; per run, every test task gets n_trials adaptation trials of n_rollouts "
+        "rollouts (same demonstrations and start poses for every variant and seed). Intervals: 95% stratified "
+        "bootstrap (rliable) over the [seeds x tasks] matrix of per-task rates. K-mean (capped) counts a trial never "
+        "solved within the rollouts as n_rollouts; 'unsolved' is the fraction of such trials. 'frozen' repeats the "
+        "trials with the posterior kept at the demonstrations.",
+        "",
+    ]
+    by_env: dict[str, dict[str, list[dict[str, Any]]]] = {}
+    for r in records:
+        by_env.setdefault(r["env"], {}).setdefault(r["variant"], []).append(r)
+    for env_id, variants in by_env.items():
+        lines += [
+            f"## {env_id}",
+            "",
+            "| variant | seeds | zero-shot | within 3 | frozen within 3 | K-mean (capped) | unsolved | "
+            "success per rollout | train s/run |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        ]
+        for variant in VARIANTS:
+            runs = variants.get(variant)
+            if not runs:
+                continue
+            zs = np.array([r["adaptive"]["per_task_zero_shot"] for r in runs])
+            s3 = np.array([r["adaptive"]["per_task_success_after_3"] for r in runs])
+            f3 = np.array([r["frozen"]["per_task_success_after_3"] for r in runs])
+            k_capped = np.mean([r["adaptive"]["k_mean_capped"] for r in runs])
+            unsolved = np.mean([r["adaptive"]["unsolved_rate"] for r in runs])
+            per_rollout = np.mean([r["adaptive"]["success_rate_per_rollout"] for r in runs], axis=0)
+            seeds = ",".join(str(r["seed"]) for r in runs)
+            train_s = np.mean([r["train_wall_s"] for r in runs])
+            lines.append(
+                f"| {variant} | {seeds} | {_fmt(_interval(zs))} | {_fmt(_interval(s3))} | {_fmt(_interval(f3))} | "
+                f"{k_capped:.2f} | {100 * unsolved:.0f}% | {' '.join(f'{x:.2f}' for x in per_rollout)} | {train_s:.0f} |"
+            )
+        lines.append("")
+    machines = sorted({r["machine"] for r in records})
+    dates = sorted(r["date"] for r in records)
+    lines += [f"Runs from {dates[0]} to {dates[-1]} on {'; '.join(machines)}.", ""]
+    lines += ["Commands:", ""] + [f"- `{c}`" for c in sorted({r["command"] for r in records})] + [""]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--env", nargs="+", default=["Reach2D-v0"])
+    parser.add_argument("--variant", nargs="+", default=["peril"], choices=VARIANTS)
+    parser.add_argument("--seed", nargs="+", type=int, default=[0])
+    parser.add_argument("--budget", default="cpu", choices=("cpu", "paper"))
+    parser.add_argument("--n-trials", type=int, default=5)
+    parser.add_argument("--n-rollouts", type=int, default=10)
+    parser.add_argument("--n-timesteps", type=int, default=None, help="override the budget's n_timesteps (smoke runs)")
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--out-dir", type=Path, default=RESULTS / "learning")
+    parser.add_argument("--force", action="store_true", help="rerun runs whose JSON exists")
+    parser.add_argument("--summary", action="store_true", help="only aggregate the JSONs into results/learning.md")
+    args = parser.parse_args()
+    th.set_num_threads(args.threads)
+    if not args.summary:
+        args.out_dir.mkdir(parents=True, exist_ok=True)
+        for env_id in args.env:
+            for variant in args.variant:
+                for seed in args.seed:
+                    path = result_path(args.out_dir, env_id, variant, seed, args.budget)
+                    if path.exists() and not args.force:
+                        print(f"{path.name}: exists, skipped", flush=True)
+                        continue
+                    record = run_one(env_id, variant, seed, args.budget, args.n_trials, args.n_rollouts, args.n_timesteps)
+                    tmp = path.with_suffix(".tmp")
+                    tmp.write_text(json.dumps(record, indent=1))
+                    tmp.replace(path)
+                    a, f = record["adaptive"], record["frozen"]
+                    print(
+                        f"{env_id} {variant} seed {seed}: train {record['train_wall_s']:.0f} s, zero-shot "
+                        f"{a['zero_shot_rate']:.2f}, within 3 {a['success_after_3']:.2f} (frozen {f['success_after_3']:.2f}), "
+                        f"K-mean capped {a['k_mean_capped']:.2f}, per rollout "
+                        f"{[round(x, 2) for x in a['success_rate_per_rollout']]}",
+                        flush=True,
+                    )
+    report = summarize(args.out_dir, args.budget)
+    print(report)
+    (RESULTS / f"learning_{args.budget}.md").write_text(report)
+
+
+if __name__ == "__main__":
+    main()
