@@ -7,7 +7,7 @@ every variant and seed; the same trials are run again with the posterior frozen 
 that what exploring adds is measured. ``noisy_bc`` fits Noisy-BC on the same demonstrations instead.
 
     python benchmarks/bench_learning.py --env Peg2D-v0 --variant peril noisy_bc --seed 0 1 2 --budget cpu
-    python benchmarks/bench_learning.py --summary        # aggregate the JSONs into benchmarks/results/learning.md
+    python benchmarks/bench_learning.py --summary   # aggregate the JSONs into benchmarks/results/learning_<budget>.md
 
 Each run writes ``benchmarks/results/learning/<env>_<variant>_s<seed>_<budget>.json`` (config, commit, machine, date,
 wall-clock, the protocol's numbers and every trial's K-shot); an existing JSON is skipped unless ``--force``. The
@@ -233,7 +233,7 @@ def main() -> None:
                     )
     report = summarize(args.out_dir, args.budget)
     print(report)
-    (RESULTS / f"learning_{args.budget}.md").write_text(report)
+    (args.out_dir.parent / f"learning_{args.budget}.md").write_text(report)
 
 
 if __name__ == "__main__":

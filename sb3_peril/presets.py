@@ -1,14 +1,14 @@
 """The variants of the paper as presets of one algorithm: each is only a set of flags and weights.
 
-============== ============ ===== ===== ===== ============ ============ =========== =========== ======================
-variant        demo context w_kl  w_bc  w_mi  w_aux        augmentation pre-training task inference           paper
-============== ============ ===== ===== ===== ============ ============ =========== =========== ======================
-``peril``      yes          0.001 1.0   0.2   0.0          yes          2000        ours        PERIL, fixed (below)
-``peril_a``    yes          0.001 1.0   0.2   4.0          yes          2000        ours        PERIL-A, fixed
-``peril_paper`` yes         0.1   0.5   0.2   0.0          yes          1000        paper       PERIL as written
-``metail``     yes          0.1   0.0   0.0   0.0          no           0           paper       MetaIL
-``pearl``      no           0.1   0.0   0.0   0.0          no           0           paper       PEARL (sparse context)
-============== ============ ===== ===== ===== ============ ============ =========== =========== ======================
+===============  ============  ======  =====  =====  =====  ============  ============  ==============  ==========
+variant          demo context  w_kl    w_bc   w_mi   w_aux  augmentation  pre-training  task inference  paper
+===============  ============  ======  =====  =====  =====  ============  ============  ==============  ==========
+``peril``        yes           0.0001  1.0    0.2    0.0    yes           4000          fixed (below)   PERIL
+``peril_a``      yes           0.0001  1.0    0.2    4.0    yes           4000          fixed (below)   PERIL-A
+``peril_paper``  yes           0.1     0.5    0.2    0.0    yes           1000          as written      PERIL
+``metail``       yes           0.1     0.0    0.0    0.0    no            0             as written      MetaIL
+``pearl``        no            0.1     0.0    0.0    0.0    no            0             as written      PEARL
+===============  ============  ======  =====  =====  =====  ============  ============  ==============  ==========
 
 "demo context" means the context starts from the task's demonstrations (at collection, in training and at meta-test);
 without it (PEARL) the prior context is empty and no demonstration is used anywhere. Any value given explicitly to
@@ -17,15 +17,17 @@ without it (PEARL) the prior context is empty and no demonstration is used anywh
 **Task inference, paper against ours.** The paper's recipe as written (``peril_paper``) does not learn to tell tasks
 apart on our families: its encoder is reached in pre-training by ``L_KL`` alone and collapses to the prior, and the
 critic's gradient is too weak and too noisy to pull it out in a CPU budget (see README, "Learning results"). The
-fixed presets change seven things, each a named option of :class:`~sb3_peril.PERIL`:
+fixed presets change these things, each a named option of :class:`~sb3_peril.PERIL`:
 
 - ``bc_to_encoder`` (paper ``False``): ``L_bc`` also trains the encoder, i.e. ``z`` is not detached in Eq. 15.
   Cloning the task's demonstrated actions is then a supervised signal that forces ``z`` to carry the task.
 - ``bc_loss`` (paper ``"nll"``, the log-likelihood of Eq. 15): ``"mse"`` is the squared error of the squashed actor
   mean against the demonstrated action. The log-likelihood's gradient is dominated by the log-std of saturated
   (|a| near 1) expert actions; the squared error is the same maximum-likelihood fit at a fixed std.
-- ``w_kl`` 0.001 (paper 0.1): the KL of a product of ~200 factors to the prior is large against a BC loss of ~0.1;
+- ``w_kl`` 0.0001 (paper 0.1): the KL of a product of ~200 factors to the prior is large against a BC loss of ~0.1;
   at 0.1 it squeezes the posterior means of all tasks together.
+- ``pretraining_steps`` 4000 at ``pretraining_learning_rate`` 1e-3 (paper 1000 at 3e-4): pre-training is where the
+  encoder learns to read demonstrations, and it is cheap (no env steps).
 - ``n_heldout_demos`` (paper 0): ``L_bc`` clones demonstrations of the task that are not in the context ``z`` was
   inferred from (3 more are generated per training task). Cloning the context's own demonstrations lets ``z``
   memorise those trajectories instead of the task, and the encoder then fails on new demonstrations.
@@ -40,6 +42,11 @@ fixed presets change seven things, each a named option of :class:`~sb3_peril.PER
 - ``latent_schedule`` (paper ``"sample"``, a fresh ``z ~ q(z|c)`` each rollout): ``"explore"`` acts on the
   posterior mean at the first rollout and once the agent has succeeded in the task, and samples ``z`` while it has
   not.
+- ``critic_encoder_weight`` 0.1 (paper 1): ``L_critic`` still trains the encoder (Eq. 11), at a tenth of its
+  gradient, so that the critic's early, noisy targets do not undo what ``L_bc`` taught it.
+- ``actor_q_scale`` 1 (paper: none): ``L_actor`` is divided by the batch's mean ``|Q|`` (as TD3+BC, Fujimoto and
+  Gu 2021), so that ``w_bc L_bc`` keeps its weight as ``Q`` grows and RL refines the cloned policy instead of
+  drifting away from it.
 
 At meta-test, actions are stochastic by default (``deterministic=False`` in ``adapt`` / ``evaluate_tasks``), as they
 were in training and collection: in the contact families the mean action jams at the mouth where the stochastic
@@ -78,58 +85,34 @@ _FIXED_INFERENCE: dict[str, Any] = {
     "actor_q_scale": 1.0,
 }
 
+_PERIL_FIXED: dict[str, Any] = {
+    "use_demo_context": True,
+    "w_kl": 1e-4,
+    "w_bc": 1.0,
+    "w_mi": 0.2,
+    "w_aux": 0.0,
+    "demo_augmentation": True,
+    "pretraining_steps": 4000,
+    **_FIXED_INFERENCE,
+}
+_META_RL: dict[str, Any] = {
+    "use_demo_context": True,
+    "w_kl": 0.1,
+    "w_bc": 0.0,
+    "w_mi": 0.0,
+    "w_aux": 0.0,
+    "demo_augmentation": False,
+    "pretraining_steps": 0,
+    **_PAPER_INFERENCE,
+}
+
 #: the presets, by variant name
 PRESETS: dict[str, dict[str, Any]] = {
-    "peril": {
-        "use_demo_context": True,
-        "w_kl": 1e-4,
-        "w_bc": 1.0,
-        "w_mi": 0.2,
-        "w_aux": 0.0,
-        "demo_augmentation": True,
-        "pretraining_steps": 6000,
-        **_FIXED_INFERENCE,
-    },
-    "peril_a": {
-        "use_demo_context": True,
-        "w_kl": 1e-4,
-        "w_bc": 1.0,
-        "w_mi": 0.2,
-        "w_aux": 4.0,
-        "demo_augmentation": True,
-        "pretraining_steps": 6000,
-        **_FIXED_INFERENCE,
-    },
-    "peril_paper": {
-        "use_demo_context": True,
-        "w_kl": 0.1,
-        "w_bc": 0.5,
-        "w_mi": 0.2,
-        "w_aux": 0.0,
-        "demo_augmentation": True,
-        "pretraining_steps": 1000,
-        **_PAPER_INFERENCE,
-    },
-    "metail": {
-        "use_demo_context": True,
-        "w_kl": 0.1,
-        "w_bc": 0.0,
-        "w_mi": 0.0,
-        "w_aux": 0.0,
-        "demo_augmentation": False,
-        "pretraining_steps": 0,
-        **_PAPER_INFERENCE,
-    },
-    "pearl": {
-        "use_demo_context": False,
-        "w_kl": 0.1,
-        "w_bc": 0.0,
-        "w_mi": 0.0,
-        "w_aux": 0.0,
-        "demo_augmentation": False,
-        "pretraining_steps": 0,
-        **_PAPER_INFERENCE,
-    },
+    "peril": _PERIL_FIXED,
+    "peril_a": {**_PERIL_FIXED, "w_aux": 4.0},
+    "peril_paper": {**_META_RL, "w_bc": 0.5, "w_mi": 0.2, "demo_augmentation": True, "pretraining_steps": 1000},
+    "metail": _META_RL,
+    "pearl": {**_META_RL, "use_demo_context": False},
 }
 
 #: variant names

@@ -32,11 +32,15 @@ class ReplaySamples(NamedTuple):
 
 
 class ContextSamples(NamedTuple):
-    """Padded contexts of ``R`` tasks: ``context [R, n, width]``, ``mask`` (real rows) and ``demo_mask`` (demo rows)."""
+    """Padded contexts of ``R`` tasks: ``context [R, n, width]``, ``mask`` (its real rows), ``demo_mask`` (its
+    demonstration rows), and the demonstration rows ``L_bc`` clones, ``clone_rows [R, m, width]`` with
+    ``clone_mask``."""
 
     context: th.Tensor
     mask: th.Tensor
     demo_mask: th.Tensor
+    clone_rows: th.Tensor
+    clone_mask: th.Tensor
 
 
 class TrajectorySamples(NamedTuple):
@@ -276,54 +280,65 @@ class TaskBuffers:
 
     def split_demo_rows(
         self, tasks: np.ndarray, n_demos: int, n_heldout: int, rng: np.random.Generator
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``n_demos`` demonstrations for each task's context and up to ``n_heldout`` others of the same task for
-        ``L_bc`` to clone, as padded rows ``[R, (n_demos + n_heldout) * H, width]``.
+        ``L_bc`` to clone.
 
-        :return: the rows, the mask of the context rows and the mask of the rows to clone: the held-out ones, or
-            the context's own where a task has no other demonstration.
+        :return: the context's rows ``[R, n_demos * H, width]`` and mask, and the rows to clone with their mask: the
+            held-out demonstrations, or the context's own where a task has no other one.
         """
         tasks = self._check_tasks(tasks)
         n_demos = min(int(n_demos), self.max_demos)
         n_all = min(n_demos + max(int(n_heldout), 0), self.max_demos)
         rows, mask = self.demo_rows(tasks, n_all, rng)
         split = n_demos * self.horizon
-        in_context = mask.copy()
-        in_context[:, split:] = False
-        heldout = mask.copy()
-        heldout[:, :split] = False
-        no_heldout = ~heldout.any(axis=1)
-        heldout[no_heldout] = in_context[no_heldout]
-        return rows, in_context, heldout
+        context, context_mask = rows[:, :split], mask[:, :split]
+        if n_all == n_demos:
+            return context, context_mask, context, context_mask
+        heldout, heldout_mask = rows[:, split:], mask[:, split:]
+        no_heldout = ~heldout_mask.any(axis=1)
+        if not no_heldout.any():
+            return context, context_mask, heldout, heldout_mask
+        # some tasks have no other demonstration: they clone their context's own
+        width = max(split, heldout.shape[1])
+        clone = np.zeros((len(tasks), width, self.width), dtype=np.float32)
+        clone_mask = np.zeros((len(tasks), width), dtype=bool)
+        clone[:, : heldout.shape[1]] = heldout
+        clone_mask[:, : heldout.shape[1]] = heldout_mask
+        clone[no_heldout, :split] = context[no_heldout]
+        clone_mask[no_heldout, :split] = context_mask[no_heldout]
+        return context, context_mask, clone, clone_mask
 
     def sample_context(
         self, tasks: np.ndarray, n_demos: int, n_explore: int, rng: np.random.Generator, n_heldout: int = 0
     ) -> ContextSamples:
         """Hybrid contexts ``c_i = {tau_E} U {x_i}``: ``n_demos`` demos of ``D_i`` and ``n_explore`` rows of ``X_i``.
 
-        Rows of an empty ``X_i`` (or missing demos) are masked out. ``demo_mask`` marks the demonstration rows
-        ``L_bc`` clones: ``n_heldout`` demonstrations that are not in the context (see :meth:`split_demo_rows`).
+        Rows of an empty ``X_i`` (or missing demos) are masked out. ``L_bc`` clones ``n_heldout`` demonstrations that
+        are not in the context (see :meth:`split_demo_rows`).
         """
         tasks = self._check_tasks(tasks)
-        parts, masks, demo_masks = [], [], []
+        n = len(tasks)
+        empty = np.zeros((n, 0, self.width), dtype=np.float32)
+        parts, masks, demo_masks = [empty], [empty[..., 0] > 0], [empty[..., 0] > 0]
+        clone, clone_mask = empty, empty[..., 0] > 0
         if n_demos > 0:
-            demo_context, demo_mask, bc_mask = self.split_demo_rows(tasks, n_demos, n_heldout, rng)
+            demo_context, demo_mask, clone, clone_mask = self.split_demo_rows(tasks, n_demos, n_heldout, rng)
             parts.append(demo_context)
             masks.append(demo_mask)
-            demo_masks.append(bc_mask)
+            demo_masks.append(demo_mask)
         if n_explore > 0:
             sizes = self.enc_size[tasks]
-            idx = (rng.random((len(tasks), n_explore)) * np.maximum(sizes, 1)[:, None]).astype(np.int64)
+            idx = (rng.random((n, n_explore)) * np.maximum(sizes, 1)[:, None]).astype(np.int64)
             parts.append(self.enc_context[tasks[:, None], idx])
             masks.append(np.broadcast_to(sizes[:, None] > 0, idx.shape))
             demo_masks.append(np.zeros(idx.shape, dtype=bool))
-        if not parts:
-            empty = np.zeros((len(tasks), 0, self.width), dtype=np.float32)
-            return ContextSamples(self._tensor(empty), self._tensor(empty[..., 0] > 0), self._tensor(empty[..., 0] > 0))
         return ContextSamples(
             context=self._tensor(np.concatenate(parts, axis=1)),
             mask=self._tensor(np.concatenate(masks, axis=1)),
             demo_mask=self._tensor(np.concatenate(demo_masks, axis=1)),
+            clone_rows=self._tensor(clone),
+            clone_mask=self._tensor(clone_mask),
         )
 
     def sample_mixed_context(
@@ -332,16 +347,16 @@ class TaskBuffers:
         """Contexts drawn like meta-test contexts: per task, at random, its ``n_demos`` demonstrations only, the
         demonstrations plus 1 to ``max_own`` whole trajectories of ``X_i``, or those trajectories only.
 
-        ``mask`` marks the rows in each context; ``demo_mask`` the demonstration rows ``L_bc`` clones, in the context
-        or not (``n_heldout`` held-out ones, see :meth:`split_demo_rows`). A task without trajectories in ``X_i``
-        gets its demonstrations only.
+        ``mask`` marks the rows in each context, ``demo_mask`` its demonstration rows; ``L_bc`` clones ``n_heldout``
+        held-out demonstrations (see :meth:`split_demo_rows`). A task without trajectories in ``X_i`` gets its
+        demonstrations only.
         """
         tasks = self._check_tasks(tasks)
         n, horizon = len(tasks), self.horizon
-        demo_context, demo_exists, bc_mask = self.split_demo_rows(tasks, max(n_demos, 1), n_heldout, rng)
+        demo_context, demo_exists, clone, clone_mask = self.split_demo_rows(tasks, max(n_demos, 1), n_heldout, rng)
         if n_demos <= 0:
             demo_exists = np.zeros_like(demo_exists)
-            bc_mask = np.zeros_like(bc_mask)
+            clone_mask = np.zeros_like(clone_mask)
         # 1..max_own distinct whole trajectories of X_i per task
         max_traj = self.enc_traj_start.shape[1]
         keys = rng.random((n, max_traj))
@@ -364,7 +379,9 @@ class TaskBuffers:
         return ContextSamples(
             context=self._tensor(np.concatenate([demo_context, own_context], axis=1)),
             mask=self._tensor(np.concatenate([use_demos, use_own], axis=1)),
-            demo_mask=self._tensor(np.concatenate([bc_mask, np.zeros_like(own_mask)], axis=1)),
+            demo_mask=self._tensor(np.concatenate([use_demos, np.zeros_like(own_mask)], axis=1)),
+            clone_rows=self._tensor(clone),
+            clone_mask=self._tensor(clone_mask),
         )
 
     def sample_trajectories(self, tasks: np.ndarray, rng: np.random.Generator) -> TrajectorySamples:

@@ -125,3 +125,48 @@ def test_demo_augmentation_replaces_the_worst() -> None:
     assert sorted(buffers.demo_return[0].tolist()) == [5.0, 6.0, 7.0]
     with pytest.raises(ValueError, match="demonstration"):
         buffers.add_demo(0, np.zeros((10, width + 1)), ret=0.0)
+
+
+def with_distinct_demos(n_demos: int = 3) -> TaskBuffers:
+    """:func:`filled` buffers whose demonstration ``d`` of task ``t`` holds the value ``10 t + d + 1`` everywhere."""
+    buffers = filled()
+    buffers.demo_count[:] = 0
+    for task in range(buffers.n_tasks):
+        for d in range(n_demos):
+            buffers.add_demo(task, np.full((10, buffers.width), 10.0 * task + d + 1), ret=float(d))
+    return buffers
+
+
+def test_heldout_demonstrations_are_cloned_and_never_in_the_context() -> None:
+    buffers = with_distinct_demos()
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        ctx = buffers.sample_context(np.array([0, 1, 2]), n_demos=2, n_explore=0, rng=rng, n_heldout=1)
+        for i in range(3):
+            in_context = set(ctx.context[i][ctx.mask[i]][:, 0].tolist())
+            cloned = set(ctx.clone_rows[i][ctx.clone_mask[i]][:, 0].tolist())
+            assert len(in_context) == 2 and len(cloned) == 1 and not in_context & cloned
+            assert all(10 * i < v <= 10 * i + 3 for v in in_context | cloned)  # only the task's own demonstrations
+
+
+def test_without_other_demonstrations_the_context_ones_are_cloned() -> None:
+    buffers = with_distinct_demos(n_demos=2)
+    ctx = buffers.sample_context(np.array([0]), n_demos=2, n_explore=0, rng=np.random.default_rng(0), n_heldout=1)
+    assert set(ctx.clone_rows[0][ctx.clone_mask[0]][:, 0].tolist()) == {1.0, 2.0}
+
+
+def test_mixed_contexts_draw_demos_only_own_only_and_both() -> None:
+    buffers = with_distinct_demos()
+    rng = np.random.default_rng(0)
+    kinds = set()
+    for _ in range(60):
+        ctx = buffers.sample_mixed_context(np.array([0, 1, 2]), n_demos=2, max_own=2, rng=rng, n_heldout=1)
+        assert ctx.clone_mask.any(1).all()  # L_bc always has demonstrations to clone
+        for i in range(3):
+            values = ctx.context[i][ctx.mask[i]][:, 0]
+            demo_rows = int(ctx.demo_mask[i].sum())
+            own = values == float(i)  # the agent's own trajectories of task i hold the value i
+            assert int((~own).sum()) == demo_rows and demo_rows in (0, 20)
+            assert int(own.sum()) in (0, 10, 20)  # whole trajectories (10 steps each), at most max_own
+            kinds.add((demo_rows > 0, bool(own.any())))
+    assert kinds == {(True, False), (False, True), (True, True)}

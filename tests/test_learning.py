@@ -48,32 +48,29 @@ def test_meta_training_beats_untrained_zero_shot() -> None:
     assert after["success_after_3"] >= 0.5
 
 
-#: Reach2D on a CPU budget (``benchmarks/bench_reach2d.py`` defaults): measured 1089 s of training on 1 thread,
-#: zero-shot 0.8 and success within 3 rollouts 0.9 on the 10 test tasks (benchmarks/results/bench_reach2d_peril.txt)
-REACH2D_BUDGET = {
-    "n_train_tasks": 40,
-    "n_test_tasks": 10,
-    "n_epochs": 40,
-    "tasks_per_epoch": 16,
-    "meta_batch_size": 16,
-    "steps_prior": 240,
-    "steps_posterior": 120,
-    "initial_steps": 120,
-    "pretraining_steps": 1000,
-    "gradient_steps": 300,
-    "batch_size": 64,
-    "seed": 0,
-    "device": "cpu",
-    "policy_kwargs": {"net_arch": [128, 128], "encoder_arch": [128, 128], "encoder_feature_dim": 64},
-}
+def cpu_budget(env_id: str) -> dict:
+    """The family's CPU budget, read from ``hyperparams/cpu/peril.yml`` (the one place it is set)."""
+    import yaml
+
+    from sb3_peril.zoo import default_config
+
+    with open(default_config("peril", "cpu")) as f:
+        config = dict(yaml.safe_load(f)[env_id])
+    config.pop("policy", None)
+    return config
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("variant", ["peril"])
-def test_reach2d_success_within_3_rollouts(variant: str) -> None:
-    model = PERIL("Reach2D-v0", variant=variant, **REACH2D_BUDGET)  # type: ignore[arg-type]
+@pytest.mark.parametrize("env_id", ["Reach2D-v0", "Peg2D-v0"])
+def test_cpu_budget_zero_shot_and_success_within_3_rollouts(env_id: str) -> None:
+    config = cpu_budget(env_id)
+    total = config.pop("n_timesteps")
+    model = PERIL(env_id, variant="peril", seed=0, device="cpu", **config)
     start = time.perf_counter()
-    model.learn()
-    metrics = model.evaluate_tasks(n_rollouts=3)
-    print(f"\nReach2D {variant}: {time.perf_counter() - start:.0f} s, within 3 rollouts {metrics['success_after_3']:.2f}")
-    assert metrics["success_after_3"] >= 0.8
+    model.learn(total_timesteps=total)
+    metrics = model.evaluate_tasks(n_rollouts=3, n_trials=2)
+    print(
+        f"\n{env_id} peril: {time.perf_counter() - start:.0f} s, zero-shot {metrics['zero_shot_rate']:.2f}, "
+        f"within 3 rollouts {metrics['success_after_3']:.2f}"
+    )
+    assert metrics["zero_shot_rate"] >= 0.5 and metrics["success_after_3"] >= 0.8

@@ -1,23 +1,23 @@
 # PEARL (variant pearl: no demonstrations anywhere, sparse-reward context)
-# on a small CPU budget meant to finish in <= 30 min on 2 CPU cores, evaluation included with the zoo's default
-# --eval-freq (measured with PERIL on Reach2D-v0: see that entry). Use it with
+# on a CPU budget: one run takes <= 20 min on 2 CPU cores, evaluation included. Use it with
 #   sb3-peril train --algo pearl --env Reach2D-v0 --budget cpu     (same as -conf hyperparams/cpu/pearl.yml)
-# The paper's budget is hyperparams/pearl.yml. Differences from the paper: fewer epochs (50 instead of 100), 8
-# tasks collected per epoch with 120 + 120 steps each (instead of 32 with 240 + 240), one initial episode per task,
-# 200 updates per epoch over R=8 tasks x 128 transitions (instead of 1000 over 16 x 256).
-#   60 * n_train_tasks initial steps + 8 tasks * 240 steps per epoch: n_timesteps 100,000 is about 50 epochs, and the
-#   zoo's default --eval-freq 25000 evaluates at 25k, 50k, 75k and 100k steps (meta-test on the 10 test tasks).
+# The variant's recipe (loss weights, pre-training, task-inference options) is its preset in sb3_peril/presets.py; this
+# file holds only the budget, shared by every variant so that they compare at equal cost. The paper's budget is
+# hyperparams/pearl.yml. Differences from the paper's A.4: 120 training tasks per family instead of 40 (the
+# encoder and the latent-conditioned actor generalise to held-out tasks from many tasks, and tasks cost nothing but
+# their demonstrations: on Reach3D validation tasks, 40 tasks gave 23% zero-shot after pre-training, 120 gave 90%),
+# 12 epochs instead of 100, 8 tasks collected per epoch with 120 + 120 steps (instead of 32 with 240 + 240), one
+# initial episode per task, 200 updates per epoch over R=16 tasks x 64 transitions (instead of 1000 over 16 x 256).
+#   60 * n_train_tasks initial steps + n_epochs * 8 tasks * 240 steps: n_timesteps 30,240 = 7,200 + 12 x 1,920.
+# Measured learning results (the evaluation protocol, 3 seeds): benchmarks/results/learning_cpu.md, made by
+#   python benchmarks/bench_learning.py --env <id> --variant pearl --seed 0 1 2 --budget cpu
 
 Reach2D-v0: &cpu
-  # budget: 100,000 env steps (2,400 initial + 50 epochs x 8 tasks x 240), about 10,000 updates of 8 x 128.
-  # Measured (PERIL, `--budget cpu --num-threads 1 --seed 0`, nice 19 on a 2-core machine shared at load average
-  # 3.7-4.6): 36 min wall-clock, epochs 28-55 s (28 s once the machine was less busy, i.e. about 25 min in all);
-  # meta-test success after 3 rollouts on the 10 test tasks 20% / 30% / 80% / 80% at 25k / 50k / 75k / 100k
-  # steps, zero-shot 50% at the end.
-  n_timesteps: 100000
+  # budget: 30,240 env steps (7,200 initial + 12 epochs x 8 tasks x 240), 2,400 updates of 16 x 64
+  n_timesteps: 30240
   policy: MlpPolicy
-  n_epochs: 50
-  n_train_tasks: 40
+  n_epochs: 12
+  n_train_tasks: 120
   n_test_tasks: 10
   n_demos: 3
   latent_dim: 8
@@ -27,35 +27,35 @@ Reach2D-v0: &cpu
   steps_prior: 120
   steps_posterior: 120
   gradient_steps: 200
-  meta_batch_size: 8
-  batch_size: 128
+  meta_batch_size: 16
+  batch_size: 64
   context_batch_size: 64
   max_context_size: 256
-  buffer_size: 200000
+  buffer_size: 600000
   learning_rate: 0.0003
   gamma: 0.98
   tau: 0.005
   ent_coef: 0.1
 
 Peg2D-v0:
-  # budget: as Reach2D-v0 (100,000 env steps, about 10,000 updates of 8 x 128); about 25 min on 2 CPU cores
+  # budget: as Reach2D-v0
   <<: *cpu
 
 Stick2D-v0:
-  # budget: as Reach2D-v0 (100,000 env steps, about 10,000 updates of 8 x 128); about 25 min on 2 CPU cores
+  # budget: as Reach2D-v0
   <<: *cpu
 
 Key2D-v0:
-  # budget: as Reach2D-v0 (100,000 env steps, about 10,000 updates of 8 x 128); about 25 min on 2 CPU cores
+  # budget: as Reach2D-v0
   <<: *cpu
 
 Reach3D-v0:
-  # budget: as Reach2D-v0 (100,000 env steps, about 10,000 updates of 8 x 128); about 25 min on 2 CPU cores
+  # budget: as Reach2D-v0
   <<: *cpu
 
 Multi2D-v0:
-  # budget: 100,000 env steps (4,800 initial + about 50 epochs x 8 x 240), about 10,000 updates of 8 x 128;
-  # about 25 min on 2 CPU cores. 20 train / 5 test tasks per family (80 / 20 in all).
+  # budget: 32,640 env steps (9,600 initial + 12 epochs x 8 x 240); 40 train / 5 test tasks per family (160 / 20)
   <<: *cpu
-  n_train_tasks: 80
+  n_timesteps: 32640
+  n_train_tasks: 160
   n_test_tasks: 20

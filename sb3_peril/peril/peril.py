@@ -50,7 +50,7 @@ from sb3_peril.adaptation import AdaptationResult, adapt, evaluate_tasks
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
 from sb3_peril.peril.policies import MlpPolicy, PERILPolicy
 from sb3_peril.presets import BC_LOSSES, LATENT_SCHEDULES, TRAINING_CONTEXTS, check_choice, get_preset
-from sb3_peril.task_buffers import TaskBuffers
+from sb3_peril.task_buffers import ContextSamples, TaskBuffers
 
 SelfPERIL = TypeVar("SelfPERIL", bound="PERIL")
 
@@ -862,12 +862,12 @@ class PERIL(SAC):
             )
         for _ in range(steps):
             tasks = self._rng.choice(n_tasks, self.meta_batch_size, replace=False)
-            ctx = buffers.sample_context(tasks, self.n_demos, 0, self._rng, self.n_heldout_demos)
+            ctx = self._training_context(buffers, tasks, self.n_demos, 0)
             mu, var = self.encoder(ctx.context, ctx.mask)
             z = self.encoder.sample(mu, var)
             kl_loss = self.encoder.kl_to_prior(mu, var).mean()  # L_KL
             aux_loss = self.belief.nll(z, buffers.sample_descriptors(tasks)).mean() if self.w_aux > 0 else kl_loss * 0.0
-            obs_d, act_d, valid = self._bc_rows(ctx.context, ctx.demo_mask)
+            obs_d, act_d, valid = self._bc_rows(ctx.clone_rows, ctx.clone_mask)
             z_bc = z if self.bc_to_encoder else z.detach()
             mean, log_std, _ = self.actor.get_action_dist_params(
                 self.policy.actor_input(obs_d, z_bc.unsqueeze(1)).flatten(0, 1)
@@ -887,6 +887,14 @@ class PERIL(SAC):
             self.logger.record("train/pretrain_kl_loss", float(kl_mean))
             if self.w_aux > 0:
                 self.logger.record("train/pretrain_aux_loss", float(aux_mean))
+
+    def _training_context(self, buffers: TaskBuffers, tasks: np.ndarray, n_demos: int, n_explore: int) -> ContextSamples:
+        """The contexts of ``tasks`` for one update: ``training_context="mixed"`` draws them like meta-test contexts
+        (in pre-training too, from the initial collection's trajectories), ``"demos"`` as the paper (``n_demos``
+        demonstrations plus ``n_explore`` rows of ``X_i``)."""
+        if self.training_context == "mixed":
+            return buffers.sample_mixed_context(tasks, n_demos, MIXED_OWN_TRAJECTORIES, self._rng, self.n_heldout_demos)
+        return buffers.sample_context(tasks, n_demos, n_explore, self._rng, self.n_heldout_demos)
 
     def _bc_term(self, mean: th.Tensor, log_std: th.Tensor, actions: th.Tensor, valid: th.Tensor) -> th.Tensor:
         """``L_bc`` (Eq. 15) over demonstration rows ``[n]`` of the actor's ``(mean, log_std)``: the negative
@@ -944,11 +952,7 @@ class PERIL(SAC):
             raise ValueError("compute_losses needs collected data: call learn()")
         n_tasks, zd = len(tasks), self.latent_dim
         rb = buffers.sample_replay(tasks, batch_size, self._rng)
-        n_demos = self.n_demos if self.use_demo_context else 0
-        if self.training_context == "mixed":
-            ctx = buffers.sample_mixed_context(tasks, n_demos, MIXED_OWN_TRAJECTORIES, self._rng, self.n_heldout_demos)
-        else:
-            ctx = buffers.sample_context(tasks, n_demos, self.context_batch_size, self._rng, self.n_heldout_demos)
+        ctx = self._training_context(buffers, tasks, self.n_demos if self.use_demo_context else 0, self.context_batch_size)
         use_info = self.w_mi > 0
         # one encoder pass over the hybrid contexts (and the L_info trajectories)
         if use_info:
@@ -985,7 +989,7 @@ class PERIL(SAC):
                 )
                 z_demo = self.encoder.sample(mu_demo, var_demo)  # z ~ q(z | tau_E)
             z_demo = z_demo if self.bc_to_encoder else z_demo.detach()  # detached in Eq. 15 as written
-            obs_d, act_d, valid_d = self._bc_rows(ctx.context, ctx.demo_mask)
+            obs_d, act_d, valid_d = self._bc_rows(ctx.clone_rows, ctx.clone_mask)
             actor_rows.append(self.policy.actor_input(obs_d, z_demo.unsqueeze(1)).flatten(0, 1))
         mean, log_std, _ = self.actor.get_action_dist_params(th.cat(actor_rows, dim=0))
         actions_pi, log_prob = self._action_dist.log_prob_from_params(mean[:n_rl], log_std[:n_rl])
