@@ -95,6 +95,31 @@ def test_context_of_wrong_width() -> None:
         model.predict(np.zeros((1, 2), dtype=np.float32), state=np.zeros((1, 3)))
 
 
+def test_nan_observation_in_predict_names_the_observation() -> None:
+    model = tiny_peril()
+    state = model.policy.initial_state(1)
+    with pytest.raises(ValueError, match="observation must be finite"):
+        model.predict(np.array([[np.nan, 0.0]], dtype=np.float32), state=state)
+
+
+@pytest.mark.parametrize(
+    ("name", "value"),
+    [("bc_loss", "l1"), ("training_context", "own"), ("latent_schedule", "greedy")],
+)
+def test_unknown_task_inference_option_lists_the_accepted_values(name: str, value: str) -> None:
+    with pytest.raises(ValueError, match=f"{name} must be one of"):
+        tiny_peril(**{name: value})
+
+
+@pytest.mark.parametrize(
+    ("name", "value"),
+    [("critic_encoder_weight", -1.0), ("actor_q_scale", float("inf")), ("pretraining_learning_rate", 0.0)],
+)
+def test_bad_task_inference_numbers_are_named(name: str, value: float) -> None:
+    with pytest.raises(ValueError, match=name):
+        tiny_peril(**{name: value})
+
+
 def test_wrong_task_family() -> None:
     from peril_envs.tasks import Task
 

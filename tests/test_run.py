@@ -5,12 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch as th
-from point_tasks import ENV_ID, single_thread, tiny_peril  # noqa: F401  (autouse fixture)
+from point_tasks import ENV_ID, point_expert, single_thread, tiny_peril  # noqa: F401  (autouse fixture)
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 
 from sb3_peril import PRESETS, VARIANTS
+from sb3_peril.demonstrations import generate_demonstrations
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
@@ -154,3 +155,26 @@ def test_progress_bar() -> None:
     model = tiny_peril()
     model.learn(total_timesteps=40, progress_bar=True)
     assert model.num_timesteps == 40
+
+
+def test_predict_observe_loop_of_the_readme_adapts_with_true_rewards() -> None:
+    model = tiny_peril()
+    model.learn()
+    env = model.make_single_env()
+    task = model.test_tasks[0]
+    env.unwrapped.set_task(task)
+    demos = generate_demonstrations(env, [task], 2, expert=point_expert, seed=5)[0]
+    state = model.policy.initial_state(1, context=demos)
+    count_col = 3 * model.latent_dim
+    start_count = state[0, count_col]
+    obs, _ = env.reset(seed=0)
+    episode_start, rewarded = True, 0.0
+    for _ in range(20):
+        action, state = model.predict(obs[None], state, episode_start=[episode_start])
+        next_obs, _, terminated, truncated, info = env.step(action[0])
+        state = model.observe(state, obs[None], action, info["sparse_reward"], next_obs[None])
+        rewarded += info["sparse_reward"]
+        obs, episode_start = next_obs, terminated or truncated
+    assert state[0, count_col] == start_count + 20
+    with pytest.raises(ValueError, match="finite"):
+        model.observe(state, obs[None], action, float("nan"), obs[None])
