@@ -20,7 +20,7 @@ import pytest
 import yaml
 
 import peril_envs
-from sb3_peril import PERIL
+from sb3_peril import PERIL, PRESETS
 from sb3_peril.zoo import (
     ZOO_ALGOS,
     MetaTestEvalCallback,
@@ -283,10 +283,12 @@ def test_hyperparameter_files_have_valid_entries_for_every_env(algo: str, budget
                 32,
             )
         else:
-            assert entry["n_timesteps"] <= 100_000
+            assert entry["n_timesteps"] == entry["n_train_tasks"] * entry["initial_steps"] + entry["n_epochs"] * entry[
+                "tasks_per_epoch"
+            ] * (entry["steps_prior"] + entry["steps_posterior"])
         assert entry["meta_batch_size"] <= entry["n_train_tasks"]
-    if algo == "peril_a":
-        assert entries[ENV_ID]["w_aux"] == 4.0
+        # a file holds a budget only: the variant's recipe is its preset (one source of truth)
+        assert not set(entry) & set(PRESETS[algo]), (env_id, set(entry) & set(PRESETS[algo]))
 
 
 def test_hyperparams_dir_is_the_repository_folder() -> None:
