@@ -10,7 +10,8 @@ that what exploring adds is measured. ``noisy_bc`` fits Noisy-BC on the same dem
     python benchmarks/bench_learning.py --summary   # aggregate the JSONs into benchmarks/results/learning_<budget>.md
 
 Each run writes ``benchmarks/results/learning/<env>_<variant>_s<seed>_<budget>.json`` (config, commit, machine, date,
-wall-clock, the protocol's numbers and every trial's K-shot); an existing JSON is skipped unless ``--force``. The
+wall-clock, the protocol's numbers and every trial's K-shot), and its model to ``learning/models/`` (not committed);
+an existing JSON is skipped unless ``--force``. The
 summary gives, per family and variant over seeds, 95% stratified-bootstrap intervals from ``rliable`` over a
 ``[seeds x tasks]`` score matrix (each task's mean over its trials).
 """
@@ -85,7 +86,14 @@ def _strip(summary: dict[str, Any], n_tasks: int, n_trials: int) -> dict[str, An
 
 
 def run_one(
-    env_id: str, variant: str, seed: int, budget: str, n_trials: int, n_rollouts: int, n_timesteps: int | None
+    env_id: str,
+    variant: str,
+    seed: int,
+    budget: str,
+    n_trials: int,
+    n_rollouts: int,
+    n_timesteps: int | None,
+    save_dir: Path | None = None,
 ) -> dict[str, Any]:
     config = budget_config(env_id, variant if variant != "noisy_bc" else "peril", budget)
     total = int(config.pop("n_timesteps") if n_timesteps is None else n_timesteps)
@@ -118,6 +126,9 @@ def run_one(
         record["config"] = {**config, "n_timesteps": total}
         model.learn(total_timesteps=total)
         record["train_wall_s"] = time.perf_counter() - start
+        if save_dir is not None:
+            save_dir.mkdir(parents=True, exist_ok=True)
+            model.save(save_dir / f"{env_id}_{variant}_s{seed}_{budget}.zip")
         record["num_timesteps"] = int(model.num_timesteps)
         start = time.perf_counter()
         adaptive = model.evaluate_tasks(test_tasks, test_demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials)
@@ -219,7 +230,16 @@ def main() -> None:
                     if path.exists() and not args.force:
                         print(f"{path.name}: exists, skipped", flush=True)
                         continue
-                    record = run_one(env_id, variant, seed, args.budget, args.n_trials, args.n_rollouts, args.n_timesteps)
+                    record = run_one(
+                        env_id,
+                        variant,
+                        seed,
+                        args.budget,
+                        args.n_trials,
+                        args.n_rollouts,
+                        args.n_timesteps,
+                        args.out_dir / "models",
+                    )
                     tmp = path.with_suffix(".tmp")
                     tmp.write_text(json.dumps(record, indent=1))
                     tmp.replace(path)

@@ -63,7 +63,7 @@ def _episode_latent(policy: Any, context: th.Tensor, schedule: str, exploring: b
     """``z`` for one rollout: the posterior mean, or a draw from the posterior (``"sample"``, or ``"explore"``
     while ``exploring``)."""
     mu, var = policy.posterior(context)
-    if schedule == "sample" or (schedule == "explore" and exploring):
+    if schedule == "sample" or (schedule in ("explore", "explore_keep") and exploring):
         return mu + var.sqrt() * th.randn(mu.shape, generator=generator, device=policy.device)
     return mu
 
@@ -90,8 +90,9 @@ def adapt(
         policy was trained and collected, stochastically: in the contact families a deterministic policy jams where
         the stochastic one slides in.
     :param latent_schedule: ``"sample"`` (a fresh ``z ~ q(z|c)`` each rollout, Algorithm 3), ``"mean"`` (the posterior
-        mean), or ``"explore"`` (the mean at the first rollout and once a rollout of this trial succeeded, a sampled
-        ``z`` otherwise); ``None``: the model's ``latent_schedule``.
+        mean), ``"explore"`` (the mean at the first rollout and once a rollout of this trial succeeded, a sampled
+        ``z`` otherwise) or ``"explore_keep"`` (as ``"explore"``, but after a success the ``z`` of the last successful
+        rollout); ``None``: the model's ``latent_schedule``.
     :param env: a single env (default: a copy of the model's env).
     :param seed: seeds the start pose (every rollout of the trial resets with it) and the latent draws; ``None`` for
         unseeded.
@@ -119,6 +120,7 @@ def adapt(
     if seed is not None:
         generator.manual_seed(int(seed))
     _set_task(env, task)
+    latent_of_success = th.zeros(policy.latent_dim, device=policy.device)
     returns: list[float] = []
     successes: list[bool] = []
     latents: list[np.ndarray] = []
@@ -127,7 +129,10 @@ def adapt(
     for r in range(int(n_rollouts)):
         exploring = r > 0 and not any(successes)
         with th.no_grad():
-            z = _episode_latent(policy, policy.cap_context(demo_rows, explore_rows), schedule, exploring, generator)
+            if schedule == "explore_keep" and any(successes):
+                z = latent_of_success  # act again on the belief that last succeeded
+            else:
+                z = _episode_latent(policy, policy.cap_context(demo_rows, explore_rows), schedule, exploring, generator)
         obs, _ = env.reset(seed=None if seed is None else int(seed))
         rows, total, success, steps = [], 0.0, False, 0
         for _ in range(max_steps):
@@ -150,6 +155,8 @@ def adapt(
             explore_rows = th.cat([explore_rows, policy.as_context(np.stack(rows))])
         returns.append(total)
         successes.append(success)
+        if success:
+            latent_of_success = z
         latents.append(z.cpu().numpy())
         lengths.append(steps)
     return AdaptationResult(

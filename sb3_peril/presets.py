@@ -60,7 +60,7 @@ from typing import Any
 #: accepted values of the string options
 BC_LOSSES = ("nll", "mse")
 TRAINING_CONTEXTS = ("demos", "mixed")
-LATENT_SCHEDULES = ("sample", "mean", "explore")
+LATENT_SCHEDULES = ("sample", "mean", "explore", "explore_keep")
 
 _PAPER_INFERENCE: dict[str, Any] = {
     "bc_to_encoder": False,

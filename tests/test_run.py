@@ -104,6 +104,7 @@ def test_ent_coef_auto() -> None:
     model = tiny_peril(ent_coef="auto")
     model.learn(log_interval=10)
     assert model.log_ent_coef is not None and "train/ent_coef" in model.logger.name_to_value
+    assert np.isfinite(model.logger.name_to_value["train/ent_coef_loss"])
 
 
 def test_predict_carries_the_context_and_works_with_evaluate_policy() -> None:

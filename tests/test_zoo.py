@@ -347,3 +347,65 @@ def test_zoo_peril_accepts_a_minari_dataset_as_demonstrations(tmp_path: Path) ->
     train, _ = peril_envs.task_split(ENV_ID)
     assert model.train_tasks == train[:3]  # the dataset's tasks became the training tasks
     assert model.demonstrations is not None and [d.task for d in model.demonstrations] == train[:3]
+
+
+# ------------------------------------------------------------------------------ watching a run
+@pytest.fixture(scope="module")
+def tensorboard_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A tiny PERIL training through the CLI with the zoo's ``-tb``; return the working folder."""
+    work = tmp_path_factory.mktemp("zoo_tb")
+    conf = tiny_conf(work)
+    run_cli(
+        [
+            "train",
+            "--env",
+            ENV_ID,
+            "-conf",
+            str(conf),
+            "--eval-freq",
+            "240",
+            "--eval-episodes",
+            "3",
+            "-tb",
+            "tb",
+            *SEED_AND_THREADS,
+        ],
+        work,
+    )
+    return work
+
+
+def test_tensorboard_gets_the_losses_and_the_meta_test_metrics(tensorboard_run: Path) -> None:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = sorted((tensorboard_run / "tb").rglob("events.out.tfevents.*"))
+    assert events, "no tensorboard event file"
+    accumulator = EventAccumulator(str(events[0]))
+    accumulator.Reload()
+    tags = set(accumulator.Tags()["scalars"])
+    expected = {
+        "train/critic_loss", "train/actor_loss", "train/bc_loss", "train/kl_loss", "train/info_loss",
+        "train/importance_weight", "train/pretrain_bc_loss", "time/collection_s", "time/update_s",
+        "eval/zero_shot_rate", "eval/success_after_3", "eval/k_mean",
+    }  # fmt: skip
+    assert expected <= tags, expected - tags
+    for tag in expected - {"eval/k_mean"}:  # K-mean is inf while a test task is never solved
+        assert all(np.isfinite(event.value) for event in accumulator.Scalars(tag)), tag
+
+
+def test_rl_zoo3_plot_scripts_read_our_run_folders(tensorboard_run: Path) -> None:
+    import pickle
+
+    env = _subprocess_env()
+    output = tensorboard_run / "all_plots"
+    for script, extra in (
+        ("rl_zoo3.plots.all_plots", ["-a", "peril", "-e", ENV_ID, "-f", "logs", "-o", str(output), "--no-display"]),
+        ("rl_zoo3.plots.plot_train", ["-a", "peril", "-e", ENV_ID, "-f", "logs", "-w", "2"]),
+    ):
+        proc = subprocess.run(
+            [sys.executable, "-m", script, *extra], cwd=tensorboard_run, env=env, capture_output=True, text=True, timeout=120
+        )
+        assert proc.returncode == 0 and "Error" not in proc.stderr, proc.stderr[-3000:]
+    with open(f"{output}.pkl", "rb") as f:
+        results = pickle.load(f)
+    assert np.isfinite(results[ENV_ID]["PERIL-logs"]["mean"]).all()

@@ -26,6 +26,7 @@ from __future__ import annotations
 import contextlib
 import math
 import pathlib
+import time
 import warnings
 from collections.abc import Sequence
 from typing import Any, ClassVar, TypeVar, cast
@@ -798,13 +799,17 @@ class PERIL(SAC):
                 self.pretrain(self.pretraining_steps)
         while continue_training and self.num_timesteps < total_timesteps:
             tasks = self._rng.choice(len(self.train_tasks), self.tasks_per_epoch, replace=False)
+            started = time.perf_counter()
             continue_training = self._collect(
                 tasks.tolist(), self.steps_prior, self.steps_posterior, callback, total_timesteps
             )
             if not continue_training:
                 break  # a callback returned False: SB3 makes no update after that
+            collected = time.perf_counter()
             if self.gradient_steps > 0 and np.count_nonzero(buffers.replay_size) >= self.meta_batch_size:
                 self.train(self.gradient_steps, self.batch_size)
+            self.logger.record("time/collection_s", collected - started)
+            self.logger.record("time/update_s", time.perf_counter() - collected)
             self.n_epochs_done += 1
             self.logger.record("time/epochs", self.n_epochs_done)
             self.logger.record("rollout/demos_augmented", self._n_augmented)
@@ -920,6 +925,8 @@ class PERIL(SAC):
         if len(available) < self.meta_batch_size:
             raise ValueError(f"only {len(available)} tasks have data, meta_batch_size={self.meta_batch_size} are needed")
         names = ["critic", "actor", "bc", "kl", "info", "aux", "ent_coef"]
+        if self.ent_coef_optimizer is not None:
+            names.append("ent_coef_loss")
         history = []
         weights_seen = []
         for gradient_step in range(gradient_steps):
@@ -936,9 +943,7 @@ class PERIL(SAC):
         means = np.mean(np.stack(history), axis=0)
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         for name, value in zip(names, means):
-            if name == "ent_coef_loss" and self.ent_coef_optimizer is None:
-                continue
-            self.logger.record(f"train/{name}" if name == "ent_coef" else f"train/{name}_loss", float(value))
+            self.logger.record(f"train/{name}" if name.startswith("ent_coef") else f"train/{name}_loss", float(value))
         self.logger.record("train/importance_weight", float(np.nanmean(weights_seen)) if weights_seen else 1.0)
 
     def compute_losses(self, tasks: np.ndarray, batch_size: int) -> dict[str, th.Tensor]:

@@ -1,0 +1,101 @@
+"""Task inference after pre-training alone: how well the encoder reads a task from new demonstrations.
+
+Builds PERIL at a budget (default ``cpu``) with any option overridden, runs the initial collection and the
+pre-training only (no RL), then, on *validation* tasks (drawn with their own seed, never the test split), reports
+the zero-shot rate (one rollout per task from the demonstrations' posterior) and how far apart the posterior means of
+different tasks are, in posterior standard deviations. It is the ablation behind the task-inference options of
+``sb3_peril/presets.py``.
+
+    python benchmarks/bench_pretraining.py --env Peg2D-v0 --set normalize_context=false
+    python benchmarks/bench_pretraining.py --env Reach3D-v0 --set n_train_tasks=40
+
+Each run appends what it printed to ``benchmarks/results/pretraining.txt``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import itertools
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+import yaml
+from bench_learning import budget_config
+
+from sb3_peril import PERIL
+from sb3_peril.demonstrations import generate_demonstrations
+
+RESULTS = Path(__file__).resolve().parent / "results"
+#: seeds of the validation tasks and of their demonstrations (distinct from the test split and the training demos)
+VALIDATION_SEED, VALIDATION_DEMO_SEED = 999, 4242
+
+
+def parse_overrides(pairs: list[str]) -> dict[str, Any]:
+    """``name=value`` pairs, each value read as YAML (``false``, ``40``, ``1e-3``, ``mse``)."""
+    overrides = {}
+    for pair in pairs:
+        if "=" not in pair:
+            raise SystemExit(f"--set takes name=value pairs, got {pair!r}")
+        name, value = pair.split("=", 1)
+        overrides[name] = yaml.safe_load(value)
+    return overrides
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--env", default="Peg2D-v0")
+    parser.add_argument("--variant", default="peril")
+    parser.add_argument("--budget", default="cpu", choices=("cpu", "paper"))
+    parser.add_argument("--set", nargs="*", default=[], help="option overrides, name=value")
+    parser.add_argument("--n-validation", type=int, default=30)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--threads", type=int, default=1)
+    args = parser.parse_args()
+    th.set_num_threads(args.threads)
+    config = budget_config(args.env, args.variant, args.budget)
+    config.pop("n_timesteps")
+    config.update(parse_overrides(args.set))
+    model = PERIL(args.env, variant=args.variant, seed=args.seed, device="cpu", **config)
+    start = time.perf_counter()
+    model.learn(total_timesteps=model.initial_steps * len(model.train_tasks))  # initial collection + pre-training
+    wall = time.perf_counter() - start
+    env = model.make_single_env()
+    tasks = env.unwrapped.sample_tasks(args.n_validation, rng=np.random.default_rng(VALIDATION_SEED))  # type: ignore[attr-defined]
+    demos = generate_demonstrations(env, tasks, model.n_demos, seed=VALIDATION_DEMO_SEED)
+    metrics = model.evaluate_tasks(tasks, demos, n_rollouts=1, seed=VALIDATION_SEED)
+    means, stds = [], []
+    with th.no_grad():
+        for d in demos:
+            mu, var = model.policy.posterior(model.policy.as_context(d))
+            means.append(mu.numpy())
+            stds.append(var.sqrt().numpy())
+    separations = [
+        float(np.linalg.norm(means[i] - means[j]) / max(stds[i].max(), stds[j].max()))
+        for i, j in itertools.combinations(range(len(tasks)), 2)
+    ]
+    lines = [
+        f"command: python {' '.join(sys.argv)}",
+        f"date: {datetime.datetime.now(datetime.timezone.utc).isoformat(timespec='seconds')}; machine: {platform.node()}, "
+        f"{os.cpu_count()} cpus, torch {th.__version__} with {th.get_num_threads()} threads",
+        f"{args.env} {args.variant} {parse_overrides(args.set)}: {model.pretraining_steps} pre-training steps over "
+        f"{len(model.train_tasks)} training tasks, {wall:.0f} s; validation zero-shot {metrics['zero_shot_rate']:.2f} "
+        f"({len(tasks)} tasks); posterior means apart by {np.min(separations):.1f} (min) / {np.median(separations):.1f} "
+        f"(median) posterior stds, mean posterior std {np.mean(stds):.4f}",
+        "",
+    ]
+    report = "\n".join(lines)
+    print(report)
+    RESULTS.mkdir(exist_ok=True)
+    with open(RESULTS / "pretraining.txt", "a") as f:
+        f.write(report + "\n")
+
+
+if __name__ == "__main__":
+    main()
