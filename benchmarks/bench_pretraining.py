@@ -70,12 +70,7 @@ def main() -> None:
     tasks = env.unwrapped.sample_tasks(args.n_validation, rng=np.random.default_rng(VALIDATION_SEED))  # type: ignore[attr-defined]
     demos = generate_demonstrations(env, tasks, model.n_demos, seed=VALIDATION_DEMO_SEED)
     metrics = model.evaluate_tasks(tasks, demos, n_rollouts=1, seed=VALIDATION_SEED)
-    means, stds = [], []
-    with th.no_grad():
-        for d in demos:
-            mu, var = model.policy.posterior(model.policy.as_context(d))
-            means.append(mu.numpy())
-            stds.append(var.sqrt().numpy())
+    means, stds = model.policy.demonstration_posteriors(demos)
     separations = [
         float(np.linalg.norm(means[i] - means[j]) / max(stds[i].max(), stds[j].max()))
         for i, j in itertools.combinations(range(len(tasks)), 2)

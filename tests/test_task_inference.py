@@ -11,7 +11,6 @@ import itertools
 import time
 
 import numpy as np
-import torch as th
 from point_tasks import ENV_ID, point_expert, single_thread  # noqa: F401  (autouse fixture)
 
 from sb3_peril import PERIL
@@ -35,14 +34,9 @@ def posteriors(model: PERIL) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Posterior means and stds of new demonstrations of each test task, and the tasks' goals."""
     env = model.make_single_env()
     demos = generate_demonstrations(env, model.test_tasks, model.n_demos, expert=point_expert, seed=12345)
-    means, stds = [], []
-    with th.no_grad():
-        for d in demos:
-            mu, var = model.policy.posterior(model.policy.as_context(d))
-            means.append(mu.numpy())
-            stds.append(var.sqrt().numpy())
+    means, stds = model.policy.demonstration_posteriors(demos)
     goals = np.array([t.goal for t in model.test_tasks])
-    return np.stack(means), np.stack(stds), goals
+    return means, stds, goals
 
 
 def test_pretraining_makes_posteriors_of_different_tasks_stds_apart() -> None:

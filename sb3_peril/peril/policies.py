@@ -223,6 +223,17 @@ class PERILPolicy(SACPolicy):
         mu, var = self.encoder(context.unsqueeze(0))
         return mu[0], var[0]
 
+    def demonstration_posteriors(self, demos: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Posterior means and standard deviations ``[n, |z|]`` of each of ``n`` contexts (``Demonstrations`` or packed
+        rows), e.g. to see how far apart the encoder puts tasks."""
+        means, stds = [], []
+        with th.no_grad():
+            for context in demos:
+                mu, var = self.posterior(self.as_context(context))
+                means.append(mu.cpu().numpy())
+                stds.append(var.sqrt().cpu().numpy())
+        return np.stack(means), np.stack(stds)
+
     # ------------------------------------------------------- predict (state)
     @property
     def state_dim(self) -> int:
