@@ -396,16 +396,34 @@ def test_tensorboard_gets_the_losses_and_the_meta_test_metrics(tensorboard_run: 
 def test_rl_zoo3_plot_scripts_read_our_run_folders(tensorboard_run: Path) -> None:
     import pickle
 
+    conf = tiny_conf(tensorboard_run)
+    for algo in ("metail", "pearl"):
+        run_cli(["train", "--algo", algo, "--env", ENV_ID, "-conf", str(conf), "--eval-freq", "240", "--eval-episodes", "3",
+                 *SEED_AND_THREADS], tensorboard_run)  # fmt: skip
     env = _subprocess_env()
     output = tensorboard_run / "all_plots"
-    for script, extra in (
-        ("rl_zoo3.plots.all_plots", ["-a", "peril", "-e", ENV_ID, "-f", "logs", "-o", str(output), "--no-display"]),
-        ("rl_zoo3.plots.plot_train", ["-a", "peril", "-e", ENV_ID, "-f", "logs", "-w", "2"]),
+    algos = ["peril", "metail", "pearl"]
+    # the scripts end with plt.show(): save the figure there instead, to see that one is drawn
+    shim = (
+        "import runpy, sys, matplotlib; matplotlib.use('Agg'); import matplotlib.pyplot as plt; "
+        "figure, module = sys.argv.pop(1), sys.argv.pop(1); sys.argv[0] = module; "
+        "plt.show = lambda *a, **k: plt.savefig(figure); runpy.run_module(module, run_name='__main__', alter_sys=True)"
+    )
+    for script, figure, extra in (
+        ("rl_zoo3.plots.all_plots", "all_plots.png", ["-a", *algos, "-e", ENV_ID, "-f", "logs", "-o", str(output)]),
+        ("rl_zoo3.plots.plot_train", "plot_train.png", ["-a", "peril", "-e", ENV_ID, "-f", "logs", "-w", "2"]),
     ):
         proc = subprocess.run(
-            [sys.executable, "-m", script, *extra], cwd=tensorboard_run, env=env, capture_output=True, text=True, timeout=120
+            [sys.executable, "-c", shim, str(tensorboard_run / figure), script, *extra],
+            cwd=tensorboard_run,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=120,
         )
         assert proc.returncode == 0 and "Error" not in proc.stderr, proc.stderr[-3000:]
+        assert (tensorboard_run / figure).stat().st_size > 10_000, figure
     with open(f"{output}.pkl", "rb") as f:
         results = pickle.load(f)
-    assert np.isfinite(results[ENV_ID]["PERIL-logs"]["mean"]).all()
+    for algo in ("PERIL", "METAIL", "PEARL"):
+        assert np.isfinite(results[ENV_ID][f"{algo}-logs"]["mean"]).all(), algo
