@@ -20,7 +20,7 @@ from stable_baselines3.common.torch_layers import create_mlp
 from torch import nn
 from torch.nn import functional as F
 
-#: lower bound of each factor's variance (REFERENCE.md section 1)
+#: lower bound of each factor's variance (softplus output clamped, as in PEARL)
 MIN_VARIANCE = 1e-7
 
 

@@ -1,4 +1,4 @@
-"""Which loss reaches which parameters (REFERENCE.md section 1; paper Figure 8)."""
+"""Which loss reaches which parameters (paper Figure 8 and Eqs. 11-17)."""
 
 from __future__ import annotations
 

@@ -28,7 +28,7 @@ from peril_envs.tasks import Task
 
 #: the most an effector may overlap the task geometry (pixels)
 TOLERANCE = 1.0
-#: spec of the geometry (issue 2 / REFERENCE.md section 2)
+#: spec of the geometry (the paper's A.3 task geometry, README "The environments")
 HOLE_WIDTH, HOLE_DEPTH, PEG_WIDTH = 40.0, 200.0, 32.0
 GIRTH, SOCKET_GAP, EXTRUSION_LENGTH = 28.0, 36.0, 150.0
 HANDLE_RADIUS, SLOT_WIDTH = 60.0, 28.0

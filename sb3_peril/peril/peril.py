@@ -1,6 +1,6 @@
 """PERIL: Probabilistic Embeddings for hybrid meta-Reinforcement and Imitation Learning, as an SB3 SAC subclass.
 
-Meta-training (paper Algorithms 1 and 2, with the decisions of REFERENCE.md section 1):
+Meta-training (paper Algorithms 1 and 2; where the paper is ambiguous, the choices are documented here and in README):
 
 1. initial collection on every training task (``initial_steps`` each, ``z`` from the demonstration posterior),
    then ``pretraining_steps`` of ``L_bc + L_KL (+ L_aux)`` on the demonstrations;
@@ -11,10 +11,16 @@ Meta-training (paper Algorithms 1 and 2, with the decisions of REFERENCE.md sect
 3. then ``gradient_steps`` gradient steps, each over ``meta_batch_size`` (``R``) tasks at once in one forward pass
    over ``[R * batch_size]`` rows:
 
-   - critic step: ``L_critic`` (Eq. 11), ``z`` not detached, so it also reaches the encoder;
-   - actor step: ``L_actor`` (Eq. 12, ``z`` detached) ``+ w_bc * L_bc`` (Eq. 15, ``z`` of the demonstrations, detached);
+   - critic step: ``L_critic`` (Eq. 11), ``z`` not detached, so it also reaches the encoder (its gradient there
+     scaled by ``critic_encoder_weight``);
+   - actor step: ``L_actor`` (Eq. 12, ``z`` detached; divided by the batch's mean ``|Q|`` times ``actor_q_scale``
+     when set) ``+ w_bc * L_bc`` (Eq. 15: ``z`` detached as written, or reaching the encoder with ``bc_to_encoder``);
    - encoder step: ``L_critic + w_kl * L_KL + w_mi * L_info`` (Eq. 17 with ``w = min(exp(log pi - log pi_b), 1)``)
-     ``+ w_aux * L_aux`` (Eq. 8; it also trains the belief module).
+     ``+ w_aux * L_aux`` (Eq. 8; it also trains the belief module), ``+ w_bc * L_bc`` with ``bc_to_encoder``.
+
+The task-inference options (``bc_to_encoder``, ``bc_loss``, ``n_heldout_demos``, ``normalize_context``,
+``training_context``, ``critic_encoder_weight``, ``actor_q_scale``, ``latent_schedule``) and why the ``peril``
+preset departs from the paper's recipe (``peril_paper``) are in :mod:`sb3_peril.presets`.
 
 The behaviour log-probabilities ``log pi_b`` of Eq. 17 are those of the actor that collected each trajectory,
 recorded at collection time: identical to a frozen copy of the actor refreshed once per collection epoch, since the
