@@ -1,7 +1,7 @@
 """PERIL's policy: SAC's actor and twin critics conditioned on a latent task belief ``z``, plus the context encoder
 ``q_phi(z|c)`` and the belief module ``d_lambda(b|z)``, so that ``save``/``load`` keep all of them.
 
-- actor ``pi_theta(a|o, z)``: ``[o, z] -> 256 -> 256 -> (mean, log_std)``, squashed by tanh (A.4 swaps the actor and critic sizes);
+- actor ``pi_theta(a|o, z)``: ``[o, z] -> 256 -> 256 -> (mean, log_std)``, tanh-squashed (A.4 swaps actor and critic sizes);
 - critics ``Q_theta(o, a, z)``: SB3's twin ``[o, a, z] -> 256 -> 256 -> 1`` with target copies;
 - encoder (:class:`~sb3_peril.context_encoder.ContextEncoder`) and belief module
   (:class:`~sb3_peril.belief.BeliefModule`) share one optimiser, ``encoder_optimizer``.
