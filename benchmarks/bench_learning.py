@@ -149,12 +149,22 @@ def _interval(scores: np.ndarray) -> tuple[float, float, float]:
     from rliable import library as rly
     from rliable import metrics
 
-    point, interval = rly.get_interval_estimates({"x": scores}, lambda x: np.array([metrics.aggregate_mean(x)]), reps=2000)
+    np.random.seed(0)  # rliable's bootstrap also draws from numpy's global generator
+    point, interval = rly.get_interval_estimates(
+        {"x": scores},
+        lambda x: np.array([metrics.aggregate_mean(x)]),
+        reps=2000,
+        random_state=np.random.RandomState(0),  # the same report from the same JSONs
+    )
     return float(point["x"][0]), float(interval["x"][0, 0]), float(interval["x"][1, 0])
 
 
-def _fmt(stat: tuple[float, float, float]) -> str:
-    return f"{100 * stat[0]:.0f}% [{100 * stat[1]:.0f}, {100 * stat[2]:.0f}]"
+def _fmt(scores: np.ndarray) -> str:
+    """Mean and interval of a ``[runs x tasks]`` matrix; one run has no interval over seeds."""
+    if len(scores) < 2:
+        return f"{100 * scores.mean():.0f}% (1 seed)"
+    mean, low, high = _interval(scores)
+    return f"{100 * mean:.0f}% [{100 * low:.0f}, {100 * high:.0f}]"
 
 
 def summarize(out_dir: Path, budget: str) -> str:
@@ -195,7 +205,7 @@ def summarize(out_dir: Path, budget: str) -> str:
             seeds = ",".join(str(r["seed"]) for r in runs)
             train_s = np.mean([r["train_wall_s"] for r in runs])
             lines.append(
-                f"| {variant} | {seeds} | {_fmt(_interval(zs))} | {_fmt(_interval(s3))} | {_fmt(_interval(f3))} | "
+                f"| {variant} | {seeds} | {_fmt(zs)} | {_fmt(s3)} | {_fmt(f3)} | "
                 f"{k_capped:.2f} | {100 * unsolved:.0f}% | {' '.join(f'{x:.2f}' for x in per_rollout)} | {train_s:.0f} |"
             )
         lines.append("")
