@@ -50,7 +50,7 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
 
 At meta-test, actions are stochastic by default (``deterministic=False`` in ``adapt`` / ``evaluate_tasks``), as they
 were in training and collection: in the contact families the mean action jams at the mouth where the stochastic
-policy slides in (measured on Peg2D validation tasks: 70% zero-shot deterministic, 97% stochastic).
+policy slides in (an ad-hoc measurement on Peg2D validation tasks: 70% zero-shot deterministic, 97% stochastic).
 """
 
 from __future__ import annotations

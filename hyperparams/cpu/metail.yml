@@ -5,7 +5,8 @@
 # file holds only the budget, shared by every variant so that they compare at equal cost. The paper's budget is
 # hyperparams/metail.yml. Differences from the paper's A.4: 120 training tasks per family instead of 40 (the
 # encoder and the latent-conditioned actor generalise to held-out tasks from many tasks, and tasks cost nothing but
-# their demonstrations: on Reach3D validation tasks, 40 tasks gave 23% zero-shot after pre-training, 120 gave 90%),
+# their demonstrations: after pre-training alone, Reach3D validation tasks got 23% zero-shot from 40 tasks and 90% from
+# 120 in ad-hoc runs at 6000 steps; benchmarks/results/pretraining.txt has 80% from 120 at the preset 4000),
 # 12 epochs instead of 100, 8 tasks collected per epoch with 120 + 120 steps (instead of 32 with 240 + 240), one
 # initial episode per task, 200 updates per epoch over R=16 tasks x 64 transitions (instead of 1000 over 16 x 256).
 #   60 * n_train_tasks initial steps + n_epochs * 8 tasks * 240 steps: n_timesteps 30,240 = 7,200 + 12 x 1,920.
