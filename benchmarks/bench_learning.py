@@ -7,6 +7,7 @@ every variant and seed; the same trials are run again with the posterior frozen 
 that what exploring adds is measured. ``noisy_bc`` fits Noisy-BC on the same demonstrations instead.
 
     python benchmarks/bench_learning.py --env Peg2D-v0 --variant peril noisy_bc --seed 0 1 2 --budget cpu
+    python benchmarks/bench_learning.py --env Reach3D-v0 --variant peril --set w_bc=4.0 --seed 0   # an option changed
     python benchmarks/bench_learning.py --summary   # aggregate the JSONs into benchmarks/results/learning_<budget>.md
 
 Each run writes ``benchmarks/results/learning/<env>_<variant>_s<seed>_<budget>.json`` (config, commit, machine, date,
@@ -94,8 +95,10 @@ def run_one(
     n_rollouts: int,
     n_timesteps: int | None,
     save_dir: Path | None = None,
+    overrides: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     config = budget_config(env_id, variant if variant != "noisy_bc" else "peril", budget)
+    config.update(overrides or {})
     total = int(config.pop("n_timesteps") if n_timesteps is None else n_timesteps)
     config.pop("n_timesteps", None)
     n_train, n_test, k = config["n_train_tasks"], config["n_test_tasks"], config["n_demos"]
@@ -104,7 +107,7 @@ def run_one(
     test_demos = generate_demonstrations(env, test_tasks, k, seed=TEST_DEMO_SEED)
     record: dict[str, Any] = {
         "env": env_id,
-        "variant": variant,
+        "variant": variant + _tag(overrides or {}),
         "seed": seed,
         "budget": budget,
         "n_trials": n_trials,
@@ -137,6 +140,11 @@ def run_one(
     record["adaptive"] = _strip(adaptive, len(test_tasks), n_trials)
     record["frozen"] = _strip(frozen, len(test_tasks), n_trials)
     return record
+
+
+def _tag(overrides: dict[str, Any]) -> str:
+    """The name suffix of a run with option overrides, e.g. ``+w_bc=4.0``."""
+    return "".join(f"+{k}={v}" for k, v in sorted(overrides.items()))
 
 
 def result_path(out_dir: Path, env_id: str, variant: str, seed: int, budget: str) -> Path:
@@ -192,7 +200,7 @@ def summarize(out_dir: Path, budget: str) -> str:
             "success per rollout | train s/run |",
             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
         ]
-        for variant in VARIANTS:
+        for variant in [*[v for v in VARIANTS if v in variants], *sorted(set(variants) - set(VARIANTS))]:
             runs = variants.get(variant)
             if not runs:
                 continue
@@ -228,15 +236,17 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--out-dir", type=Path, default=RESULTS / "learning")
     parser.add_argument("--force", action="store_true", help="rerun runs whose JSON exists")
+    parser.add_argument("--set", nargs="*", default=[], help="PERIL option overrides, name=value (YAML values)")
     parser.add_argument("--summary", action="store_true", help="only aggregate the JSONs into results/learning.md")
     args = parser.parse_args()
     th.set_num_threads(args.threads)
+    overrides = {k: yaml.safe_load(v) for k, v in (pair.split("=", 1) for pair in args.set)}
     if not args.summary:
         args.out_dir.mkdir(parents=True, exist_ok=True)
         for env_id in args.env:
             for variant in args.variant:
                 for seed in args.seed:
-                    path = result_path(args.out_dir, env_id, variant, seed, args.budget)
+                    path = result_path(args.out_dir, env_id, variant + _tag(overrides), seed, args.budget)
                     if path.exists() and not args.force:
                         print(f"{path.name}: exists, skipped", flush=True)
                         continue
@@ -249,6 +259,7 @@ def main() -> None:
                         args.n_rollouts,
                         args.n_timesteps,
                         args.out_dir / "models",
+                        overrides,
                     )
                     tmp = path.with_suffix(".tmp")
                     tmp.write_text(json.dumps(record, indent=1))
