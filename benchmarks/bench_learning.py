@@ -131,7 +131,7 @@ def run_one(
         record["train_wall_s"] = time.perf_counter() - start
         if save_dir is not None:
             save_dir.mkdir(parents=True, exist_ok=True)
-            model.save(save_dir / f"{env_id}_{variant}_s{seed}_{budget}.zip")
+            model.save(save_dir / f"{env_id}_{variant}{_tag(overrides or {})}_s{seed}_{budget}.zip")
         record["num_timesteps"] = int(model.num_timesteps)
         start = time.perf_counter()
         adaptive = model.evaluate_tasks(test_tasks, test_demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials)
