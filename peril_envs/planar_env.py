@@ -173,12 +173,7 @@ class PlanarTaskEnv(TaskEnv):
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         self._check_can_step()
         assert self._effector is not None and self._space is not None and self._task is not None
-        try:
-            ax, ay, aw = (float(v) for v in np.asarray(action).reshape(3))
-        except ValueError as error:
-            raise ValueError(f"action must hold 3 numbers, got {action!r}") from error
-        if not (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(aw)):
-            raise ValueError(f"action must be finite, got {action!r}")
+        ax, ay, aw = self._checked_action(action)
         vx, vy, w = min(max(ax, -1.0), 1.0), min(max(ay, -1.0), 1.0), min(max(aw, -1.0), 1.0)
         body = self._effector.body
         x, y = body.position

@@ -252,7 +252,8 @@ class Reach3DEnv(TaskEnv):
         """
         self._check_can_step()
         data = self._data
-        np.multiply(action, MAX_SPEED, out=data.ctrl)
+        # a NaN control would be accepted by MuJoCo (with a warning written to MUJOCO_LOG.TXT) and act as 0
+        np.multiply(self._checked_action(action), MAX_SPEED, out=data.ctrl)
         mujoco.mj_step(self._model, data, nstep=FRAME_SKIP)
         distance = math.dist(data.qpos.tolist(), self._goal_rel_list)
         info = self._info(distance)

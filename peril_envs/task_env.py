@@ -11,6 +11,7 @@ Modelled on Meta-World's ``set_task`` and garage's ``sample_tasks``:
 
 from __future__ import annotations
 
+import math
 from abc import abstractmethod
 from typing import Any
 
@@ -107,3 +108,14 @@ class TaskEnv(gym.Env[np.ndarray, np.ndarray]):
     def _check_can_step(self) -> None:
         if self._needs_reset:
             raise RuntimeError(f"{type(self).__name__}: call reset() before step() (and after set_task())")
+
+    @staticmethod
+    def _checked_action(action: Any) -> tuple[float, float, float]:
+        """The 3 components of ``action``, or a ``ValueError`` naming it when it is not 3 finite numbers."""
+        try:
+            ax, ay, az = (float(v) for v in np.asarray(action).reshape(3))
+        except (ValueError, TypeError) as error:
+            raise ValueError(f"action must hold 3 numbers, got {action!r}") from error
+        if not (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(az)):
+            raise ValueError(f"action must be finite, got {action!r}")
+        return ax, ay, az

@@ -418,3 +418,13 @@ def test_render_size() -> None:
         Reach3DEnv(render_mode="rgb_array", width=5000, height=100)
     with pytest.raises(ValueError):
         Reach3DEnv(render_mode="human")
+
+
+@pytest.mark.parametrize("action", [[np.nan, 0.0, 0.0], [np.inf, 0.0, 0.0], [0.0, 0.0], [0.0] * 4, "abc", None])
+def test_bad_actions_are_rejected_naming_the_action(action: object) -> None:
+    env = gym.make("Reach3D-v0")
+    env.reset(seed=0)
+    before = env.unwrapped._data.qpos.copy()
+    with pytest.raises(ValueError, match="action must"):
+        env.step(action)
+    np.testing.assert_array_equal(env.unwrapped._data.qpos, before)  # nothing moved

@@ -245,7 +245,7 @@ class PERIL(SAC):
         scale = preset["actor_q_scale"] if actor_q_scale is None else actor_q_scale
         if scale is not None and not (isinstance(scale, (int, float)) and 0 < scale < math.inf):
             raise ValueError(f"actor_q_scale must be a positive number or None, got {actor_q_scale!r}")
-        self.actor_q_scale = None if scale is None or scale == 0 else float(scale)
+        self.actor_q_scale = None if scale is None else float(scale)
         self.normalize_context = bool(preset["normalize_context"] if normalize_context is None else normalize_context)
         self.latent_schedule = check_choice(
             "latent_schedule", preset["latent_schedule"] if latent_schedule is None else latent_schedule, LATENT_SCHEDULES
