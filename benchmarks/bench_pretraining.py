@@ -27,14 +27,12 @@ from typing import Any
 import numpy as np
 import torch as th
 import yaml
-from bench_learning import budget_config
+from bench_learning import VALIDATION_DEMO_SEED, VALIDATION_SEED, budget_config
 
 from sb3_peril import PERIL
 from sb3_peril.demonstrations import generate_demonstrations
 
 RESULTS = Path(__file__).resolve().parent / "results"
-#: seeds of the validation tasks and of their demonstrations (distinct from the test split and the training demos)
-VALIDATION_SEED, VALIDATION_DEMO_SEED = 999, 4242
 
 
 def parse_overrides(pairs: list[str]) -> dict[str, Any]:
