@@ -19,6 +19,7 @@ import torch as th
 
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
 from sb3_peril.presets import LATENT_SCHEDULES, check_choice
+from sb3_peril.task_interface import DEFAULT_EPISODE_LIMIT, is_success, set_task, sparse_reward
 
 if TYPE_CHECKING:
     from sb3_peril.peril.peril import PERIL
@@ -47,10 +48,6 @@ def k_shot_of(successes: Sequence[bool]) -> float:
     """Index of the first ``True`` in ``successes``, ``inf`` if none."""
     hits = np.flatnonzero(np.asarray(successes, dtype=bool))
     return float(hits[0]) if len(hits) else float("inf")
-
-
-def _set_task(env: gym.Env, task: Any) -> None:
-    env.get_wrapper_attr("set_task")(task)
 
 
 def _demos_for(model: PERIL, env: gym.Env, tasks: Sequence[Any], seed: int) -> list[Demonstrations]:
@@ -119,13 +116,13 @@ def adapt(
     generator = th.Generator(device=policy.device)
     if seed is not None:
         generator.manual_seed(int(seed))
-    _set_task(env, task)
+    set_task(env, task)
     latent_of_success = th.zeros(policy.latent_dim, device=policy.device)
     returns: list[float] = []
     successes: list[bool] = []
     latents: list[np.ndarray] = []
     lengths: list[int] = []
-    max_steps = int(model.max_episode_steps or 60)
+    max_steps = int(model.max_episode_steps or DEFAULT_EPISODE_LIMIT)
     for r in range(int(n_rollouts)):
         exploring = r > 0 and not any(successes)
         with th.no_grad():
@@ -141,8 +138,8 @@ def adapt(
                 action = policy.actor(policy.actor_input(obs_t, z.unsqueeze(0)), deterministic=deterministic)
             scaled = action.cpu().numpy()[0]
             next_obs, reward, terminated, truncated, info = env.step(policy.unscale_action(scaled))
-            sparse = float(info.get("sparse_reward", float(bool(info.get("is_success", False)))))
-            success = success or bool(info.get("is_success", sparse > 0))
+            sparse = sparse_reward(info)
+            success = success or is_success(info)
             rows.append(
                 np.concatenate([np.asarray(obs, dtype=np.float32), scaled, [sparse], np.asarray(next_obs, dtype=np.float32)])
             )

@@ -25,6 +25,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from sb3_peril.task_interface import episode_limit, set_task, sparse_reward
+
 _FIELDS_3D = ("observations", "actions", "next_observations")
 
 
@@ -166,10 +168,6 @@ def default_expert_factory(env: gym.Env) -> Any:
     return expert_for(env)
 
 
-def _set_task(env: gym.Env, task: Any) -> None:
-    env.get_wrapper_attr("set_task")(task)
-
-
 def rollout_expert(env: gym.Env, expert: Any, seed: int, max_steps: int) -> dict[str, np.ndarray]:
     """One episode of ``expert`` on ``env`` (its task already set), as arrays of the episode's length."""
     obs, _ = env.reset(seed=seed)
@@ -184,7 +182,7 @@ def rollout_expert(env: gym.Env, expert: Any, seed: int, max_steps: int) -> dict
         out["observations"].append(obs)
         out["actions"].append(action)
         out["rewards"].append(float(reward))
-        out["sparse_rewards"].append(float(info.get("sparse_reward", float(info.get("is_success", False)))))
+        out["sparse_rewards"].append(sparse_reward(info))
         out["next_observations"].append(next_obs)
         obs = next_obs
         if terminated or truncated:
@@ -230,7 +228,7 @@ def generate_demonstrations(
         raise ValueError(f"n_demos must be a positive integer, got {n_demos!r}")
     if max_steps is None:
         spec = getattr(env, "spec", None)
-        max_steps = int(spec.max_episode_steps) if spec is not None and spec.max_episode_steps else 60
+        max_steps = episode_limit(spec)
     env_id = getattr(getattr(env, "spec", None), "id", None)
     key = (env_id, tuple(tasks), int(n_demos), int(seed), int(max_steps)) if env_id is not None and expert is None else None
     if key is not None and key in _MEMORY_CACHE:
@@ -240,7 +238,7 @@ def generate_demonstrations(
         digest = hashlib.sha256(repr(key).encode()).hexdigest()[:16]
         path = os.path.join(cache_dir, f"demos_{env_id}_{digest}.npz")
         if os.path.exists(path):
-            result = load_demonstrations(path, tasks)
+            result = load_demonstrations_npz(path, tasks)
             _MEMORY_CACHE[key] = result
             return list(result)
     factory: Callable[[gym.Env], Any]
@@ -252,7 +250,7 @@ def generate_demonstrations(
         factory = lambda _env: expert  # noqa: E731
     result = []
     for i, task in enumerate(tasks):
-        _set_task(env, task)
+        set_task(env, task)
         episodes = []
         for j in range(int(n_demos)):
             env.reset(seed=seed + 1000 * i + j)
@@ -261,12 +259,12 @@ def generate_demonstrations(
     if key is not None:
         _MEMORY_CACHE[key] = result
     if path is not None:
-        save_demonstrations(path, result)
+        save_demonstrations_npz(path, result)
     return list(result)
 
 
-def save_demonstrations(path: str, demos: Sequence[Demonstrations]) -> None:
-    """Save a list of demonstrations (arrays only; tasks are given back to :func:`load_demonstrations`)."""
+def save_demonstrations_npz(path: str, demos: Sequence[Demonstrations]) -> None:
+    """Save a list of demonstrations (arrays only; tasks are given back to :func:`load_demonstrations_npz`)."""
     os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
     arrays: dict[str, np.ndarray] = {}
     for i, d in enumerate(demos):
@@ -278,8 +276,8 @@ def save_demonstrations(path: str, demos: Sequence[Demonstrations]) -> None:
     np.savez(path, **arrays)  # type: ignore[arg-type]
 
 
-def load_demonstrations(path: str, tasks: Sequence[Any]) -> list[Demonstrations]:
-    """Load what :func:`save_demonstrations` wrote (no pickles), attaching ``tasks`` in order."""
+def load_demonstrations_npz(path: str, tasks: Sequence[Any]) -> list[Demonstrations]:
+    """Load what :func:`save_demonstrations_npz` wrote (no pickles), attaching ``tasks`` in order."""
     with np.load(path, allow_pickle=False) as data:
         n = int(data["n"])
         if n != len(tasks):

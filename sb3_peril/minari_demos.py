@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import dataclasses
 import json
 import os
 import pathlib
@@ -37,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from sb3_peril.demonstrations import Demonstrations
+from sb3_peril.task_interface import task_from_dict, task_to_dict
 
 #: version of the layout described in the module docstring
 FORMAT_VERSION = 1
@@ -70,36 +70,6 @@ def _minari_root(root: str | os.PathLike[str] | None) -> Iterator[None]:
             os.environ.pop("MINARI_DATASETS_PATH", None)
         else:
             os.environ["MINARI_DATASETS_PATH"] = previous
-
-
-# ----------------------------------------------------------------------- tasks as plain data
-def task_to_dict(task: Any) -> dict[str, Any]:
-    """A task as JSON-compatible fields (``family``, ``goal``, ``alpha`` for a :class:`peril_envs.Task`).
-
-    :param task: a ``peril_envs.Task`` (or any dataclass of JSON-compatible fields).
-    :raises TypeError: for anything else.
-    """
-    from peril_envs import Task
-
-    if isinstance(task, Task):
-        return {"family": task.family, "goal": [float(g) for g in task.goal], "alpha": float(task.alpha)}
-    if dataclasses.is_dataclass(task) and not isinstance(task, type):
-        fields = dataclasses.asdict(task)
-        json.dumps(fields)  # raises TypeError if a field is not plain data
-        return fields
-    raise TypeError(f"task must be a peril_envs.Task or a dataclass of plain fields, got {type(task).__name__}")
-
-
-def task_from_dict(fields: dict[str, Any]) -> Any:
-    """Rebuild a :class:`peril_envs.Task` from :func:`task_to_dict`'s fields (other field sets come back as dicts).
-
-    :param fields: the fields.
-    """
-    from peril_envs import Task
-
-    if set(fields) == {"family", "goal", "alpha"}:
-        return Task(str(fields["family"]), tuple(float(g) for g in fields["goal"]), float(fields["alpha"]))
-    return dict(fields)
 
 
 # ---------------------------------------------------------------------------------- writing

@@ -20,6 +20,7 @@ from torch import nn
 
 from sb3_peril.adaptation import AdaptationResult, k_shot_of, summarize
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
+from sb3_peril.task_interface import episode_limit, is_success, set_task
 
 
 class NoisyBC:
@@ -78,10 +79,10 @@ class NoisyBC:
         self.device = th.device(device)
         self.use_demo_context = True
         spec = getattr(env, "spec", None)
-        self.max_episode_steps = int(spec.max_episode_steps) if spec is not None and spec.max_episode_steps else 60
+        self.max_episode_steps = episode_limit(spec)
 
     def _initial_spread(self, task: Any, seed: int) -> np.ndarray:
-        self.env.get_wrapper_attr("set_task")(task)
+        set_task(self.env, task)
         starts = np.stack([self.env.reset(seed=seed + 10_000 + i)[0] for i in range(self.n_spread_resets)])
         return starts.std(axis=0) + 1e-6
 
@@ -127,7 +128,7 @@ class NoisyBC:
                 0
             ]
         net = self.fit(demos, self._initial_spread(task, base), seed=self.seed + base)
-        env.get_wrapper_attr("set_task")(task)
+        set_task(env, task)
         low, high = env.action_space.low, env.action_space.high  # type: ignore[attr-defined]
         rng = np.random.default_rng(base)
         returns, successes, lengths = [], [], []
@@ -141,7 +142,7 @@ class NoisyBC:
                     action = np.clip(action + rng.normal(0.0, self.noise_fraction, size=action.shape), -1.0, 1.0)
                 obs, reward, terminated, truncated, info = env.step(low + (action + 1.0) * 0.5 * (high - low))
                 total += float(reward)
-                success = success or bool(info.get("is_success", info.get("sparse_reward", 0.0) > 0))
+                success = success or is_success(info)
                 steps += 1
                 if terminated or truncated:
                     break

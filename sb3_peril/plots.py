@@ -22,6 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from sb3_peril.task_interface import task_to_dict
+
 #: keys of ``evaluations.npz`` that ``plot-curves`` can plot, with their axis labels
 CURVE_KEYS = {
     "successes": "test-task success after 3 rollouts",
@@ -179,7 +181,6 @@ def latents_from_model(
     :param best: use ``best_model.zip`` instead of the final model.
     :param seed: seed of the rollouts.
     """
-    from sb3_peril.minari_demos import task_to_dict
     from sb3_peril.peril import PERIL
 
     run = Path(run)

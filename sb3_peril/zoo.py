@@ -55,6 +55,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from sb3_peril.demonstrations import Demonstrations
 from sb3_peril.peril import PERIL
+from sb3_peril.task_interface import task_to_dict
 
 # ------------------------------------------------------------------------------ algorithms
 
@@ -463,7 +464,6 @@ class MetaTestEvalCallback(EvalCallback):
         return continue_training
 
     def _save_latents(self, model: PERIL, tasks: Sequence[Any], results: Sequence[Any]) -> None:
-        from sb3_peril.minari_demos import task_to_dict
 
         self._latents_history.append(np.stack([r.latents for r in results]))
         fields = [task_to_dict(t) for t in tasks]

@@ -10,7 +10,7 @@ import pytest
 from point_tasks import ENV_ID, point_expert, single_thread  # noqa: F401  (autouse fixture)
 
 from sb3_peril import Demonstrations, NoisyBC, generate_demonstrations
-from sb3_peril.demonstrations import load_demonstrations, save_demonstrations
+from sb3_peril.demonstrations import load_demonstrations_npz, save_demonstrations_npz
 
 
 @pytest.fixture(scope="module")
@@ -40,14 +40,14 @@ def test_save_load_round_trip(env: gym.Env, tmp_path: pathlib.Path) -> None:
     tasks = tasks_of(env, 2)
     demos = generate_demonstrations(env, tasks, 3, expert=point_expert)
     path = str(tmp_path / "demos.npz")
-    save_demonstrations(path, demos)
-    loaded = load_demonstrations(path, tasks)
+    save_demonstrations_npz(path, demos)
+    loaded = load_demonstrations_npz(path, tasks)
     for d, e in zip(demos, loaded):
         assert e.task == d.task
         for name in ("observations", "actions", "sparse_rewards", "next_observations", "rewards", "lengths"):
             np.testing.assert_array_equal(getattr(d, name), getattr(e, name))
     with pytest.raises(ValueError, match="2 tasks"):
-        load_demonstrations(path, tasks[:1])
+        load_demonstrations_npz(path, tasks[:1])
 
 
 def test_container_views() -> None:

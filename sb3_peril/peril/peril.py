@@ -58,6 +58,7 @@ from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
 from sb3_peril.peril.policies import MlpPolicy, PERILPolicy
 from sb3_peril.presets import BC_LOSSES, LATENT_SCHEDULES, TRAINING_CONTEXTS, check_choice, get_preset
 from sb3_peril.task_buffers import ContextSamples, TaskBuffers
+from sb3_peril.task_interface import DEFAULT_EPISODE_LIMIT, episode_limit, sparse_reward
 
 SelfPERIL = TypeVar("SelfPERIL", bound="PERIL")
 
@@ -430,9 +431,7 @@ class PERIL(SAC):
         elif self.w_aux > 0:
             raise ValueError("w_aux > 0 (PERIL-A) needs an env with task_descriptor(task)")
         if self.max_episode_steps is None:
-            spec = self.env.get_attr("spec", indices=0)[0]
-            steps = getattr(spec, "max_episode_steps", None)
-            self.max_episode_steps = int(steps) if steps else 60
+            self.max_episode_steps = episode_limit(self.env.get_attr("spec", indices=0)[0])
 
     def _default_split(self, n_train: int, n_test: int) -> tuple[list[Any], list[Any]]:
         assert self.env is not None
@@ -567,7 +566,7 @@ class PERIL(SAC):
             return self.task_buffers
         assert self.observation_space.shape is not None and self.action_space.shape is not None
         n_tasks = len(self.train_tasks)
-        horizon = int(self.max_episode_steps or 60)
+        horizon = int(self.max_episode_steps or DEFAULT_EPISODE_LIMIT)
         buffers = TaskBuffers(
             n_tasks,
             self.observation_space.shape[0],
@@ -683,7 +682,7 @@ class PERIL(SAC):
                     ep["obs"].append(np.asarray(obs[j], dtype=np.float32))
                     ep["actions"].append(buffer_actions[j])
                     ep["rewards"].append(float(rewards[j]))
-                    ep["sparse"].append(float(info.get("sparse_reward", float(bool(info.get("is_success", False))))))
+                    ep["sparse"].append(sparse_reward(info))
                     ep["next_obs"].append(np.asarray(next_obs, dtype=np.float32))
                     ep["dones"].append(float(dones[j] and not info.get("TimeLimit.truncated", False)))
                     ep["log_probs"].append(log_probs[j])
