@@ -18,8 +18,8 @@ import torch as th
 from stable_baselines3.common.torch_layers import create_mlp
 from torch import nn
 
-from sb3_peril.adaptation import AdaptationResult, k_shot_of, summarize
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
+from sb3_peril.peril.adaptation import AdaptationResult, k_shot_of, summarize
 from sb3_peril.task_interface import episode_limit, is_success, set_task
 
 
@@ -167,8 +167,8 @@ class NoisyBC:
         seed: int = 0,
         n_trials: int = 1,
     ) -> dict[str, Any]:
-        """K-shot metrics over ``n_trials`` trials per task, seeded as :func:`sb3_peril.adaptation.evaluate_tasks`
-        (see :func:`sb3_peril.adaptation.summarize`)."""
+        """K-shot metrics over ``n_trials`` trials per task, seeded as :func:`sb3_peril.peril.adaptation.evaluate_tasks`
+        (see :func:`sb3_peril.peril.adaptation.summarize`)."""
         tasks = list(tasks)
         if demos is not None and len(demos) != len(tasks):
             raise ValueError(f"demos: expected one Demonstrations per task ({len(tasks)}), got {len(demos)}")

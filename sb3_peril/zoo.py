@@ -5,7 +5,7 @@ rl-zoo3 has no plugin mechanism. :func:`register` puts the algorithms into the z
 ``HYPERPARAMS_SAMPLER`` / ``HYPERPARAMS_CONVERTER``:
 
 =============  ===========================  =====================================================
-``--algo``     class                        variant (:mod:`sb3_peril.presets`)
+``--algo``     class                        variant (:mod:`sb3_peril.peril.presets`)
 =============  ===========================  =====================================================
 ``peril``      :class:`ZooPERIL`            ``peril``
 ``peril_a``    :class:`PERILA`              ``peril_a`` (PERIL + auxiliary belief loss)

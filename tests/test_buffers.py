@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from point_tasks import single_thread  # noqa: F401  (autouse fixture)
 
-from sb3_peril.task_buffers import TaskBuffers
+from sb3_peril.peril.task_buffers import TaskBuffers
 
 
 def filled(n_tasks: int = 3, replay_capacity: int = 50) -> TaskBuffers:

@@ -9,8 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from point_tasks import single_thread  # noqa: F401  (autouse fixture)
 
-from sb3_peril.belief import BeliefModule
-from sb3_peril.context_encoder import ContextEncoder
+from sb3_peril.peril.belief import BeliefModule
+from sb3_peril.peril.context_encoder import ContextEncoder
 
 
 def make_encoder(latent_dim: int = 3) -> ContextEncoder:

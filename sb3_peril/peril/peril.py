@@ -20,7 +20,7 @@ Meta-training (paper Algorithms 1 and 2; where the paper is ambiguous, the choic
 
 The task-inference options (``bc_to_encoder``, ``bc_loss``, ``n_heldout_demos``, ``normalize_context``,
 ``training_context``, ``critic_encoder_weight``, ``actor_q_scale``, ``latent_schedule``) and why the ``peril``
-preset departs from the paper's recipe (``peril_paper``) are in :mod:`sb3_peril.presets`.
+preset departs from the paper's recipe (``peril_paper``) are in :mod:`sb3_peril.peril.presets`.
 
 The behaviour log-probabilities ``log pi_b`` of Eq. 17 are those of the actor that collected each trajectory,
 recorded at collection time: identical to a frozen copy of the actor refreshed once per collection epoch, since the
@@ -53,11 +53,11 @@ from stable_baselines3.sac import SAC
 from torch.nn import functional as F
 
 import peril_envs  # noqa: F401  (registers the environment ids)
-from sb3_peril.adaptation import AdaptationResult, adapt, evaluate_tasks
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
+from sb3_peril.peril.adaptation import AdaptationResult, adapt, evaluate_tasks
 from sb3_peril.peril.policies import MlpPolicy, PERILPolicy
-from sb3_peril.presets import BC_LOSSES, LATENT_SCHEDULES, TRAINING_CONTEXTS, check_choice, get_preset
-from sb3_peril.task_buffers import ContextSamples, TaskBuffers
+from sb3_peril.peril.presets import BC_LOSSES, LATENT_SCHEDULES, TRAINING_CONTEXTS, check_choice, get_preset
+from sb3_peril.peril.task_buffers import ContextSamples, TaskBuffers
 from sb3_peril.task_interface import DEFAULT_EPISODE_LIMIT, episode_limit, sparse_reward
 
 SelfPERIL = TypeVar("SelfPERIL", bound="PERIL")
@@ -82,7 +82,7 @@ class PERIL(SAC):
         ``sample_tasks`` (``peril_envs.TaskEnv``); ``None`` only when loading.
     :param policy: the policy (``"MlpPolicy"`` or a ``PERILPolicy`` subclass).
     :param variant: preset of flags and weights, one of ``peril``, ``peril_a``, ``metail``, ``pearl``
-        (see :mod:`sb3_peril.presets`); explicit arguments below override it.
+        (see :mod:`sb3_peril.peril.presets`); explicit arguments below override it.
     :param learning_rate: learning rate of every optimiser (actor, critics, encoder and belief module).
     :param buffer_size: total replay capacity, split evenly between the training tasks.
     :param batch_size: RL batch size per task (so ``R * batch_size`` rows per gradient step).
@@ -140,7 +140,7 @@ class PERIL(SAC):
         (as TD3+BC), so that ``w_bc L_bc`` keeps its weight against a growing ``Q`` (default: preset).
     :param latent_schedule: how meta-test adaptation picks ``z`` each rollout: ``"sample"`` (Algorithm 3),
         ``"mean"``, or ``"explore"`` (the mean at the first rollout and after a success, a sampled ``z`` otherwise;
-        default: preset). See :mod:`sb3_peril.presets`.
+        default: preset). See :mod:`sb3_peril.peril.presets`.
     :param latent_dim: ``|z|``.
     :param reward_scale: factor on the dense reward the critic learns from.
     :param max_episode_steps: ``H`` (default: the env's ``max_episode_steps``, else 60).
@@ -1121,7 +1121,7 @@ class PERIL(SAC):
         seed: int | None = 0,
         frozen: bool = False,
     ) -> AdaptationResult:
-        """Meta-test adaptation (Algorithm 3) on ``task``; see :func:`sb3_peril.adaptation.adapt`."""
+        """Meta-test adaptation (Algorithm 3) on ``task``; see :func:`sb3_peril.peril.adaptation.adapt`."""
         return adapt(self, task, demos, n_rollouts, deterministic, latent_schedule, env, seed, frozen)
 
     def evaluate_tasks(
@@ -1136,7 +1136,7 @@ class PERIL(SAC):
         n_trials: int = 1,
         frozen: bool = False,
     ) -> dict[str, Any]:
-        """K-shot metrics over ``tasks`` (default: the test tasks); see :func:`sb3_peril.adaptation.evaluate_tasks`."""
+        """K-shot metrics over ``tasks`` (default: the test tasks); see :func:`sb3_peril.peril.adaptation.evaluate_tasks`."""
         return evaluate_tasks(self, tasks, demos, n_rollouts, deterministic, latent_schedule, env, seed, n_trials, frozen)
 
     def predict(  # type: ignore[override]

@@ -3,8 +3,8 @@
 
 - actor ``pi_theta(a|o, z)``: ``[o, z] -> 256 -> 256 -> (mean, log_std)``, tanh-squashed (A.4 swaps actor and critic sizes);
 - critics ``Q_theta(o, a, z)``: SB3's twin ``[o, a, z] -> 256 -> 256 -> 1`` with target copies;
-- encoder (:class:`~sb3_peril.context_encoder.ContextEncoder`) and belief module
-  (:class:`~sb3_peril.belief.BeliefModule`) share one optimiser, ``encoder_optimizer``.
+- encoder (:class:`~sb3_peril.peril.context_encoder.ContextEncoder`) and belief module
+  (:class:`~sb3_peril.peril.belief.BeliefModule`) share one optimiser, ``encoder_optimizer``.
 
 Networks are built on the augmented observation space ``Box(|o| + |z|)``: callers concatenate ``[obs, z]``.
 
@@ -26,8 +26,8 @@ from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from stable_baselines3.sac.policies import SACPolicy
 from torch import nn
 
-from sb3_peril.belief import BeliefModule
-from sb3_peril.context_encoder import ContextEncoder
+from sb3_peril.peril.belief import BeliefModule
+from sb3_peril.peril.context_encoder import ContextEncoder
 
 
 class PERILPolicy(SACPolicy):

@@ -11,18 +11,32 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
 import torch as th
 
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
-from sb3_peril.presets import LATENT_SCHEDULES, check_choice
+from sb3_peril.peril.presets import LATENT_SCHEDULES, check_choice
 from sb3_peril.task_interface import DEFAULT_EPISODE_LIMIT, is_success, set_task, sparse_reward
 
-if TYPE_CHECKING:
-    from sb3_peril.peril.peril import PERIL
+
+class AdaptableModel(Protocol):
+    """What adaptation needs of a model (:class:`~sb3_peril.PERIL` has it): its policy with the context encoder,
+    its meta-test settings, its test tasks and a way to make a single env and demonstrations."""
+
+    policy: Any
+    latent_schedule: str
+    use_demo_context: bool
+    max_episode_steps: int | None
+    test_tasks: list[Any]
+    n_demos: int
+    expert: Any
+    demo_seed: int
+    demo_cache_dir: str | None
+
+    def make_single_env(self) -> gym.Env: ...
 
 
 @dataclass
@@ -50,7 +64,7 @@ def k_shot_of(successes: Sequence[bool]) -> float:
     return float(hits[0]) if len(hits) else float("inf")
 
 
-def _demos_for(model: PERIL, env: gym.Env, tasks: Sequence[Any], seed: int) -> list[Demonstrations]:
+def _demos_for(model: AdaptableModel, env: gym.Env, tasks: Sequence[Any], seed: int) -> list[Demonstrations]:
     return generate_demonstrations(
         env, tasks, model.n_demos, expert=model.expert, seed=model.demo_seed + 7919 + seed, cache_dir=model.demo_cache_dir
     )
@@ -66,7 +80,7 @@ def _episode_latent(policy: Any, context: th.Tensor, schedule: str, exploring: b
 
 
 def adapt(
-    model: PERIL,
+    model: AdaptableModel,
     task: Any,
     demos: Demonstrations | None = None,
     n_rollouts: int = 3,
@@ -103,15 +117,7 @@ def adapt(
     env = model.make_single_env() if env is None else env
     policy = model.policy
     policy.set_training_mode(False)
-    if demos is None and model.use_demo_context:
-        demos = _demos_for(model, env, [task], 0 if seed is None else seed)[0]
-    if demos is not None:
-        if not isinstance(demos, Demonstrations):
-            raise TypeError(f"demos must be a sb3_peril.Demonstrations, got {type(demos).__name__}")
-        demos.check(policy.obs_dim, policy.action_dim, name="demos")
-    demo_rows = th.zeros((0, policy.transition_dim), device=policy.device)
-    if demos is not None and model.use_demo_context:
-        demo_rows = policy.as_context(demos, name="demos")
+    demo_rows = _demonstration_context(model, env, task, demos, seed)
     explore_rows = demo_rows[:0]
     generator = th.Generator(device=policy.device)
     if seed is not None:
@@ -122,7 +128,6 @@ def adapt(
     successes: list[bool] = []
     latents: list[np.ndarray] = []
     lengths: list[int] = []
-    max_steps = int(model.max_episode_steps or DEFAULT_EPISODE_LIMIT)
     for r in range(int(n_rollouts)):
         exploring = r > 0 and not any(successes)
         with th.no_grad():
@@ -130,32 +135,15 @@ def adapt(
                 z = latent_of_success  # act again on the belief that last succeeded
             else:
                 z = _episode_latent(policy, policy.cap_context(demo_rows, explore_rows), schedule, exploring, generator)
-        obs, _ = env.reset(seed=None if seed is None else int(seed))
-        rows, total, success, steps = [], 0.0, False, 0
-        for _ in range(max_steps):
-            with th.no_grad():
-                obs_t = th.as_tensor(np.asarray(obs, dtype=np.float32), device=policy.device).unsqueeze(0)
-                action = policy.actor(policy.actor_input(obs_t, z.unsqueeze(0)), deterministic=deterministic)
-            scaled = action.cpu().numpy()[0]
-            next_obs, reward, terminated, truncated, info = env.step(policy.unscale_action(scaled))
-            sparse = sparse_reward(info)
-            success = success or is_success(info)
-            rows.append(
-                np.concatenate([np.asarray(obs, dtype=np.float32), scaled, [sparse], np.asarray(next_obs, dtype=np.float32)])
-            )
-            total += float(reward)
-            steps += 1
-            obs = next_obs
-            if terminated or truncated:
-                break
+        rows, total, success = _rollout(model, env, z, seed, deterministic)
         if not frozen:  # context update c <- c U tau (Algorithm 3, line 5)
-            explore_rows = th.cat([explore_rows, policy.as_context(np.stack(rows))])
+            explore_rows = th.cat([explore_rows, policy.as_context(rows)])
         returns.append(total)
         successes.append(success)
         if success:
             latent_of_success = z
         latents.append(z.cpu().numpy())
-        lengths.append(steps)
+        lengths.append(len(rows))
     return AdaptationResult(
         task=task,
         returns=np.asarray(returns),
@@ -164,6 +152,50 @@ def adapt(
         k_shot=k_shot_of(successes),
         lengths=np.asarray(lengths, dtype=np.int64),
     )
+
+
+def _demonstration_context(
+    model: AdaptableModel, env: gym.Env, task: Any, demos: Demonstrations | None, seed: int | None
+) -> th.Tensor:
+    """The trial's prior context: ``demos`` (checked; generated when ``None``) as packed rows, empty without demo
+    context."""
+    policy = model.policy
+    if demos is None and model.use_demo_context:
+        demos = _demos_for(model, env, [task], 0 if seed is None else seed)[0]
+    if demos is not None:
+        if not isinstance(demos, Demonstrations):
+            raise TypeError(f"demos must be a sb3_peril.Demonstrations, got {type(demos).__name__}")
+        demos.check(policy.obs_dim, policy.action_dim, name="demos")
+    if demos is not None and model.use_demo_context:
+        return policy.as_context(demos, name="demos")
+    return th.zeros((0, policy.transition_dim), device=policy.device)
+
+
+def _rollout(
+    model: AdaptableModel, env: gym.Env, z: th.Tensor, seed: int | None, deterministic: bool
+) -> tuple[np.ndarray, float, bool]:
+    """One episode of ``pi(a|o, z)`` from the trial's start (``reset(seed=seed)``): its transitions as context rows
+    ``[T, 2|o| + |a| + 1]`` with their true sparse rewards, its dense return and whether it succeeded."""
+    policy = model.policy
+    obs, _ = env.reset(seed=None if seed is None else int(seed))
+    rows, total, success = [], 0.0, False
+    for _ in range(int(model.max_episode_steps or DEFAULT_EPISODE_LIMIT)):
+        with th.no_grad():
+            obs_t = th.as_tensor(np.asarray(obs, dtype=np.float32), device=policy.device).unsqueeze(0)
+            action = policy.actor(policy.actor_input(obs_t, z.unsqueeze(0)), deterministic=deterministic)
+        scaled = action.cpu().numpy()[0]
+        next_obs, reward, terminated, truncated, info = env.step(policy.unscale_action(scaled))
+        success = success or is_success(info)
+        rows.append(
+            np.concatenate(
+                [np.asarray(obs, dtype=np.float32), scaled, [sparse_reward(info)], np.asarray(next_obs, dtype=np.float32)]
+            )
+        )
+        total += float(reward)
+        obs = next_obs
+        if terminated or truncated:
+            break
+    return np.stack(rows), total, success
 
 
 def summarize(results: Sequence[AdaptationResult]) -> dict[str, Any]:
@@ -197,7 +229,11 @@ def summarize(results: Sequence[AdaptationResult]) -> dict[str, Any]:
 
 
 def _demo_list(
-    model: Any, env: gym.Env, tasks: list[Any], demos: Sequence[Demonstrations] | dict[Any, Demonstrations] | None, seed: int
+    model: AdaptableModel,
+    env: gym.Env,
+    tasks: list[Any],
+    demos: Sequence[Demonstrations] | dict[Any, Demonstrations] | None,
+    seed: int,
 ) -> list[Demonstrations | None]:
     if isinstance(demos, dict):
         return [demos[t] for t in tasks]
@@ -211,7 +247,7 @@ def _demo_list(
 
 
 def evaluate_tasks(
-    model: PERIL,
+    model: AdaptableModel,
     tasks: Sequence[Any] | None = None,
     demos: Sequence[Demonstrations] | dict[Any, Demonstrations] | None = None,
     n_rollouts: int = 10,
