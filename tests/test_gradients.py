@@ -8,6 +8,7 @@ import torch as th
 from point_tasks import single_thread, tiny_peril  # noqa: F401  (autouse fixture)
 
 from sb3_peril import PERIL
+from sb3_peril.peril.collection import action_and_log_prob
 
 
 @pytest.fixture(scope="module")
@@ -117,7 +118,7 @@ def test_one_update_moves_each_optimiser_group(model: PERIL) -> None:
 def test_fast_collection_log_prob_matches_sb3(model: PERIL) -> None:
     rows = th.randn(64, model.policy.obs_dim + model.latent_dim)
     th.manual_seed(1)
-    actions, log_prob = model._fast_action_log_prob(rows)
+    actions, log_prob = action_and_log_prob(model.policy, rows)
     mean, log_std, _ = model.actor.get_action_dist_params(rows)
-    reference = model._bc_log_prob(mean, log_std, actions)
+    reference = model.actor.action_dist.proba_distribution(mean, log_std).log_prob(actions)  # type: ignore[attr-defined]
     assert th.allclose(log_prob, reference, atol=1e-3, rtol=1e-4)

@@ -1,0 +1,274 @@
+"""Data collection of meta-training (paper Algorithm 2, lines 5-13), ``n_envs`` tasks at a time.
+
+For each task of an epoch: ``set_task`` through ``env_method``, clear its encoder buffer ``X_i``, then
+
+- the **prior phase**, ``steps_prior`` steps with ``z ~ q(z | demos)``: trajectories go to ``B_i`` and ``X_i``;
+- the **posterior phase**, ``steps_posterior`` steps with ``z ~ q(z | demos + own trajectories)``, the posterior
+  updated after each trajectory: trajectories go to ``B_i`` (and to ``X_i`` with ``training_context="mixed"``); one
+  whose return beats the mean return of the task's current demonstrations joins ``D_i`` (demo augmentation,
+  Algorithm 1 line 7).
+
+The behaviour log-probabilities ``log pi_b`` of Eq. 17 are recorded here, at collection time: identical to a frozen
+copy of the actor refreshed once per collection epoch, since the actor does not change during one.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_peril.peril.policies import PERILPolicy
+from sb3_peril.peril.task_buffers import TaskBuffers
+from sb3_peril.task_interface import sparse_reward
+
+
+@dataclass(frozen=True)
+class CollectionSettings:
+    """How trajectories are collected and stored.
+
+    :param n_demos: ``k``, demonstrations in the prior context.
+    :param use_demo_context: whether the prior context holds demonstrations (PEARL: empty).
+    :param reward_scale: factor on the dense reward stored for the critic.
+    :param posterior_to_encoder: whether posterior-phase trajectories also join ``X_i``.
+    :param demo_augmentation: whether good posterior-phase trajectories join ``D_i``.
+    """
+
+    n_demos: int
+    use_demo_context: bool
+    reward_scale: float
+    posterior_to_encoder: bool
+    demo_augmentation: bool
+
+
+@dataclass
+class Episode:
+    """The steps of one trajectory in the making, and the step at which it started."""
+
+    start_step: int = 0
+    steps: list[tuple[np.ndarray, np.ndarray, float, float, np.ndarray, float, float]] = field(default_factory=list)
+
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """``obs, actions, rewards, sparse rewards, next obs, dones, log_probs`` as float32 arrays."""
+        obs, actions, rewards, sparse, next_obs, dones, log_probs = zip(*self.steps)
+        return (
+            np.stack(obs),
+            np.stack(actions).astype(np.float32),
+            np.asarray(rewards, dtype=np.float32),
+            np.asarray(sparse, dtype=np.float32),
+            np.stack(next_obs),
+            np.asarray(dones, dtype=np.float32),
+            np.asarray(log_probs, dtype=np.float32),
+        )
+
+
+def sample_latents(policy: PERILPolicy, contexts: list[th.Tensor], width: int) -> th.Tensor:
+    """``z ~ q(z|c)`` for each context (one forward pass over the padded contexts)."""
+    n = max(max(len(c) for c in contexts), 1)
+    padded = th.zeros((len(contexts), n, width), device=policy.device)
+    mask = th.zeros((len(contexts), n), dtype=th.bool, device=policy.device)
+    for i, c in enumerate(contexts):
+        padded[i, : len(c)] = c
+        mask[i, : len(c)] = True
+    with th.no_grad():
+        mu, var = policy.encoder(padded, mask)
+        return policy.encoder.sample(mu, var)
+
+
+def action_and_log_prob(policy: PERILPolicy, actor_input: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    """Squashed-Gaussian action and its log-probability, without ``torch.distributions`` overhead."""
+    mean, log_std, _ = policy.actor.get_action_dist_params(actor_input)
+    noise = th.randn_like(mean)
+    actions = th.tanh(mean + log_std.exp() * noise)
+    log_prob = (-0.5 * noise.pow(2) - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
+    log_prob = log_prob - th.log(1 - actions.pow(2) + policy.actor.action_dist.epsilon).sum(-1)  # type: ignore[attr-defined]
+    return actions, log_prob
+
+
+class TaskCollector:
+    """Collects trajectories of training tasks into their :class:`TaskBuffers`.
+
+    :param env: the training env (each sub-env collects one task).
+    :param buffers: the task buffers.
+    :param policy: the policy (actor and encoder).
+    :param tasks: the training tasks (buffer ``i`` belongs to ``tasks[i]``).
+    :param settings: how to collect and store.
+    :param rng: the model's generator (demonstrations drawn into prior contexts).
+    """
+
+    def __init__(
+        self,
+        env: VecEnv,
+        buffers: TaskBuffers,
+        policy: PERILPolicy,
+        tasks: Sequence[Any],
+        settings: CollectionSettings,
+        rng: np.random.Generator,
+    ) -> None:
+        self.env, self.buffers, self.policy, self.tasks = env, buffers, policy, tasks
+        self.settings, self.rng = settings, rng
+        self.n_augmented = 0
+
+    def collect(
+        self,
+        task_indices: Sequence[int],
+        steps_prior: int,
+        steps_posterior: int,
+        on_step: Callable[[dict[str, Any], int], bool],
+        budget_reached: Callable[[], bool],
+        clear_encoder: bool = True,
+    ) -> bool:
+        """Collect ``steps_prior + steps_posterior`` steps on each task of ``task_indices``.
+
+        :param on_step: called after every env step with the step's ``infos``, ``dones`` etc. and the number of
+            sub-envs that collected; returns False to stop (a callback asked to).
+        :param budget_reached: whether the step budget is spent (collection then ends after storing what it has).
+        :return: False if ``on_step`` asked to stop.
+        """
+        n_envs = self.env.num_envs
+        for group_start in range(0, len(task_indices), n_envs):
+            group = list(task_indices[group_start : group_start + n_envs])
+            for j, t in enumerate(group):
+                self.env.env_method("set_task", self.tasks[t], indices=j)
+                if clear_encoder:
+                    self.buffers.clear_encoder(t)  # Algorithm 2 line 6
+            for j in range(len(group), n_envs):  # idle sub-envs replay the group's first task (their data is dropped)
+                self.env.env_method("set_task", self.tasks[group[0]], indices=j)
+            status = self._collect_group(group, steps_prior, steps_prior + steps_posterior, on_step, budget_reached)
+            if status != "continue":
+                return status == "budget"
+        return True
+
+    def _collect_group(
+        self,
+        group: list[int],
+        steps_prior: int,
+        horizon: int,
+        on_step: Callable[[dict[str, Any], int], bool],
+        budget_reached: Callable[[], bool],
+    ) -> str:
+        """Collect ``horizon`` steps on the tasks of ``group`` at once: ``"continue"``, ``"stop"`` or ``"budget"``."""
+        active, n_envs, policy = len(group), self.env.num_envs, self.policy
+        obs = np.asarray(self.env.reset())
+        demo_rows = [self._demo_context_rows(t) for t in group]
+        explore_rows: list[list[th.Tensor]] = [[] for _ in group]
+        latents = sample_latents(policy, demo_rows, self.buffers.width)
+        episodes = [Episode() for _ in group]
+        for step in range(horizon):
+            with th.no_grad():
+                actions_t, log_prob_t = action_and_log_prob(policy, policy.actor_input(self._tensor(obs[:active]), latents))
+            buffer_actions, log_probs = actions_t.cpu().numpy(), log_prob_t.reshape(-1).cpu().numpy()
+            env_actions = policy.unscale_action(buffer_actions)
+            if active < n_envs:
+                env_actions = np.concatenate([env_actions, np.repeat(env_actions[:1], n_envs - active, axis=0)])
+            new_obs_raw, rewards, dones, infos = self.env.step(env_actions)
+            new_obs = np.asarray(new_obs_raw)
+            if not on_step({"new_obs": new_obs, "rewards": rewards, "dones": dones, "infos": infos}, active):
+                return "stop"
+            finished = []
+            for j in range(active):
+                step_j = (obs[j], buffer_actions[j], float(rewards[j]), bool(dones[j]), infos[j], new_obs[j], log_probs[j])
+                if self._record_step(group[j], episodes[j], *step_j) or step == horizon - 1:
+                    finished.append(j)
+            for j in finished:
+                prior_phase = episodes[j].start_step < steps_prior
+                # the trajectory joins this task's exploration context (used from the posterior phase on)
+                explore_rows[j].append(self._store(group[j], episodes[j], latents[j], prior_phase))
+                episodes[j] = Episode(start_step=step + 1)
+            if finished and step < horizon - 1:
+                new_latents = self._next_latents(demo_rows, explore_rows, episodes, steps_prior)
+                for j in finished:
+                    latents[j] = new_latents[j]
+            obs = new_obs
+            if budget_reached():
+                for j in range(active):
+                    if episodes[j].steps:
+                        self._store(group[j], episodes[j], latents[j], episodes[j].start_step < steps_prior)
+                return "budget"  # learn() ends after this epoch's update
+        return "continue"
+
+    def _next_latents(
+        self, demo_rows: list[th.Tensor], explore_rows: list[list[th.Tensor]], episodes: list[Episode], steps_prior: int
+    ) -> th.Tensor:
+        """The z schedule: ``z ~ q(z | demos)`` for a trajectory that starts in the prior phase, ``z ~ q(z | demos +
+        own trajectories so far)`` (capped as at meta-test) for one in the posterior phase."""
+        contexts = []
+        for j, episode in enumerate(episodes):
+            if episode.start_step < steps_prior:
+                contexts.append(demo_rows[j])
+            else:
+                recent = th.cat(explore_rows[j]) if explore_rows[j] else demo_rows[j][:0]
+                contexts.append(self.policy.cap_context(demo_rows[j], recent))
+        return sample_latents(self.policy, contexts, self.buffers.width)
+
+    def _record_step(
+        self,
+        task_index: int,
+        episode: Episode,
+        obs: np.ndarray,
+        action: np.ndarray,
+        reward: float,
+        done: bool,
+        info: dict[str, Any],
+        new_obs: np.ndarray,
+        log_prob: float,
+    ) -> bool:
+        """Add one step to ``episode`` (the terminal observation at an episode's end); return whether it ended."""
+        next_obs = info["terminal_observation"] if done and "terminal_observation" in info else new_obs
+        terminal = float(done and not info.get("TimeLimit.truncated", False))
+        episode.steps.append(
+            (
+                np.asarray(obs, dtype=np.float32),
+                action,
+                reward,
+                sparse_reward(info),
+                np.asarray(next_obs, dtype=np.float32),
+                terminal,
+                log_prob,
+            )
+        )
+        if "task_descriptor" in info:
+            descriptor = np.asarray(info["task_descriptor"], dtype=np.float32).reshape(-1)
+            self.buffers.descriptors[task_index] = descriptor[: self.buffers.descriptor_dim]
+        return done
+
+    def _demo_context_rows(self, task_index: int) -> th.Tensor:
+        """``n_demos`` demonstrations of ``D_i`` as packed rows (empty without demo context)."""
+        buffers = self.buffers
+        if not self.settings.use_demo_context or buffers.demo_count[task_index] == 0:
+            return th.zeros((0, buffers.width), device=self.policy.device)
+        rows, mask = buffers.demo_rows(np.array([task_index]), self.settings.n_demos, self.rng)
+        return self._tensor(rows[0][mask[0]])
+
+    def _store(self, task_index: int, episode: Episode, latent: th.Tensor, prior_phase: bool) -> th.Tensor:
+        """Store one trajectory in ``B_i`` (and ``X_i`` in the prior phase), augment ``D_i``; return its context rows."""
+        buffers, settings = self.buffers, self.settings
+        obs, actions, rewards, sparse, next_obs, dones, log_probs = episode.arrays()
+        buffers.add_trajectory(
+            task_index,
+            obs,
+            actions,
+            rewards * settings.reward_scale,
+            sparse,
+            next_obs,
+            dones,
+            latent.cpu().numpy(),
+            log_probs,
+            to_encoder=prior_phase or settings.posterior_to_encoder,
+            prior=prior_phase,
+        )
+        rows = buffers.pack(obs, actions, sparse, next_obs)
+        # demo augmentation (Algorithm 1 line 7): the trajectory beats the mean return of the task's demonstrations
+        if settings.demo_augmentation and not prior_phase and len(obs) == buffers.horizon:
+            ret = float(rewards.sum())
+            if ret > buffers.demo_mean_return(task_index) and buffers.add_demo(task_index, rows, ret):
+                self.n_augmented += 1
+        return self._tensor(rows)
+
+    def _tensor(self, array: np.ndarray) -> th.Tensor:
+        return th.as_tensor(array, dtype=th.float32, device=self.policy.device)

@@ -1,0 +1,323 @@
+"""The PERIL losses: one function per term of the paper, and the two objectives built from them.
+
+Terms (the equation numbers are the paper's):
+
+- :func:`critic_loss`, Eq. 11, with :func:`soft_q_target` ``r + gamma V_bar(o', z_bar)``;
+- :func:`actor_loss`, Eq. 12;
+- :func:`bc_loss`, Eq. 15 (log-likelihood as written, or the squared error of the squashed mean);
+- :func:`truncated_importance_weights` and :func:`info_loss`, Eq. 17 with ``w = min(exp(log pi - log pi_b), 1)``;
+- :func:`kl_loss`, the KL of the posterior to the prior;
+- :func:`aux_loss`, Eq. 8 (the belief module's negative log-likelihood of the task descriptor);
+- :func:`entropy_coef_loss`, SAC's temperature loss.
+
+:func:`training_losses` computes every term for one update over ``R`` tasks in one forward pass over
+``[R x batch]`` rows; :func:`pretraining_losses` the terms of pre-training on the demonstrations.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.distributions import SquashedDiagGaussianDistribution
+from torch.nn import functional as F
+
+from sb3_peril.peril.belief import BeliefModule
+from sb3_peril.peril.context_encoder import ContextEncoder
+from sb3_peril.peril.policies import PERILPolicy
+from sb3_peril.peril.task_buffers import ContextSamples, ReplaySamples, TaskBuffers, TrajectorySamples
+
+#: most of the agent's own trajectories in a "mixed" training context (meta-test contexts hold up to R - 1 of them)
+MIXED_OWN_TRAJECTORIES = 3
+
+#: demonstration actions are clipped to this magnitude for the BC log-likelihood (atanh stays finite)
+BC_ACTION_BOUND = 0.995
+
+
+# ------------------------------------------------------------------------------------------------ terms
+def critic_loss(current_q: Sequence[th.Tensor], target_q: th.Tensor) -> th.Tensor:
+    """``L_critic`` (Eq. 11): half the squared TD error of each critic against the soft target."""
+    loss = 0.5 * sum(F.mse_loss(q, target_q) for q in current_q)
+    assert isinstance(loss, th.Tensor)
+    return loss
+
+
+def soft_q_target(
+    rewards: th.Tensor, dones: th.Tensor, gamma: float, next_q: th.Tensor, next_log_prob: th.Tensor, ent_coef: th.Tensor
+) -> th.Tensor:
+    """The target of Eq. 11, ``r + gamma (1 - d) (min_j Q_bar_j(o', a', z_bar) - alpha log pi(a'|o', z_bar))``."""
+    min_next_q, _ = th.min(next_q, dim=1, keepdim=True)
+    return rewards + (1 - dones) * gamma * (min_next_q - ent_coef * next_log_prob.reshape(-1, 1))
+
+
+def actor_loss(log_prob: th.Tensor, q_pi: th.Tensor, ent_coef: th.Tensor, q_scale: float | None) -> th.Tensor:
+    """``L_actor`` (Eq. 12), ``E[alpha log pi(a|o, z_bar) - min_j Q_j(o, a, z_bar)]``; divided by the batch's mean
+    ``|Q|`` and multiplied by ``q_scale`` when set (as TD3+BC), so that ``w_bc L_bc`` keeps its weight as ``Q`` grows."""
+    min_q_pi, _ = th.min(q_pi, dim=1, keepdim=True)
+    loss = (ent_coef * log_prob - min_q_pi).mean()
+    if q_scale is not None:
+        loss = loss * (q_scale / min_q_pi.abs().mean().detach().clamp_min(1e-6))
+    return loss
+
+
+def bc_loss(
+    mean: th.Tensor,
+    log_std: th.Tensor,
+    actions: th.Tensor,
+    valid: th.Tensor,
+    kind: str,
+    action_dist: SquashedDiagGaussianDistribution,
+) -> th.Tensor:
+    """``L_bc`` (Eq. 15) over demonstration rows of the actor's ``(mean, log_std)``: the negative log-likelihood of
+    the demonstrated actions (``kind="nll"``) or the squared error of ``tanh(mean)`` (``"mse"``), over valid rows."""
+    flat_valid = valid.reshape(-1).to(mean.dtype)
+    if kind == "mse":
+        per_row = (th.tanh(mean) - actions).pow(2).sum(-1)
+    else:
+        per_row = -action_dist.proba_distribution(mean, log_std).log_prob(actions)
+    return (per_row * flat_valid).sum() / flat_valid.sum().clamp_min(1)
+
+
+def truncated_importance_weights(log_pi: th.Tensor, log_pi_b: th.Tensor, mask: th.Tensor) -> th.Tensor:
+    """The weight of Eq. 17 per trajectory ``[R]``: the mean over its transitions of ``min(pi / pi_b, 1)``."""
+    w = th.exp(log_pi - log_pi_b).clamp(max=1.0) * mask
+    return w.sum(1) / mask.sum(1).clamp_min(1)
+
+
+def info_loss(log_q: th.Tensor, weights: th.Tensor, valid: th.Tensor) -> th.Tensor:
+    """``L_info`` (Eq. 17): ``-E[w log q_phi(z_b | tau_b)]`` over the tasks with a behaviour trajectory (``valid``)."""
+    valid_f = valid.float()
+    return -(valid_f * weights * log_q).sum() / valid_f.sum().clamp_min(1)
+
+
+def kl_loss(encoder: ContextEncoder, mu: th.Tensor, var: th.Tensor) -> th.Tensor:
+    """``L_KL``: the KL divergence of the posteriors ``N(mu, var)`` to the prior ``N(0, I)``, averaged over tasks."""
+    return encoder.kl_to_prior(mu, var).mean()
+
+
+def aux_loss(belief: BeliefModule, z: th.Tensor, descriptors: th.Tensor) -> th.Tensor:
+    """``L_aux`` (Eq. 8): the belief module's negative log-likelihood of the task descriptors given ``z``."""
+    return belief.nll(z, descriptors).mean()
+
+
+def entropy_coef_loss(log_ent_coef: th.Tensor, log_prob: th.Tensor, target_entropy: float) -> th.Tensor:
+    """SAC's temperature loss ``-E[log alpha (log pi + H_target)]``."""
+    return -(log_ent_coef * (log_prob + target_entropy).detach()).mean()
+
+
+# ------------------------------------------------------------------------------------------- objectives
+@dataclass(frozen=True)
+class LossSettings:
+    """The options of PERIL that shape its losses (see :class:`~sb3_peril.PERIL` and :mod:`sb3_peril.peril.presets`)."""
+
+    n_demos: int
+    context_batch_size: int
+    bc_batch_size: int
+    n_heldout_demos: int
+    use_demo_context: bool
+    training_context: str
+    bc_to_encoder: bool
+    bc_loss: str
+    w_bc: float
+    w_mi: float
+    w_aux: float
+    critic_encoder_weight: float
+    actor_q_scale: float | None
+    gamma: float
+
+
+def training_context(
+    buffers: TaskBuffers, tasks: np.ndarray, n_demos: int, n_explore: int, settings: LossSettings, rng: np.random.Generator
+) -> ContextSamples:
+    """The contexts of ``tasks`` for one update: ``training_context="mixed"`` draws them like meta-test contexts
+    (in pre-training too, from the initial collection's trajectories), ``"demos"`` as the paper (``n_demos``
+    demonstrations plus ``n_explore`` rows of ``X_i``)."""
+    if settings.training_context == "mixed":
+        return buffers.sample_mixed_context(tasks, n_demos, MIXED_OWN_TRAJECTORIES, rng, settings.n_heldout_demos)
+    return buffers.sample_context(tasks, n_demos, n_explore, rng, settings.n_heldout_demos)
+
+
+def sample_bc_rows(
+    policy: PERILPolicy, context: th.Tensor, demo_mask: th.Tensor, n: int, rng: np.random.Generator
+) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+    """``n`` demonstration transitions per task (uniform among the rows of ``demo_mask``, with replacement):
+    observations, actions ``[R, n, .]`` and validity (False for a task without any)."""
+    weights = demo_mask.to(th.float32)
+    has_rows = weights.sum(1, keepdim=True) > 0
+    weights = th.where(has_rows, weights, th.ones_like(weights))
+    generator = th.Generator(device=weights.device)
+    generator.manual_seed(int(rng.integers(2**62)))
+    idx = th.multinomial(weights, n, replacement=True, generator=generator)
+    rows = th.gather(context, 1, idx.unsqueeze(-1).expand(-1, -1, context.shape[-1]))
+    valid = th.gather(demo_mask, 1, idx) & has_rows
+    od, ad = policy.obs_dim, policy.action_dim
+    return rows[..., :od], rows[..., od : od + ad].clamp(-BC_ACTION_BOUND, BC_ACTION_BOUND), valid
+
+
+def _action_dist(policy: PERILPolicy) -> SquashedDiagGaussianDistribution:
+    return policy.actor.action_dist  # type: ignore[return-value]
+
+
+def pretraining_losses(
+    policy: PERILPolicy, buffers: TaskBuffers, tasks: np.ndarray, settings: LossSettings, rng: np.random.Generator
+) -> dict[str, th.Tensor]:
+    """``bc``, ``kl`` and ``aux`` of one pre-training step, each context ``k`` demonstrations (``"demos"``) or drawn
+    like a meta-test context (``"mixed"``)."""
+    ctx = training_context(buffers, tasks, settings.n_demos, 0, settings, rng)
+    mu, var = policy.encoder(ctx.context, ctx.mask)
+    z = policy.encoder.sample(mu, var)
+    kl = kl_loss(policy.encoder, mu, var)
+    aux = aux_loss(policy.belief, z, buffers.sample_descriptors(tasks)) if settings.w_aux > 0 else kl * 0.0
+    obs_d, act_d, valid = sample_bc_rows(policy, ctx.clone_rows, ctx.clone_mask, settings.bc_batch_size, rng)
+    z_bc = z if settings.bc_to_encoder else z.detach()
+    mean, log_std, _ = policy.actor.get_action_dist_params(policy.actor_input(obs_d, z_bc.unsqueeze(1)).flatten(0, 1))
+    bc = bc_loss(mean, log_std, act_d.flatten(0, 1), valid, settings.bc_loss, _action_dist(policy))
+    return {"bc": bc, "kl": kl, "aux": aux}
+
+
+@dataclass
+class EntropyTemperature:
+    """SAC's entropy temperature: learnt (``log_ent_coef`` set, ``ent_coef="auto"``) or fixed (``fixed``)."""
+
+    log_ent_coef: th.Tensor | None
+    fixed: th.Tensor | None
+    target_entropy: float
+
+
+@dataclass
+class _Posteriors:
+    """The encoder's output for one update: the hybrid contexts' posteriors and factors, those of the ``L_info``
+    trajectories (``None`` without ``L_info``)."""
+
+    mu: th.Tensor
+    var: th.Tensor
+    factors: tuple[th.Tensor, th.Tensor]
+    n_ctx: int
+    traj: TrajectorySamples | None
+    mu_traj: th.Tensor | None = None
+    var_traj: th.Tensor | None = None
+
+
+def _posteriors(encoder: ContextEncoder, ctx: ContextSamples, traj: TrajectorySamples | None) -> _Posteriors:
+    """One encoder pass over the hybrid contexts (and the ``L_info`` trajectories)."""
+    n_ctx = ctx.context.shape[1]
+    if traj is None:
+        mu_n, var_n = encoder.factors(ctx.context)
+        mu, var = encoder.combine(*encoder.natural_params(mu_n, var_n, ctx.mask))
+        return _Posteriors(mu, var, (mu_n, var_n), n_ctx, None)
+    mu_n, var_n = encoder.factors(th.cat([ctx.context, traj.context], dim=1))
+    mu, var = encoder.combine(*encoder.natural_params(mu_n[:, :n_ctx], var_n[:, :n_ctx], ctx.mask))
+    mu_traj, var_traj = encoder.combine(*encoder.natural_params(mu_n[:, n_ctx:], var_n[:, n_ctx:], traj.mask))
+    return _Posteriors(mu, var, (mu_n, var_n), n_ctx, traj, mu_traj, var_traj)
+
+
+def _demo_latent(
+    policy: PERILPolicy, post: _Posteriors, ctx: ContextSamples, z: th.Tensor, settings: LossSettings
+) -> th.Tensor:
+    """The ``z`` that ``L_bc`` conditions on: that of the task's training context with ``"mixed"``, else a draw from
+    the posterior of the context's demonstrations alone, ``z ~ q(z | tau_E)``; detached unless ``bc_to_encoder``."""
+    if settings.training_context == "mixed":
+        z_demo = z
+    else:
+        mu_n, var_n = post.factors
+        n_ctx = post.n_ctx
+        mu_d, var_d = policy.encoder.combine(*policy.encoder.natural_params(mu_n[:, :n_ctx], var_n[:, :n_ctx], ctx.demo_mask))
+        z_demo = policy.encoder.sample(mu_d, var_d)
+    return z_demo if settings.bc_to_encoder else z_demo.detach()  # detached in Eq. 15 as written
+
+
+def _soft_target(
+    policy: PERILPolicy,
+    rb: ReplaySamples,
+    z_bar: th.Tensor,
+    ent_coef: th.Tensor,
+    post: _Posteriors,
+    gamma: float,
+) -> tuple[th.Tensor, th.Tensor | None]:
+    """Without gradients: the target of Eq. 11, and the truncated importance weights of the ``L_info`` trajectories
+    (one actor pass for the next actions and ``log pi_theta`` of those trajectories)."""
+    n_rows = z_bar.shape[0]
+    next_obs = rb.next_observations.reshape(n_rows, -1)
+    with th.no_grad():
+        rows = [policy.actor_input(next_obs, z_bar)]
+        traj = post.traj
+        if traj is not None:
+            rows.append(policy.actor_input(traj.context[..., : policy.obs_dim], traj.latents.unsqueeze(1)).flatten(0, 1))
+        t_mean, t_log_std, _ = policy.actor.get_action_dist_params(th.cat(rows, dim=0))
+        next_actions, next_log_prob = _action_dist(policy).log_prob_from_params(t_mean[:n_rows], t_log_std[:n_rows])
+        next_q = th.cat(policy.critic_target(policy.actor_input(next_obs, z_bar), next_actions), dim=1)
+        target_q = soft_q_target(rb.rewards.reshape(-1, 1), rb.dones.reshape(-1, 1), gamma, next_q, next_log_prob, ent_coef)
+        if traj is None:
+            return target_q, None
+        od, ad = policy.obs_dim, policy.action_dim
+        traj_actions = traj.context[..., od : od + ad].flatten(0, 1)
+        log_pi = _action_dist(policy).proba_distribution(t_mean[n_rows:], t_log_std[n_rows:]).log_prob(traj_actions)
+        return target_q, truncated_importance_weights(log_pi.reshape(traj.mask.shape), traj.log_probs, traj.mask)
+
+
+def training_losses(
+    policy: PERILPolicy,
+    buffers: TaskBuffers,
+    tasks: np.ndarray,
+    batch_size: int,
+    settings: LossSettings,
+    rng: np.random.Generator,
+    temperature: EntropyTemperature,
+) -> dict[str, th.Tensor]:
+    """Every PERIL loss for one update on the training tasks ``tasks``, each with its graph: ``critic`` (Eq. 11),
+    ``actor`` (Eq. 12), ``bc`` (Eq. 15), ``kl``, ``info`` (Eq. 17), ``aux`` (Eq. 8), ``ent_coef_loss``, and the
+    detached ``ent_coef`` and ``importance_weight``."""
+    zero = th.zeros((), device=policy.device)
+    rb = buffers.sample_replay(tasks, batch_size, rng)
+    ctx = training_context(
+        buffers, tasks, settings.n_demos if settings.use_demo_context else 0, settings.context_batch_size, settings, rng
+    )
+    post = _posteriors(policy.encoder, ctx, buffers.sample_trajectories(tasks, rng) if settings.w_mi > 0 else None)
+    z = policy.encoder.sample(post.mu, post.var)  # z ~ q_phi(z | c_i), [R, |z|]
+    z_rl = z.unsqueeze(1).expand(len(tasks), batch_size, policy.latent_dim).reshape(-1, policy.latent_dim)
+    z_bar = z_rl.detach()
+    obs = rb.observations.reshape(len(tasks) * batch_size, -1)
+    # one actor pass over [RL rows | BC rows]
+    rows = [policy.actor_input(obs, z_bar)]
+    bc_on = settings.w_bc > 0 and settings.use_demo_context
+    if bc_on:
+        z_demo = _demo_latent(policy, post, ctx, z, settings)
+        obs_d, act_d, valid_d = sample_bc_rows(policy, ctx.clone_rows, ctx.clone_mask, settings.bc_batch_size, rng)
+        rows.append(policy.actor_input(obs_d, z_demo.unsqueeze(1)).flatten(0, 1))
+    mean, log_std, _ = policy.actor.get_action_dist_params(th.cat(rows, dim=0))
+    n_rl = obs.shape[0]
+    actions_pi, log_prob = _action_dist(policy).log_prob_from_params(mean[:n_rl], log_std[:n_rl])
+    log_prob = log_prob.reshape(-1, 1)
+    losses = {"bc": zero}
+    if bc_on:
+        losses["bc"] = bc_loss(
+            mean[n_rl:], log_std[n_rl:], act_d.flatten(0, 1), valid_d, settings.bc_loss, _action_dist(policy)
+        )
+    losses["ent_coef_loss"], ent_coef = zero, temperature.fixed
+    if temperature.log_ent_coef is not None:
+        ent_coef = th.exp(temperature.log_ent_coef.detach())
+        losses["ent_coef_loss"] = entropy_coef_loss(temperature.log_ent_coef, log_prob, temperature.target_entropy)
+    assert ent_coef is not None
+    target_q, traj_weight = _soft_target(policy, rb, z_bar, ent_coef, post, settings.gamma)
+    # L_critic reaches the encoder through z, its gradient there scaled by critic_encoder_weight
+    w = settings.critic_encoder_weight
+    z_critic = z_rl if w == 1.0 else z_bar + w * (z_rl - z_bar)
+    losses["critic"] = critic_loss(policy.critic(policy.actor_input(obs, z_critic), rb.actions.reshape(n_rl, -1)), target_q)
+    losses["kl"] = kl_loss(policy.encoder, post.mu, post.var)
+    losses["info"] = zero
+    if post.traj is not None and post.mu_traj is not None and post.var_traj is not None and traj_weight is not None:
+        log_q = policy.encoder.log_prob(post.traj.latents, post.mu_traj, post.var_traj)  # z_b collected with tau_b
+        losses["info"] = info_loss(log_q, traj_weight, post.traj.valid)
+    losses["aux"] = aux_loss(policy.belief, z, buffers.sample_descriptors(tasks)) if settings.w_aux > 0 else zero
+    # L_actor, z detached; the critic's weights are frozen here (the actor step never updates them)
+    policy.critic.requires_grad_(False)
+    try:
+        q_pi = th.cat(policy.critic(policy.actor_input(obs, z_bar), actions_pi), dim=1)
+    finally:
+        policy.critic.requires_grad_(True)
+    losses["actor"] = actor_loss(log_prob, q_pi, ent_coef, settings.actor_q_scale)
+    losses["ent_coef"] = ent_coef.detach().reshape(())
+    losses["importance_weight"] = zero + 1.0 if traj_weight is None else traj_weight.mean().detach()
+    return losses

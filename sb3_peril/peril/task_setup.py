@@ -1,0 +1,176 @@
+"""What PERIL checks of what it is built with: the env and its task interface, the task split, the demonstrations.
+
+The env must have 1-D Box spaces with finite action bounds and the task interface of :mod:`sb3_peril.task_interface`.
+Without explicit tasks, the split is the env's ``sample_tasks(n_train + n_test, numpy.random.default_rng(task_seed))``
+(the same as ``peril_envs.task_split`` for the registered families).
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.type_aliases import GymEnv
+from stable_baselines3.common.vec_env import SubprocVecEnv, VecEnv
+
+from sb3_peril.demonstrations import Demonstrations
+from sb3_peril.task_interface import episode_limit, set_task
+
+
+def make_task_env(env: GymEnv | str, n_envs: int) -> tuple[GymEnv, str | None]:
+    """The env (made from an id with ``n_envs`` sub-envs), checked; and its id when one was given.
+
+    :raises ValueError: for an unregistered id or unbounded actions.
+    :raises TypeError: for another kind of object, non-Box spaces, or an env without the task interface.
+    """
+    env_id = None
+    if isinstance(env, str):
+        env_id = env
+        try:
+            if n_envs > 1:
+                from stable_baselines3.common.env_util import make_vec_env
+
+                env = make_vec_env(env, n_envs=n_envs)
+            else:
+                env = gym.make(env)
+        except gym.error.Error as error:
+            raise ValueError(f"env {env!r} is not a registered environment id: {error}") from error
+    if not isinstance(env, (gym.Env, VecEnv)):
+        raise TypeError(f"env must be an environment id, a gymnasium.Env or an SB3 VecEnv, got {type(env).__name__}")
+    for name, space in (("observation", env.observation_space), ("action", env.action_space)):
+        if not isinstance(space, spaces.Box) or len(space.shape) != 1:
+            raise TypeError(f"env: PERIL needs a 1-D Box {name} space, got {space}")
+    if not np.all(np.isfinite(env.action_space.low)) or not np.all(np.isfinite(env.action_space.high)):  # type: ignore[attr-defined]
+        raise ValueError(f"env: the action space must have finite bounds, got {env.action_space}")
+    missing = [name for name in ("set_task", "sample_tasks") if not env_has(env, name)]
+    if missing:
+        raise TypeError(
+            f"env must implement the task interface set_task(task) and sample_tasks(n, rng) (a peril_envs.TaskEnv); "
+            f"{type(env).__name__} lacks {', '.join(missing)}"
+        )
+    return env, env_id
+
+
+def env_has(env: GymEnv, name: str) -> bool:
+    """Whether a (vectorised or wrapped) env has the attribute ``name``."""
+    if isinstance(env, VecEnv):
+        try:
+            return bool(env.has_attr(name))
+        except Exception:  # pragma: no cover
+            return False
+    try:
+        env.get_wrapper_attr(name)
+        return True
+    except AttributeError:
+        return False
+
+
+@dataclass
+class TaskSetup:
+    """The tasks PERIL trains and tests on, and what it learnt of the env from them."""
+
+    env_id: str | None
+    train_tasks: list[Any]
+    test_tasks: list[Any]
+    descriptor_dim: int
+    max_episode_steps: int
+
+
+def setup_tasks(
+    env: VecEnv,
+    env_id: str | None,
+    train_tasks: Sequence[Any],
+    test_tasks: Sequence[Any],
+    n_train_tasks: int,
+    n_test_tasks: int,
+    task_seed: int,
+    meta_batch_size: int,
+    tasks_per_epoch: int,
+    needs_descriptor: bool,
+    max_episode_steps: int | None,
+) -> TaskSetup:
+    """The task split (the env's own draw where none is given), checked against the env and the meta-batch sizes.
+
+    :raises ValueError: for duplicate tasks, too few tasks, or a task the env rejects.
+    """
+    spec = env.get_attr("spec", indices=0)[0]
+    env_id = getattr(spec, "id", None) if env_id is None else env_id
+    train, test = list(train_tasks), list(test_tasks)
+    if not train or not test:
+        if n_train_tasks < 1 or n_test_tasks < 0:
+            raise ValueError(f"n_train_tasks must be >= 1 and n_test_tasks >= 0, got {n_train_tasks} and {n_test_tasks}")
+        rng = np.random.default_rng(task_seed)
+        tasks = env.env_method("sample_tasks", n_train_tasks + n_test_tasks, rng, indices=0)[0]
+        train, test = train or list(tasks[:n_train_tasks]), test or list(tasks[n_train_tasks:])
+    if len(set(train)) != len(train):
+        raise ValueError("train_tasks must not contain duplicates")
+    for name, value in (("meta_batch_size (R={})", meta_batch_size), ("tasks_per_epoch ({})", tasks_per_epoch)):
+        if value > len(train):
+            raise ValueError(f"{name.format(value)} must not exceed the number of training tasks ({len(train)})")
+    _check_task(env, spec, train[0])
+    descriptor_dim = 1
+    if env_has(env, "task_descriptor"):
+        descriptor_dim = max(int(np.asarray(env.env_method("task_descriptor", train[0], indices=0)[0]).size), 1)
+    elif needs_descriptor:
+        raise ValueError("w_aux > 0 (PERIL-A) needs an env with task_descriptor(task)")
+    steps = episode_limit(spec) if max_episode_steps is None else int(max_episode_steps)
+    return TaskSetup(env_id, train, test, descriptor_dim, steps)
+
+
+def _check_task(env: VecEnv, spec: Any, task: Any) -> None:
+    """Check that the env accepts ``task``; a ``SubprocVecEnv`` worker dies on an error, so it is checked on a local
+    copy of the env instead."""
+    if isinstance(env, SubprocVecEnv) and spec is not None:
+        local = gym.make(spec.id, **(spec.kwargs or {}))
+        try:
+            set_task(local, task)
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"train_tasks: the env rejects the task {task!r}: {error}") from error
+        finally:
+            local.close()
+        return
+    try:
+        env.env_method("set_task", task, indices=0)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"train_tasks: the env rejects the task {task!r}: {error}") from error
+    with contextlib.suppress(TypeError, ValueError):  # leave the env drawing its own tasks, as it was given
+        env.env_method("set_task", None, indices=0)
+
+
+def check_demonstrations(
+    demonstrations: Any, train_tasks: Sequence[Any], obs_dim: int, action_dim: int, n_demos: int
+) -> list[Demonstrations]:
+    """One :class:`Demonstrations` per training task, in order, from a list or a dict keyed by task, each checked.
+
+    :raises ValueError: for a missing task, a wrong count or too few demonstrations in a task.
+    :raises TypeError: for another container or element type.
+    """
+    if isinstance(demonstrations, dict):
+        missing = [t for t in train_tasks if t not in demonstrations]
+        if missing:
+            raise ValueError(f"demonstrations: no Demonstrations for {len(missing)} training tasks, e.g. {missing[0]!r}")
+        demos = [demonstrations[t] for t in train_tasks]
+    elif isinstance(demonstrations, (list, tuple)):
+        if len(demonstrations) != len(train_tasks):
+            raise ValueError(
+                f"demonstrations: expected one Demonstrations per training task ({len(train_tasks)}), "
+                f"got {len(demonstrations)}"
+            )
+        demos = list(demonstrations)
+    else:
+        raise TypeError(
+            f"demonstrations must be a list (one per training task) or a dict task -> Demonstrations, "
+            f"got {type(demonstrations).__name__}"
+        )
+    for i, d in enumerate(demos):
+        if not isinstance(d, Demonstrations):
+            raise TypeError(f"demonstrations[{i}] must be a sb3_peril.Demonstrations, got {type(d).__name__}")
+        d.check(obs_dim, action_dim, name=f"demonstrations[{i}]")
+        if d.n_demos < n_demos:
+            raise ValueError(f"demonstrations[{i}] holds {d.n_demos} demonstrations, n_demos={n_demos} are needed")
+    return demos
