@@ -17,6 +17,7 @@ The options, and why the ``peril`` preset departs from the paper's recipe (``per
 
 from __future__ import annotations
 
+import dataclasses
 import pathlib
 import time
 import warnings
@@ -32,7 +33,7 @@ from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import polyak_update
 from stable_baselines3.common.utils import update_learning_rate as update_learning_rate_of
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.sac import SAC
 
 import peril_envs  # noqa: F401  (registers the environment ids)
@@ -43,17 +44,38 @@ from sb3_peril.peril.losses import EntropyTemperature, LossSettings, pretraining
 from sb3_peril.peril.options import OPTION_NAMES, check_counts, resolve_options
 from sb3_peril.peril.policies import MlpPolicy, PERILPolicy
 from sb3_peril.peril.task_buffers import TaskBuffers
-from sb3_peril.peril.task_setup import check_demonstrations, make_task_env, setup_tasks
+from sb3_peril.peril.task_setup import build_task_buffers, check_demonstrations, make_task_env, setup_tasks, single_env_like
 from sb3_peril.task_interface import DEFAULT_EPISODE_LIMIT
 
 SelfPERIL = TypeVar("SelfPERIL", bound="PERIL")
+
+#: arguments of PERIL that must be integers >= 1, and >= 0
+_POSITIVE_ARGUMENTS: tuple[str, ...] = (
+    "n_demos",
+    "n_epochs",
+    "tasks_per_epoch",
+    "meta_batch_size",
+    "batch_size",
+    "max_context_size",
+)
+_POSITIVE_ARGUMENTS += ("max_demos", "n_envs", "latent_dim")
+#: arguments PERIL hands to SAC as they are
+_SAC_ARGUMENTS: tuple[str, ...] = ("learning_rate", "buffer_size", "batch_size", "tau", "gamma", "gradient_steps", "ent_coef")
+_SAC_ARGUMENTS += ("target_update_interval", "target_entropy", "stats_window_size", "tensorboard_log", "policy_kwargs")
+_SAC_ARGUMENTS += ("verbose", "seed", "device")
+_COUNT_ARGUMENTS = ("steps_prior", "steps_posterior", "initial_steps", "context_batch_size", "bc_batch_size", "gradient_steps")
 
 #: the names of the losses logged each update, in the order they are logged
 LOSS_NAMES = ("critic", "actor", "bc", "kl", "info", "aux", "ent_coef")
 
 
-def _is_env_like(value: Any) -> bool:
-    return isinstance(value, (str, gym.Env, VecEnv))
+def _env_and_policy(env: Any, policy: Any, aliases: dict[str, type[BasePolicy]]) -> tuple[Any, Any]:
+    """``(env, policy)``: ``PERIL(env)`` is the documented form; SB3's ``PERIL("MlpPolicy", env)`` works too."""
+    if isinstance(env, str) and env in aliases and (not isinstance(policy, str) or isinstance(policy, (str, gym.Env, VecEnv))):
+        env, policy = policy, env
+    if isinstance(policy, str) and policy not in aliases:
+        raise ValueError(f"policy must be one of {list(aliases)} or a PERILPolicy class, got {policy!r}")
+    return env, policy
 
 
 class PERIL(SAC):
@@ -65,7 +87,7 @@ class PERIL(SAC):
         ``sample_tasks`` (``peril_envs.TaskEnv``); ``None`` only when loading.
     :param policy: the policy (``"MlpPolicy"`` or a ``PERILPolicy`` subclass).
     :param variant: preset of flags and weights, one of ``peril``, ``peril_a``, ``metail``, ``pearl``
-        (see :mod:`sb3_peril.peril.presets`); explicit arguments below override it.
+        (see :mod:`sb3_peril.peril.presets`); ``options`` override it.
     :param learning_rate: learning rate of every optimiser (actor, critics, encoder and belief module).
     :param buffer_size: total replay capacity, split evenly between the training tasks.
     :param batch_size: RL batch size per task (so ``R * batch_size`` rows per gradient step).
@@ -95,35 +117,9 @@ class PERIL(SAC):
     :param steps_prior: ``K_prior``, steps per task per epoch with ``z`` from the demonstration posterior.
     :param steps_posterior: ``K_post``, steps per task per epoch with posterior sampling.
     :param initial_steps: steps per training task of the initial collection.
-    :param pretraining_steps: steps of ``L_bc + L_KL (+ L_aux)`` on the demonstrations before RL (default: preset).
-    :param pretraining_learning_rate: learning rate of pre-training (default: preset; ``None`` in it means
-        ``learning_rate``).
     :param context_batch_size: transitions of ``X_i`` in each training context.
     :param bc_batch_size: demonstration transitions per task in ``L_bc``.
     :param max_context_size: most transitions in a context.
-    :param use_demo_context: whether contexts start from demonstrations (default: preset).
-    :param w_kl: weight of ``L_KL`` (default: preset).
-    :param w_bc: weight of ``L_bc`` (default: preset).
-    :param w_mi: weight of ``L_info`` (default: preset).
-    :param w_aux: weight of ``L_aux`` (default: preset).
-    :param demo_augmentation: whether good trajectories join ``D_i`` (default: preset).
-    :param bc_to_encoder: whether ``L_bc`` also trains the encoder (``z`` not detached in Eq. 15; default: preset).
-    :param bc_loss: ``"nll"`` (Eq. 15's log-likelihood) or ``"mse"`` (squared error of the squashed actor mean against
-        the demonstrated action; default: preset).
-    :param training_context: ``"demos"`` (every training context holds the ``k`` demonstrations plus rows of
-        ``X_i``, as the paper) or ``"mixed"`` (demonstrations only, demonstrations plus own trajectories, or own
-        trajectories only, drawn per task; posterior-phase trajectories reach ``X_i`` too; default: preset).
-    :param n_heldout_demos: demonstrations generated per training task beyond the ``k`` of a context; ``L_bc``
-        clones demonstrations that are not in the context it takes ``z`` from, so that ``z`` must carry the task
-        rather than the trajectories it saw (0: it clones the context's own, as the paper; default: preset).
-    :param normalize_context: whether the encoder standardises its input transitions by the mean and std of the
-        training demonstrations (fitted once, before pre-training; default: preset).
-    :param critic_encoder_weight: factor on ``L_critic``'s gradient into the encoder (1 in the paper; default: preset).
-    :param actor_q_scale: if set, ``L_actor`` is divided by the mean ``|Q|`` of the batch and multiplied by this
-        (as TD3+BC), so that ``w_bc L_bc`` keeps its weight against a growing ``Q`` (default: preset).
-    :param latent_schedule: how meta-test adaptation picks ``z`` each rollout: ``"sample"`` (Algorithm 3),
-        ``"mean"``, or ``"explore"`` (the mean at the first rollout and after a success, a sampled ``z`` otherwise;
-        default: preset). See :mod:`sb3_peril.peril.presets`.
     :param latent_dim: ``|z|``.
     :param reward_scale: factor on the dense reward the critic learns from.
     :param max_episode_steps: ``H`` (default: the env's ``max_episode_steps``, else 60).
@@ -134,11 +130,16 @@ class PERIL(SAC):
     :param seed: random seed.
     :param device: device (``"auto"``, ``"cpu"``, ``"cuda"``...).
     :param _init_setup_model: whether to build the networks (``False`` when loading).
+    :param options: options of the preset by name, each overriding the variant's value (``None``: the preset's):
+        ``use_demo_context``, ``w_kl``, ``w_bc``, ``w_mi``, ``w_aux``, ``demo_augmentation``, ``pretraining_steps``,
+        ``pretraining_learning_rate``, ``bc_to_encoder``, ``bc_loss``, ``training_context``, ``latent_schedule``,
+        ``n_heldout_demos``, ``normalize_context``, ``critic_encoder_weight``, ``actor_q_scale``; each is described in
+        :mod:`sb3_peril.peril.presets`.
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MlpPolicy}  # type: ignore[assignment]
     policy: PERILPolicy
-    # the options of the preset (sb3_peril.peril.presets), resolved in __init__
+    # the options of the preset (sb3_peril.peril.presets), resolved in __init__, and the integer settings
     use_demo_context: bool
     demo_augmentation: bool
     bc_to_encoder: bool
@@ -155,6 +156,24 @@ class PERIL(SAC):
     critic_encoder_weight: float
     actor_q_scale: float | None
     pretraining_learning_rate: float | None
+    n_demos: int
+    n_epochs: int
+    tasks_per_epoch: int
+    meta_batch_size: int
+    max_context_size: int
+    max_demos: int
+    latent_dim: int
+    steps_prior: int
+    steps_posterior: int
+    initial_steps: int
+    context_batch_size: int
+    bc_batch_size: int
+    demo_seed: int
+    task_seed: int
+    train_tasks: list[Any]
+    test_tasks: list[Any]
+    demonstrations: list[Demonstrations] | None
+    task_buffers: TaskBuffers | None
 
     def __init__(
         self,
@@ -188,25 +207,9 @@ class PERIL(SAC):
         steps_prior: int = 240,
         steps_posterior: int = 240,
         initial_steps: int = 120,
-        pretraining_steps: int | None = None,
-        pretraining_learning_rate: float | None = None,
         context_batch_size: int = 64,
         bc_batch_size: int = 64,
         max_context_size: int = 256,
-        use_demo_context: bool | None = None,
-        w_kl: float | None = None,
-        w_bc: float | None = None,
-        w_mi: float | None = None,
-        w_aux: float | None = None,
-        demo_augmentation: bool | None = None,
-        bc_to_encoder: bool | None = None,
-        bc_loss: str | None = None,
-        training_context: str | None = None,
-        latent_schedule: str | None = None,
-        n_heldout_demos: int | None = None,
-        normalize_context: bool | None = None,
-        critic_encoder_weight: float | None = None,
-        actor_q_scale: float | None = None,
         latent_dim: int = 8,
         reward_scale: float = 1.0,
         max_episode_steps: int | None = None,
@@ -217,71 +220,52 @@ class PERIL(SAC):
         seed: int | None = None,
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
+        **options: Any,
     ) -> None:
-        # PERIL(env) is the documented form; accept SB3's PERIL("MlpPolicy", env) too
-        if isinstance(env, str) and env in self.policy_aliases and (not isinstance(policy, str) or _is_env_like(policy)):
-            env, policy = policy, env  # type: ignore[assignment]
-        if isinstance(policy, str) and policy not in self.policy_aliases:
-            raise ValueError(f"policy must be one of {list(self.policy_aliases)} or a PERILPolicy class, got {policy!r}")
-        given = locals()  # the explicit options (None: the preset's)
-        for name, value in resolve_options(variant, {name: given[name] for name in OPTION_NAMES}).items():
-            setattr(self, name, value)
-        self.variant = variant.lower()
-        positive = {"n_demos": n_demos, "n_epochs": n_epochs, "tasks_per_epoch": tasks_per_epoch}
-        positive.update(meta_batch_size=meta_batch_size, batch_size=batch_size, max_context_size=max_context_size)
-        positive.update(max_demos=max_demos, n_envs=n_envs, latent_dim=latent_dim)
-        non_negative = {"steps_prior": steps_prior, "steps_posterior": steps_posterior, "initial_steps": initial_steps}
-        non_negative.update(context_batch_size=context_batch_size, bc_batch_size=bc_batch_size, gradient_steps=gradient_steps)
-        check_counts(positive, non_negative)
-        if n_demos + self.n_heldout_demos > max_demos:
-            raise ValueError(
-                f"n_demos + n_heldout_demos ({n_demos} + {self.n_heldout_demos}) must not exceed max_demos ({max_demos})"
-            )
+        env, policy = _env_and_policy(env, policy, self.policy_aliases)
+        arguments = locals()
+        self._configure(variant, arguments, options)
         self.env_id: str | None = None
         if env is not None:
             env, self.env_id = make_task_env(env, n_envs)
-        self.n_epochs, self.tasks_per_epoch, self.meta_batch_size = int(n_epochs), int(tasks_per_epoch), int(meta_batch_size)
-        self.steps_prior, self.steps_posterior, self.initial_steps = int(steps_prior), int(steps_posterior), int(initial_steps)
-        self.context_batch_size, self.bc_batch_size = int(context_batch_size), int(bc_batch_size)
-        self.max_context_size, self.n_demos, self.max_demos = int(max_context_size), int(n_demos), int(max_demos)
-        self.demo_seed, self.demo_cache_dir, self.expert = int(demo_seed), demo_cache_dir, expert
-        self.latent_dim, self.reward_scale, self.task_seed = int(latent_dim), float(reward_scale), int(task_seed)
-        self.max_episode_steps = max_episode_steps
-        self.train_tasks: list[Any] = [] if train_tasks is None else list(train_tasks)
-        self.test_tasks: list[Any] = [] if test_tasks is None else list(test_tasks)
-        self.demonstrations: list[Demonstrations] | None = None
-        self.descriptor_dim = 1
-        self.task_buffers: TaskBuffers | None = None
-        self.n_epochs_done = 0
-        self._initial_collection_done = False
-        super().__init__(
-            policy,  # type: ignore[arg-type]
-            env,  # type: ignore[arg-type]
-            learning_rate=learning_rate,
-            buffer_size=buffer_size,
-            learning_starts=0,
-            batch_size=batch_size,
-            tau=tau,
-            gamma=gamma,
-            train_freq=1,
-            gradient_steps=gradient_steps,
-            ent_coef=ent_coef,
-            target_update_interval=target_update_interval,
-            target_entropy=target_entropy,
-            stats_window_size=stats_window_size,
-            tensorboard_log=tensorboard_log,
-            policy_kwargs=policy_kwargs,
-            verbose=verbose,
-            seed=seed,
-            device=device,
-            _init_setup_model=False,
-        )
+        sac_kwargs = {name: arguments[name] for name in _SAC_ARGUMENTS}
+        super().__init__(policy, env, learning_starts=0, train_freq=1, _init_setup_model=False, **sac_kwargs)  # type: ignore[arg-type]
         if env is not None:
             self._setup_tasks(n_train_tasks, n_test_tasks)
             if demonstrations is not None:
                 self.demonstrations = self._check_demonstrations(demonstrations)
         if _init_setup_model:
             self._setup_model()
+
+    def _configure(self, variant: str, arguments: dict[str, Any], options: dict[str, Any]) -> None:
+        """Resolve the options (``options`` over the variant's preset) and check and keep the other ``arguments`` of
+        ``__init__`` (by name)."""
+        unknown = sorted(set(options) - set(OPTION_NAMES))
+        if unknown:
+            raise TypeError(f"PERIL got unexpected arguments {unknown}; its options are {', '.join(OPTION_NAMES)}")
+        for name, value in resolve_options(variant, options).items():
+            setattr(self, name, value)
+        self.variant = variant.lower()
+        check_counts(
+            {name: arguments[name] for name in _POSITIVE_ARGUMENTS}, {name: arguments[name] for name in _COUNT_ARGUMENTS}
+        )
+        if arguments["n_demos"] + self.n_heldout_demos > arguments["max_demos"]:
+            raise ValueError(
+                f"n_demos + n_heldout_demos ({arguments['n_demos']} + {self.n_heldout_demos}) must not exceed max_demos "
+                f"({arguments['max_demos']})"
+            )
+        for name in (*_POSITIVE_ARGUMENTS, *_COUNT_ARGUMENTS, "demo_seed", "task_seed"):
+            if name not in ("batch_size", "gradient_steps", "n_envs"):  # SAC keeps these
+                setattr(self, name, int(arguments[name]))
+        self.demo_cache_dir, self.expert = arguments["demo_cache_dir"], arguments["expert"]
+        self.reward_scale, self.max_episode_steps = float(arguments["reward_scale"]), arguments["max_episode_steps"]
+        self.train_tasks = list(arguments["train_tasks"] or [])
+        self.test_tasks = list(arguments["test_tasks"] or [])
+        self.demonstrations = None
+        self.descriptor_dim = 1
+        self.task_buffers = None
+        self.n_epochs_done = 0
+        self._initial_collection_done = False
 
     def _setup_tasks(self, n_train_tasks: int, n_test_tasks: int) -> None:
         assert self.env is not None
@@ -359,20 +343,9 @@ class PERIL(SAC):
 
     # ------------------------------------------------------------------ helpers
     def make_single_env(self) -> gym.Env:
-        """A fresh single env like the training env (for demonstrations and adaptation)."""
-        if getattr(self, "_eval_env", None) is not None:
-            return self._eval_env  # type: ignore[has-type]
-        spec = None
-        if self.env is not None:
-            spec = self.env.get_attr("spec", indices=0)[0]
-        if spec is None and self.env_id is not None:
-            spec = gym.spec(self.env_id)
-        if spec is None:
-            if isinstance(self.env, DummyVecEnv):
-                raise ValueError("the env has no spec to make a copy from: pass env=... to adapt/evaluate_tasks")
-            raise ValueError("no environment: pass env=... (or load the model with an env)")
-        # the outer wrappers (Monitor) cannot be re-created: make the registered env with its own kwargs
-        self._eval_env = gym.make(spec.id, **(spec.kwargs or {}))
+        """A fresh single env like the training env (for demonstrations and adaptation), made once."""
+        if getattr(self, "_eval_env", None) is None:
+            self._eval_env = single_env_like(self.env, self.env_id)
         return self._eval_env
 
     def _ensure_demonstrations(self) -> None:
@@ -390,37 +363,21 @@ class PERIL(SAC):
         self._check_demonstrations(self.demonstrations)
 
     def _ensure_buffers(self) -> TaskBuffers:
-        if self.task_buffers is not None:
-            return self.task_buffers
-        assert self.observation_space.shape is not None and self.action_space.shape is not None
-        n_tasks = len(self.train_tasks)
-        horizon = int(self.max_episode_steps or DEFAULT_EPISODE_LIMIT)
-        buffers = TaskBuffers(
-            n_tasks,
-            self.observation_space.shape[0],
-            self.action_space.shape[0],
-            self.latent_dim,
-            replay_capacity=max(self.buffer_size // n_tasks, horizon),
-            encoder_capacity=max(
-                self.steps_prior + self.steps_posterior * (self.training_context == "mixed"), self.initial_steps, horizon
+        if self.task_buffers is None:
+            horizon = int(self.max_episode_steps or DEFAULT_EPISODE_LIMIT)
+            to_encoder = self.steps_prior + self.steps_posterior * (self.training_context == "mixed")
+            self.task_buffers = build_task_buffers(
+                self.policy,
+                self.demonstrations,
+                len(self.train_tasks),
+                replay_capacity=max(self.buffer_size // len(self.train_tasks), horizon),
+                encoder_capacity=max(to_encoder, self.initial_steps, horizon) + horizon,
+                horizon=horizon,
+                max_demos=self.max_demos,
+                descriptor_dim=self.descriptor_dim,
+                normalize_context=self.normalize_context,
             )
-            + horizon,
-            max_episode_steps=max([horizon] + ([d.horizon for d in self.demonstrations] if self.demonstrations else [])),
-            max_demos=self.max_demos,
-            descriptor_dim=self.descriptor_dim,
-            device=self.device,
-        )
-        if self.demonstrations is not None:
-            for i, demos in enumerate(self.demonstrations):
-                for obs, actions, sparse, next_obs in demos.trajectories():
-                    scaled = self.policy.scale_action(actions)
-                    buffers.add_demo(i, buffers.pack(obs, scaled, sparse, next_obs), 0.0)
-                buffers.demo_return[i, : demos.n_demos] = demos.returns
-            if self.normalize_context:
-                demo_rows = buffers.demo_context[buffers.demo_len[:, :, None] > np.arange(buffers.horizon)]
-                self.encoder.fit_normalization(th.as_tensor(demo_rows, dtype=th.float32, device=self.device))
-        self.task_buffers = buffers
-        return buffers
+        return self.task_buffers
 
     def _default_total_timesteps(self) -> int:
         steps = 0 if self._initial_collection_done else self.initial_steps * len(self.train_tasks)
@@ -540,22 +497,7 @@ class PERIL(SAC):
         return array
 
     def _loss_settings(self) -> LossSettings:
-        return LossSettings(
-            n_demos=self.n_demos,
-            context_batch_size=self.context_batch_size,
-            bc_batch_size=self.bc_batch_size,
-            n_heldout_demos=self.n_heldout_demos,
-            use_demo_context=self.use_demo_context,
-            training_context=self.training_context,
-            bc_to_encoder=self.bc_to_encoder,
-            bc_loss=self.bc_loss,
-            w_bc=self.w_bc,
-            w_mi=self.w_mi,
-            w_aux=self.w_aux,
-            critic_encoder_weight=self.critic_encoder_weight,
-            actor_q_scale=self.actor_q_scale,
-            gamma=self.gamma,
-        )
+        return LossSettings(**{f.name: getattr(self, f.name) for f in dataclasses.fields(LossSettings)})
 
     def pretrain(self, steps: int) -> None:
         """Pre-training on the demonstrations: ``steps`` steps of ``L_bc`` (actor, and the encoder with

@@ -14,11 +14,14 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.type_aliases import GymEnv
-from stable_baselines3.common.vec_env import SubprocVecEnv, VecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 from sb3_peril.demonstrations import Demonstrations
+from sb3_peril.peril.policies import PERILPolicy
+from sb3_peril.peril.task_buffers import TaskBuffers
 from sb3_peril.task_interface import episode_limit, set_task
 
 
@@ -174,3 +177,55 @@ def check_demonstrations(
         if d.n_demos < n_demos:
             raise ValueError(f"demonstrations[{i}] holds {d.n_demos} demonstrations, n_demos={n_demos} are needed")
     return demos
+
+
+def single_env_like(env: VecEnv | None, env_id: str | None) -> gym.Env:
+    """A fresh single env like the training env: the registered env of its spec, with the spec's kwargs (the outer
+    wrappers, such as ``Monitor``, cannot be re-created).
+
+    :raises ValueError: when there is neither an env with a spec nor an env id.
+    """
+    spec = None if env is None else env.get_attr("spec", indices=0)[0]
+    if spec is None and env_id is not None:
+        spec = gym.spec(env_id)
+    if spec is None:
+        if isinstance(env, DummyVecEnv):
+            raise ValueError("the env has no spec to make a copy from: pass env=... to adapt/evaluate_tasks")
+        raise ValueError("no environment: pass env=... (or load the model with an env)")
+    return gym.make(spec.id, **(spec.kwargs or {}))
+
+
+def build_task_buffers(
+    policy: PERILPolicy,
+    demonstrations: Sequence[Demonstrations] | None,
+    n_tasks: int,
+    replay_capacity: int,
+    encoder_capacity: int,
+    horizon: int,
+    max_demos: int,
+    descriptor_dim: int,
+    normalize_context: bool,
+) -> TaskBuffers:
+    """The task buffers of a training run, with every task's demonstrations in ``D_i`` (actions in the policy's
+    [-1, 1] scale); with ``normalize_context``, the encoder's input standardisation fitted on those demonstrations."""
+    buffers = TaskBuffers(
+        n_tasks,
+        policy.obs_dim,
+        policy.action_dim,
+        policy.latent_dim,
+        replay_capacity=replay_capacity,
+        encoder_capacity=encoder_capacity,
+        max_episode_steps=max([horizon] + ([d.horizon for d in demonstrations] if demonstrations else [])),
+        max_demos=max_demos,
+        descriptor_dim=descriptor_dim,
+        device=policy.device,
+    )
+    if demonstrations is not None:
+        for i, demos in enumerate(demonstrations):
+            for obs, actions, sparse, next_obs in demos.trajectories():
+                buffers.add_demo(i, buffers.pack(obs, policy.scale_action(actions), sparse, next_obs), 0.0)
+            buffers.demo_return[i, : demos.n_demos] = demos.returns
+        if normalize_context:
+            demo_rows = buffers.demo_context[buffers.demo_len[:, :, None] > np.arange(buffers.horizon)]
+            policy.encoder.fit_normalization(th.as_tensor(demo_rows, dtype=th.float32, device=policy.device))
+    return buffers
