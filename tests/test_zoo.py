@@ -146,7 +146,7 @@ def test_enjoy_runs_on_the_trained_model(trained_run: Path) -> None:
 
 
 def test_enjoy_meta_test_reports_k_shot_metrics(trained_run: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from sb3_peril.enjoy import meta_test, prepare_argv
+    from sb3_peril.zoo.enjoy import meta_test, prepare_argv
 
     monkeypatch.chdir(trained_run)
     metrics = meta_test(prepare_argv(["--env", ENV_ID, "--load-best"]), n_rollouts=3)
@@ -299,7 +299,7 @@ def test_hyperparams_dir_is_the_repository_folder() -> None:
 
 
 def test_train_command_line_defaults() -> None:
-    from sb3_peril.train import prepare_argv
+    from sb3_peril.zoo.train import prepare_argv
 
     args = prepare_argv(["--env", "Peg2D-v0"])
     assert args[:2] == ["--algo", "peril"]
@@ -313,6 +313,19 @@ def test_train_command_line_defaults() -> None:
     assert "--conf-file" not in prepare_argv(["--algo", "sac", "--env", "Pendulum-v1"])  # zoo's own file for zoo algos
     with pytest.raises(SystemExit):
         prepare_argv(["--algo", "peril", "-conf", "mine.yml", "--budget", "cpu"])
+
+
+def test_the_documented_module_paths_still_run() -> None:
+    """``python -m sb3_peril.train`` (README) and ``sb3_peril.cli:main`` (older installs' console script) forward."""
+    import sb3_peril.cli
+    import sb3_peril.zoo.cli
+
+    assert sb3_peril.cli.main is sb3_peril.zoo.cli.main
+    proc = subprocess.run(
+        [sys.executable, "-m", "sb3_peril.train", "--help"], env=_subprocess_env(), capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "sb3-peril train:" in proc.stdout and "--conf-file" in proc.stdout  # ours, then rl-zoo3's flags
 
 
 def test_meta_test_score_orders_by_success_then_return() -> None:

@@ -98,7 +98,10 @@ def patched_argv(argv: Sequence[str]) -> Iterator[None]:
 
 
 def with_run_defaults(argv: Sequence[str]) -> list[str]:
-    """``argv`` with ``--algo peril`` and ``--folder logs`` added where they are not given (enjoy, record_video)."""
+    """``argv`` with ``--algo peril`` and ``--folder logs`` added where they are not given (enjoy, record_video).
+
+    :param argv: the arguments.
+    """
     args = list(argv)
     if not has_flag(args, "--algo"):
         args = ["--algo", "peril", *args]

@@ -1,4 +1,4 @@
-"""Watch a trained agent with rl-zoo3: ``python -m sb3_peril.enjoy --algo peril --env Peg2D-v0`` (``sb3-peril enjoy``).
+"""Watch a trained agent with rl-zoo3: ``sb3-peril enjoy --algo peril --env Peg2D-v0`` (``python -m sb3_peril.zoo.enjoy``).
 
 Every flag of ``python -m rl_zoo3.enjoy`` works. On top: the project's algorithms are registered, ``--algo``
 defaults to ``peril``, ``--gym-packages peril_envs`` is implied, ``-f`` defaults to ``logs`` (the zoo's default
@@ -19,7 +19,8 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
-from sb3_peril._argv import ensure_gym_package, patched_argv, pop_option, pop_switch, with_run_defaults
+from sb3_peril.zoo.argv_rewriting import ensure_gym_package, patched_argv, pop_option, pop_switch, with_run_defaults
+from sb3_peril.zoo.registration import register
 
 
 def prepare_argv(argv: Sequence[str]) -> list[str]:
@@ -44,8 +45,6 @@ def meta_test(argv: Sequence[str], n_rollouts: int) -> dict[str, float]:
 
     from huggingface_sb3 import EnvironmentName
     from rl_zoo3.utils import ALGOS, get_model_path
-
-    from sb3_peril.zoo import register
 
     register()
     parser = argparse.ArgumentParser(add_help=False)
@@ -85,9 +84,6 @@ def main(argv: Sequence[str] | None = None) -> None:
     run_meta_test = pop_switch(args, "--meta-test")
     n_rollouts = int(pop_option(args, "--n-rollouts") or 3)
     args = prepare_argv(args)
-
-    from sb3_peril.zoo import register
-
     register()
     if run_meta_test:
         meta_test(args, n_rollouts)

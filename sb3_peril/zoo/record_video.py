@@ -1,4 +1,4 @@
-"""Record a video of a trained agent with rl-zoo3: ``python -m sb3_peril.record_video --algo peril --env Peg2D-v0``.
+"""Record a video of a trained agent with rl-zoo3: ``sb3-peril record_video --algo peril --env Peg2D-v0``.
 
 Every flag of ``python -m rl_zoo3.record_video`` works (``-n`` frames, ``-o`` output folder, ``--exp-id``,
 ``--load-best``, ...). On top: the project's algorithms are registered (and ``peril_envs`` imported), ``--algo``
@@ -12,7 +12,8 @@ import runpy
 import sys
 from collections.abc import Sequence
 
-from sb3_peril._argv import patched_argv, with_run_defaults
+from sb3_peril.zoo.argv_rewriting import patched_argv, with_run_defaults
+from sb3_peril.zoo.registration import register
 
 
 def prepare_argv(argv: Sequence[str]) -> list[str]:
@@ -29,8 +30,6 @@ def main(argv: Sequence[str] | None = None) -> None:
     :param argv: the arguments (default ``sys.argv[1:]``).
     """
     args = prepare_argv(sys.argv[1:] if argv is None else argv)
-
-    from sb3_peril.zoo import register
 
     register()
     # rl_zoo3.record_video is a script (its code runs under ``if __name__ == "__main__"``)

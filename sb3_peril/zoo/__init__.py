@@ -1,0 +1,48 @@
+"""rl-zoo3 integration: PERIL and its baselines as zoo algorithms, their Optuna search space, and meta-test evaluation.
+
+rl-zoo3 has no plugin mechanism. :func:`register` puts the algorithms into the zoo's one ``ALGOS`` dict (shared by
+``train``, ``enjoy`` and ``record_video``) and the samplers/converters into ``rl_zoo3.hyperparams_opt``'s
+``HYPERPARAMS_SAMPLER`` / ``HYPERPARAMS_CONVERTER``:
+
+=============  ===========================  =====================================================
+``--algo``     class                        variant (:data:`sb3_peril.PRESETS`)
+=============  ===========================  =====================================================
+``peril``      :class:`ZooPERIL`            ``peril``
+``peril_a``    :class:`PERILA`              ``peril_a`` (PERIL + auxiliary belief loss)
+``metail``     :class:`MetaIL`              ``metail``
+``pearl``      :class:`PEARL`               ``pearl``
+=============  ===========================  =====================================================
+
+The modules: :mod:`~sb3_peril.zoo.algorithms` (the classes above, which also accept a Minari dataset as
+``demonstrations``), :mod:`~sb3_peril.zoo.search_space` (``-optimize``), :mod:`~sb3_peril.zoo.registration`,
+:mod:`~sb3_peril.zoo.configs` (the ``hyperparams/`` files and budgets), :mod:`~sb3_peril.zoo.evaluation` (meta-test
+evaluation and the layout of ``evaluations.npz``), :mod:`~sb3_peril.zoo.experiment` (the zoo's ``ExperimentManager``
+with that evaluation), and the command line: :mod:`~sb3_peril.zoo.cli` (``sb3-peril``), :mod:`~sb3_peril.zoo.train`,
+:mod:`~sb3_peril.zoo.enjoy`, :mod:`~sb3_peril.zoo.record_video` and :mod:`~sb3_peril.zoo.argv_rewriting`.
+"""
+
+from sb3_peril.zoo.algorithms import PEARL, PERILA, ZOO_ALGOS, MetaIL, ZooPERIL
+from sb3_peril.zoo.configs import BUDGETS, default_config, hyperparams_dir
+from sb3_peril.zoo.evaluation import MetaTestEvalCallback, MetaTestTrialEvalCallback, meta_test_score
+from sb3_peril.zoo.experiment import PERILExperimentManager
+from sb3_peril.zoo.registration import register
+from sb3_peril.zoo.search_space import SEARCH_SPACE, convert_peril_params, sample_peril_params
+
+__all__ = [
+    "BUDGETS",
+    "PEARL",
+    "PERILA",
+    "SEARCH_SPACE",
+    "ZOO_ALGOS",
+    "MetaIL",
+    "MetaTestEvalCallback",
+    "MetaTestTrialEvalCallback",
+    "PERILExperimentManager",
+    "ZooPERIL",
+    "convert_peril_params",
+    "default_config",
+    "hyperparams_dir",
+    "meta_test_score",
+    "register",
+    "sample_peril_params",
+]

@@ -1,0 +1,96 @@
+"""Train with rl-zoo3: ``sb3-peril train --algo peril --env Peg2D-v0`` (or ``python -m sb3_peril.train ...``).
+
+Every flag of ``python -m rl_zoo3.train`` works (``-n``, ``--eval-freq``, ``--eval-episodes``, ``-params``, ``-conf``,
+``-optimize``, ``--storage``, ``--study-name``, ``--n-trials``, ``-f``, ``--seed``, ``--vec-env``, ``-P``, ...). On top:
+
+- the project's algorithms ``peril``, ``peril_a``, ``metail``, ``pearl`` are registered (:func:`sb3_peril.zoo.register`);
+  ``--algo`` defaults to ``peril``;
+- ``--gym-packages peril_envs`` is implied;
+- for those algorithms the hyperparameters come from the project's ``hyperparams/<algo>.yml`` (the paper's values)
+  unless ``-conf`` is given; ``--budget cpu`` picks ``hyperparams/cpu/<algo>.yml`` instead (a budget that runs in
+  <= 30 min on 2 CPU cores);
+- ``--eval-freq`` evaluates by meta-test adaptation on the held-out test tasks
+  (:class:`sb3_peril.zoo.MetaTestEvalCallback`), and ``-optimize`` trials are scored the same way.
+
+Runs go where the zoo puts them: ``logs/<algo>/<env>_<n>/`` with ``<env>.zip``, ``evaluations.npz``,
+``best_model.zip`` and ``<env>/config.yml``.
+
+Tuning (``-optimize``) samples PERIL's own hyperparameters (:data:`sb3_peril.zoo.SEARCH_SPACE`) and scores each trial
+by :func:`sb3_peril.zoo.meta_test_score` (success after 3 rollouts on the test tasks). Several processes, on one
+machine or many, tune one study through a shared Optuna storage: a journal file (``--storage study.log``, works on
+a shared file system) or a database URL. Tested example (two workers on one machine)::
+
+    sb3-peril train --algo peril --env Reach2D-v0 --budget cpu -optimize --n-trials 10 --n-evaluations 4 \
+        --storage logs/peril_reach2d.log --study-name peril-reach2d --seed 1 &
+    sb3-peril train --algo peril --env Reach2D-v0 --budget cpu -optimize --n-trials 10 --n-evaluations 4 \
+        --storage logs/peril_reach2d.log --study-name peril-reach2d --seed 2 &
+    wait
+
+With SQLite/PostgreSQL (``--storage sqlite:///peril.db``) create the study once before starting several workers at
+the same instant (``optuna create-study --storage sqlite:///peril.db --study-name peril-reach2d --direction
+maximize``): workers creating a fresh database schema together race. Give each worker its own ``--seed`` (the
+samplers are seeded with it). Train with the best trial's values with ``--storage ... --study-name ...
+--trial-id N`` (N > 0: the zoo ignores trial 0).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+
+from sb3_peril.zoo.algorithms import ZOO_ALGOS
+from sb3_peril.zoo.argv_rewriting import ensure_gym_package, flag_value, has_flag, patched_argv, pop_option
+from sb3_peril.zoo.configs import BUDGETS, default_config
+from sb3_peril.zoo.experiment import PERILExperimentManager
+from sb3_peril.zoo.registration import register
+
+EXTRA_HELP = """sb3-peril train: rl-zoo3's train with the project's algorithms (peril, peril_a, metail, pearl) registered.
+  --algo defaults to peril; --gym-packages peril_envs is implied; hyperparameters default to the project's
+  hyperparams/<algo>.yml, and
+  --budget {paper,cpu}  pick hyperparams/<algo>.yml (paper, default) or hyperparams/cpu/<algo>.yml (<= 30 min on 2 cores)
+rl-zoo3's own flags follow.
+"""
+
+
+def prepare_argv(argv: Sequence[str]) -> list[str]:
+    """The command line handed to ``rl_zoo3.train`` for ``argv`` (see the module docstring).
+
+    :param argv: the arguments of ``sb3_peril.train`` (without the program name).
+    :raises SystemExit: for ``--budget`` with ``-conf`` or with an algorithm that is not the project's.
+    """
+    args = list(argv)
+    budget = pop_option(args, "--budget")
+    if budget is not None and budget not in BUDGETS:
+        raise SystemExit(f"--budget must be one of {', '.join(BUDGETS)}, got {budget!r}")
+    if not has_flag(args, "--algo"):
+        args = ["--algo", "peril", *args]
+    algo = flag_value(args, "--algo")
+    has_conf = has_flag(args, "-conf", "--conf-file")
+    if budget is not None and (has_conf or algo not in ZOO_ALGOS):
+        raise SystemExit("--budget selects the project's hyperparameter file of peril/peril_a/metail/pearl; not with -conf")
+    if algo in ZOO_ALGOS and not has_conf:
+        args += ["--conf-file", str(default_config(algo, budget or "paper"))]
+    return ensure_gym_package(args)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Run rl-zoo3's ``train`` with the project's algorithms, hyperparameters and meta-test evaluation.
+
+    :param argv: the arguments (default ``sys.argv[1:]``).
+    """
+    raw = list(sys.argv[1:] if argv is None else argv)
+    if "-h" in raw or "--help" in raw:
+        print(EXTRA_HELP)
+    args = prepare_argv(raw)
+
+    import rl_zoo3.train as zoo_train
+
+    register()
+    # rl_zoo3.train.train() builds its ExperimentManager by this module-level name
+    zoo_train.ExperimentManager = PERILExperimentManager  # type: ignore[misc]
+    with patched_argv(["sb3_peril.train", *args]):
+        zoo_train.train()
+
+
+if __name__ == "__main__":
+    main()
