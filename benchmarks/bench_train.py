@@ -25,6 +25,7 @@ from stable_baselines3 import SAC
 
 import peril_envs
 from sb3_peril import PERIL, Demonstrations
+from sb3_peril.peril.task_setup import build_task_buffers
 
 
 def synthetic_demos(tasks: list, obs_dim: int, action_dim: int, k: int, horizon: int, rng: np.random.Generator) -> list:
@@ -41,7 +42,7 @@ def synthetic_demos(tasks: list, obs_dim: int, action_dim: int, k: int, horizon:
 
 
 def fill_peril(model: PERIL, rng: np.random.Generator, per_task: int) -> None:
-    buffers = model._ensure_buffers()
+    buffers = model.task_buffers = build_task_buffers(model.policy, model, model.buffer_size)
     obs_dim, action_dim, horizon = buffers.obs_dim, buffers.action_dim, buffers.horizon
     for task in range(buffers.n_tasks):
         for _ in range(per_task // horizon):

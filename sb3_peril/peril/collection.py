@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 import torch as th
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_peril.peril.policies import PERILPolicy
@@ -272,3 +274,38 @@ class TaskCollector:
 
     def _tensor(self, array: np.ndarray) -> th.Tensor:
         return th.as_tensor(array, dtype=th.float32, device=self.policy.device)
+
+
+def collect_with_callback(
+    model: OffPolicyAlgorithm,
+    collector: TaskCollector,
+    task_indices: Sequence[int],
+    steps_prior: int,
+    steps_posterior: int,
+    callback: BaseCallback,
+    total_timesteps: int,
+) -> bool:
+    """Run ``collector`` on ``task_indices`` as SB3 collects rollouts: the model's step and episode counters, info
+    buffer and progress are kept, and ``callback`` sees every step.
+
+    :return: False if the callback asked to stop (as SB3, no update follows then); the budget ends collection early.
+    """
+
+    def on_step(step_locals: dict[str, Any], active: int) -> bool:
+        model.num_timesteps += active
+        callback.update_locals(step_locals)
+        if not callback.on_step():
+            return False
+        model._update_info_buffer(step_locals["infos"][:active], step_locals["dones"][:active])
+        model._update_current_progress_remaining(model.num_timesteps, model._total_timesteps)
+        model._episode_num += int(np.sum(step_locals["dones"][:active]))
+        return True
+
+    model.policy.set_training_mode(False)
+    callback.on_rollout_start()
+    go_on = collector.collect(
+        task_indices, steps_prior, steps_posterior, on_step, lambda: model.num_timesteps >= total_timesteps
+    )
+    if go_on:
+        callback.on_rollout_end()
+    return go_on

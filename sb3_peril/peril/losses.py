@@ -120,6 +120,7 @@ class LossSettings:
     training_context: str
     bc_to_encoder: bool
     bc_loss: str
+    w_kl: float
     w_bc: float
     w_mi: float
     w_aux: float

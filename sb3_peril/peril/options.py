@@ -1,4 +1,5 @@
-"""PERIL's options: a variant's preset with the explicitly given values over it, and the checks of every setting.
+"""PERIL's settings: a variant's preset with the explicitly given options over it, the checks of every setting, and
+their declaration (:class:`PERILSettings`, which :class:`~sb3_peril.PERIL` inherits).
 
 Each check raises a ``ValueError`` naming the argument and what it accepts, before anything is built.
 """
@@ -11,7 +12,25 @@ from typing import Any
 
 import numpy as np
 
+from sb3_peril.demonstrations import Demonstrations
 from sb3_peril.peril.presets import BC_LOSSES, LATENT_SCHEDULES, PRESETS, TRAINING_CONTEXTS, check_choice, get_preset
+from sb3_peril.peril.task_buffers import TaskBuffers
+
+#: arguments of PERIL that must be integers >= 1, and >= 0
+_POSITIVE_ARGUMENTS: tuple[str, ...] = (
+    "n_demos",
+    "n_epochs",
+    "tasks_per_epoch",
+    "meta_batch_size",
+    "batch_size",
+    "max_context_size",
+)
+_POSITIVE_ARGUMENTS += ("max_demos", "n_envs", "latent_dim")
+#: arguments PERIL hands to SAC as they are
+SAC_ARGUMENTS: tuple[str, ...] = ("learning_rate", "buffer_size", "batch_size", "tau", "gamma", "gradient_steps", "ent_coef")
+SAC_ARGUMENTS += ("target_update_interval", "target_entropy", "stats_window_size", "tensorboard_log", "policy_kwargs")
+SAC_ARGUMENTS += ("verbose", "seed", "device")
+_COUNT_ARGUMENTS = ("steps_prior", "steps_posterior", "initial_steps", "context_batch_size", "bc_batch_size", "gradient_steps")
 
 #: the options a preset sets (each also an argument of :class:`~sb3_peril.PERIL`, ``None`` there meaning "the preset's")
 OPTION_NAMES = tuple(PRESETS["peril"])
@@ -63,3 +82,85 @@ def check_counts(positive: Mapping[str, Any], non_negative: Mapping[str, Any]) -
             if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < bound:
                 kind = "a positive integer" if bound else "a non-negative integer"
                 raise ValueError(f"{name} must be {kind}, got {value!r}")
+
+
+class PERILSettings:
+    """The settings of :class:`~sb3_peril.PERIL` beyond SAC's, declared with their types; :meth:`_configure` resolves,
+    checks and keeps them."""
+
+    # the options of the preset (sb3_peril.peril.presets)
+    use_demo_context: bool
+    demo_augmentation: bool
+    bc_to_encoder: bool
+    normalize_context: bool
+    w_kl: float
+    w_bc: float
+    w_mi: float
+    w_aux: float
+    pretraining_steps: int
+    n_heldout_demos: int
+    bc_loss: str
+    training_context: str
+    latent_schedule: str
+    critic_encoder_weight: float
+    actor_q_scale: float | None
+    pretraining_learning_rate: float | None
+    # the other settings of __init__, and the state of a training run
+    variant: str
+    env_id: str | None
+    n_demos: int
+    n_epochs: int
+    tasks_per_epoch: int
+    meta_batch_size: int
+    max_context_size: int
+    max_demos: int
+    latent_dim: int
+    steps_prior: int
+    steps_posterior: int
+    initial_steps: int
+    context_batch_size: int
+    bc_batch_size: int
+    demo_seed: int
+    task_seed: int
+    train_tasks: list[Any]
+    test_tasks: list[Any]
+    demonstrations: list[Demonstrations] | None
+    task_buffers: TaskBuffers | None
+    demo_cache_dir: str | None
+    expert: Any
+    reward_scale: float
+    max_episode_steps: int | None
+    descriptor_dim: int
+    n_epochs_done: int
+    _initial_collection_done: bool
+
+    def _configure(self, variant: str, arguments: dict[str, Any], options: dict[str, Any]) -> None:
+        """Resolve the options (``options`` over the variant's preset) and check and keep the other ``arguments`` of
+        ``__init__`` (by name)."""
+        unknown = sorted(set(options) - set(OPTION_NAMES))
+        if unknown:
+            raise TypeError(f"PERIL got unexpected arguments {unknown}; its options are {', '.join(OPTION_NAMES)}")
+        for name, value in resolve_options(variant, options).items():
+            setattr(self, name, value)
+        self.variant = variant.lower()
+        self.env_id = None
+        check_counts(
+            {name: arguments[name] for name in _POSITIVE_ARGUMENTS}, {name: arguments[name] for name in _COUNT_ARGUMENTS}
+        )
+        if arguments["n_demos"] + self.n_heldout_demos > arguments["max_demos"]:
+            raise ValueError(
+                f"n_demos + n_heldout_demos ({arguments['n_demos']} + {self.n_heldout_demos}) must not exceed max_demos "
+                f"({arguments['max_demos']})"
+            )
+        for name in (*_POSITIVE_ARGUMENTS, *_COUNT_ARGUMENTS, "demo_seed", "task_seed"):
+            if name not in ("batch_size", "gradient_steps", "n_envs"):  # SAC keeps these
+                setattr(self, name, int(arguments[name]))
+        self.demo_cache_dir, self.expert = arguments["demo_cache_dir"], arguments["expert"]
+        self.reward_scale, self.max_episode_steps = float(arguments["reward_scale"]), arguments["max_episode_steps"]
+        self.train_tasks = list(arguments["train_tasks"] or [])
+        self.test_tasks = list(arguments["test_tasks"] or [])
+        self.demonstrations = None
+        self.descriptor_dim = 1
+        self.task_buffers = None
+        self.n_epochs_done = 0
+        self._initial_collection_done = False

@@ -33,37 +33,20 @@ from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import polyak_update
 from stable_baselines3.common.utils import update_learning_rate as update_learning_rate_of
-from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.sac import SAC
 
 import peril_envs  # noqa: F401  (registers the environment ids)
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
 from sb3_peril.peril.adaptation import AdaptationResult, adapt, evaluate_tasks
-from sb3_peril.peril.collection import CollectionSettings, TaskCollector
-from sb3_peril.peril.losses import EntropyTemperature, LossSettings, pretraining_losses, training_losses
-from sb3_peril.peril.options import OPTION_NAMES, check_counts, resolve_options
+from sb3_peril.peril.collection import CollectionSettings, TaskCollector, collect_with_callback
+from sb3_peril.peril.losses import EntropyTemperature, LossSettings, training_losses
+from sb3_peril.peril.options import SAC_ARGUMENTS, PERILSettings
 from sb3_peril.peril.policies import MlpPolicy, PERILPolicy
 from sb3_peril.peril.task_buffers import TaskBuffers
 from sb3_peril.peril.task_setup import build_task_buffers, check_demonstrations, make_task_env, setup_tasks, single_env_like
-from sb3_peril.task_interface import DEFAULT_EPISODE_LIMIT
+from sb3_peril.peril.updates import pretraining_step, training_step
 
 SelfPERIL = TypeVar("SelfPERIL", bound="PERIL")
-
-#: arguments of PERIL that must be integers >= 1, and >= 0
-_POSITIVE_ARGUMENTS: tuple[str, ...] = (
-    "n_demos",
-    "n_epochs",
-    "tasks_per_epoch",
-    "meta_batch_size",
-    "batch_size",
-    "max_context_size",
-)
-_POSITIVE_ARGUMENTS += ("max_demos", "n_envs", "latent_dim")
-#: arguments PERIL hands to SAC as they are
-_SAC_ARGUMENTS: tuple[str, ...] = ("learning_rate", "buffer_size", "batch_size", "tau", "gamma", "gradient_steps", "ent_coef")
-_SAC_ARGUMENTS += ("target_update_interval", "target_entropy", "stats_window_size", "tensorboard_log", "policy_kwargs")
-_SAC_ARGUMENTS += ("verbose", "seed", "device")
-_COUNT_ARGUMENTS = ("steps_prior", "steps_posterior", "initial_steps", "context_batch_size", "bc_batch_size", "gradient_steps")
 
 #: the names of the losses logged each update, in the order they are logged
 LOSS_NAMES = ("critic", "actor", "bc", "kl", "info", "aux", "ent_coef")
@@ -71,14 +54,14 @@ LOSS_NAMES = ("critic", "actor", "bc", "kl", "info", "aux", "ent_coef")
 
 def _env_and_policy(env: Any, policy: Any, aliases: dict[str, type[BasePolicy]]) -> tuple[Any, Any]:
     """``(env, policy)``: ``PERIL(env)`` is the documented form; SB3's ``PERIL("MlpPolicy", env)`` works too."""
-    if isinstance(env, str) and env in aliases and (not isinstance(policy, str) or isinstance(policy, (str, gym.Env, VecEnv))):
+    if isinstance(env, str) and env in aliases:
         env, policy = policy, env
     if isinstance(policy, str) and policy not in aliases:
         raise ValueError(f"policy must be one of {list(aliases)} or a PERILPolicy class, got {policy!r}")
     return env, policy
 
 
-class PERIL(SAC):
+class PERIL(SAC, PERILSettings):
     """PERIL (meta-RL + meta-IL with probabilistic task embeddings), built on SB3's SAC.
 
     Usable as ``PERIL("Peg2D-v0").learn()``.
@@ -139,41 +122,6 @@ class PERIL(SAC):
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MlpPolicy}  # type: ignore[assignment]
     policy: PERILPolicy
-    # the options of the preset (sb3_peril.peril.presets), resolved in __init__, and the integer settings
-    use_demo_context: bool
-    demo_augmentation: bool
-    bc_to_encoder: bool
-    normalize_context: bool
-    w_kl: float
-    w_bc: float
-    w_mi: float
-    w_aux: float
-    pretraining_steps: int
-    n_heldout_demos: int
-    bc_loss: str
-    training_context: str
-    latent_schedule: str
-    critic_encoder_weight: float
-    actor_q_scale: float | None
-    pretraining_learning_rate: float | None
-    n_demos: int
-    n_epochs: int
-    tasks_per_epoch: int
-    meta_batch_size: int
-    max_context_size: int
-    max_demos: int
-    latent_dim: int
-    steps_prior: int
-    steps_posterior: int
-    initial_steps: int
-    context_batch_size: int
-    bc_batch_size: int
-    demo_seed: int
-    task_seed: int
-    train_tasks: list[Any]
-    test_tasks: list[Any]
-    demonstrations: list[Demonstrations] | None
-    task_buffers: TaskBuffers | None
 
     def __init__(
         self,
@@ -225,65 +173,16 @@ class PERIL(SAC):
         env, policy = _env_and_policy(env, policy, self.policy_aliases)
         arguments = locals()
         self._configure(variant, arguments, options)
-        self.env_id: str | None = None
         if env is not None:
             env, self.env_id = make_task_env(env, n_envs)
-        sac_kwargs = {name: arguments[name] for name in _SAC_ARGUMENTS}
+        sac_kwargs = {name: arguments[name] for name in SAC_ARGUMENTS}
         super().__init__(policy, env, learning_starts=0, train_freq=1, _init_setup_model=False, **sac_kwargs)  # type: ignore[arg-type]
         if env is not None:
-            self._setup_tasks(n_train_tasks, n_test_tasks)
+            setup_tasks(self.env, self, n_train_tasks, n_test_tasks)  # type: ignore[arg-type]
             if demonstrations is not None:
                 self.demonstrations = self._check_demonstrations(demonstrations)
         if _init_setup_model:
             self._setup_model()
-
-    def _configure(self, variant: str, arguments: dict[str, Any], options: dict[str, Any]) -> None:
-        """Resolve the options (``options`` over the variant's preset) and check and keep the other ``arguments`` of
-        ``__init__`` (by name)."""
-        unknown = sorted(set(options) - set(OPTION_NAMES))
-        if unknown:
-            raise TypeError(f"PERIL got unexpected arguments {unknown}; its options are {', '.join(OPTION_NAMES)}")
-        for name, value in resolve_options(variant, options).items():
-            setattr(self, name, value)
-        self.variant = variant.lower()
-        check_counts(
-            {name: arguments[name] for name in _POSITIVE_ARGUMENTS}, {name: arguments[name] for name in _COUNT_ARGUMENTS}
-        )
-        if arguments["n_demos"] + self.n_heldout_demos > arguments["max_demos"]:
-            raise ValueError(
-                f"n_demos + n_heldout_demos ({arguments['n_demos']} + {self.n_heldout_demos}) must not exceed max_demos "
-                f"({arguments['max_demos']})"
-            )
-        for name in (*_POSITIVE_ARGUMENTS, *_COUNT_ARGUMENTS, "demo_seed", "task_seed"):
-            if name not in ("batch_size", "gradient_steps", "n_envs"):  # SAC keeps these
-                setattr(self, name, int(arguments[name]))
-        self.demo_cache_dir, self.expert = arguments["demo_cache_dir"], arguments["expert"]
-        self.reward_scale, self.max_episode_steps = float(arguments["reward_scale"]), arguments["max_episode_steps"]
-        self.train_tasks = list(arguments["train_tasks"] or [])
-        self.test_tasks = list(arguments["test_tasks"] or [])
-        self.demonstrations = None
-        self.descriptor_dim = 1
-        self.task_buffers = None
-        self.n_epochs_done = 0
-        self._initial_collection_done = False
-
-    def _setup_tasks(self, n_train_tasks: int, n_test_tasks: int) -> None:
-        assert self.env is not None
-        setup = setup_tasks(
-            self.env,
-            self.env_id,
-            self.train_tasks,
-            self.test_tasks,
-            n_train_tasks,
-            n_test_tasks,
-            self.task_seed,
-            self.meta_batch_size,
-            self.tasks_per_epoch,
-            self.w_aux > 0,
-            self.max_episode_steps,
-        )
-        self.env_id, self.train_tasks, self.test_tasks = setup.env_id, setup.train_tasks, setup.test_tasks
-        self.descriptor_dim, self.max_episode_steps = setup.descriptor_dim, setup.max_episode_steps
 
     def _check_demonstrations(self, demonstrations: Any) -> list[Demonstrations]:
         assert self.observation_space.shape is not None and self.action_space.shape is not None
@@ -362,23 +261,6 @@ class PERIL(SAC):
         )
         self._check_demonstrations(self.demonstrations)
 
-    def _ensure_buffers(self) -> TaskBuffers:
-        if self.task_buffers is None:
-            horizon = int(self.max_episode_steps or DEFAULT_EPISODE_LIMIT)
-            to_encoder = self.steps_prior + self.steps_posterior * (self.training_context == "mixed")
-            self.task_buffers = build_task_buffers(
-                self.policy,
-                self.demonstrations,
-                len(self.train_tasks),
-                replay_capacity=max(self.buffer_size // len(self.train_tasks), horizon),
-                encoder_capacity=max(to_encoder, self.initial_steps, horizon) + horizon,
-                horizon=horizon,
-                max_demos=self.max_demos,
-                descriptor_dim=self.descriptor_dim,
-                normalize_context=self.normalize_context,
-            )
-        return self.task_buffers
-
     def _default_total_timesteps(self) -> int:
         steps = 0 if self._initial_collection_done else self.initial_steps * len(self.train_tasks)
         remaining_epochs = max(self.n_epochs - self.n_epochs_done, 0)
@@ -386,41 +268,16 @@ class PERIL(SAC):
 
     # --------------------------------------------------------------- collection
     def _collect(
-        self,
-        task_indices: Sequence[int],
-        steps_prior: int,
-        steps_posterior: int,
-        callback: BaseCallback,
-        total_timesteps: int,
+        self, tasks: Sequence[int], steps_prior: int, steps_posterior: int, callback: BaseCallback, budget: int
     ) -> bool:
-        """Collect ``steps_prior + steps_posterior`` steps on each task (see :mod:`sb3_peril.peril.collection`).
-
-        :return: False if a callback asked to stop (as SB3, no update follows then); the budget ends collection early.
-        """
+        """Collect ``steps_prior + steps_posterior`` steps on each task (:mod:`sb3_peril.peril.collection`); False if a
+        callback asked to stop."""
         assert self.env is not None and self.task_buffers is not None
-        settings = CollectionSettings(
-            self.n_demos, self.use_demo_context, self.reward_scale, self.training_context == "mixed", self.demo_augmentation
-        )
+        mixed = self.training_context == "mixed"
+        settings = CollectionSettings(self.n_demos, self.use_demo_context, self.reward_scale, mixed, self.demo_augmentation)
         collector = TaskCollector(self.env, self.task_buffers, self.policy, self.train_tasks, settings, self._rng)
-
-        def on_step(step_locals: dict[str, Any], active: int) -> bool:
-            self.num_timesteps += active
-            callback.update_locals(step_locals)
-            if not callback.on_step():
-                return False
-            self._update_info_buffer(step_locals["infos"][:active], step_locals["dones"][:active])
-            self._update_current_progress_remaining(self.num_timesteps, self._total_timesteps)
-            self._episode_num += int(np.sum(step_locals["dones"][:active]))
-            return True
-
-        self.policy.set_training_mode(False)
-        callback.on_rollout_start()
-        go_on = collector.collect(
-            task_indices, steps_prior, steps_posterior, on_step, lambda: self.num_timesteps >= total_timesteps
-        )
+        go_on = collect_with_callback(self, collector, tasks, steps_prior, steps_posterior, callback, budget)
         self._n_augmented += collector.n_augmented
-        if go_on:
-            callback.on_rollout_end()
         return go_on
 
     # ---------------------------------------------------------------------- learn
@@ -454,7 +311,7 @@ class PERIL(SAC):
         )
         callback.on_training_start(locals(), globals())
         self._ensure_demonstrations()
-        buffers = self._ensure_buffers()
+        buffers = self.task_buffers = self.task_buffers or build_task_buffers(self.policy, self, self.buffer_size)
         self._n_augmented = 0
         continue_training = True
         if not self._initial_collection_done and self.num_timesteps < total_timesteps:
@@ -485,17 +342,6 @@ class PERIL(SAC):
         return self
 
     # ------------------------------------------------------------------- training
-    def _check_finite(self, names: Sequence[str], values: th.Tensor, phase: str) -> np.ndarray:
-        array = values.detach().cpu().numpy()
-        bad = ~np.isfinite(array)
-        if bad.any():
-            name = names[int(np.argmax(bad))]
-            raise FloatingPointError(
-                f"PERIL {phase}: the {name} loss is {array[int(np.argmax(bad))]} at update {self._n_updates}; "
-                "training stopped (try a lower learning_rate or reward_scale)"
-            )
-        return array
-
     def _loss_settings(self) -> LossSettings:
         return LossSettings(**{f.name: getattr(self, f.name) for f in dataclasses.fields(LossSettings)})
 
@@ -514,14 +360,7 @@ class PERIL(SAC):
             )
         for _ in range(steps):
             tasks = self._rng.choice(len(self.train_tasks), self.meta_batch_size, replace=False)
-            losses = pretraining_losses(self.policy, buffers, tasks, settings, self._rng)
-            stacked = th.stack([losses["bc"], losses["kl"], losses["aux"]])
-            history.append(self._check_finite(["bc", "kl", "aux"], stacked, "pre-training"))
-            for optimizer in optimizers:
-                optimizer.zero_grad()
-            (losses["bc"] + self.w_kl * losses["kl"] + self.w_aux * losses["aux"]).backward()
-            for optimizer in optimizers:
-                optimizer.step()
+            history.append(pretraining_step(self.policy, buffers, tasks, settings, self._rng, self._n_updates))
         for optimizer in optimizers:
             update_learning_rate_of(optimizer, lr)
         if steps > 0:
@@ -545,10 +384,11 @@ class PERIL(SAC):
         if len(available) < self.meta_batch_size:
             raise ValueError(f"only {len(available)} tasks have data, meta_batch_size={self.meta_batch_size} are needed")
         names = [*LOSS_NAMES, "ent_coef_loss"] if self.ent_coef_optimizer is not None else list(LOSS_NAMES)
-        history = []
+        settings, history = self._loss_settings(), []
         for gradient_step in range(gradient_steps):
             tasks = self._rng.choice(available, self.meta_batch_size, replace=False)
-            history.append(self._train_step(tasks, batch_size, names))
+            losses = self.compute_losses(tasks, batch_size)
+            history.append(training_step(self.policy, losses, settings, self.ent_coef_optimizer, names, self._n_updates))
             if gradient_step % self.target_update_interval == 0:
                 polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
                 polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
@@ -572,54 +412,17 @@ class PERIL(SAC):
             self.policy, self.task_buffers, tasks, batch_size, self._loss_settings(), self._rng, temperature
         )
 
-    def _train_step(self, tasks: np.ndarray, batch_size: int, names: list[str]) -> np.ndarray:
-        """One PERIL update on ``R = len(tasks)`` tasks; returns the loss values and, last, the mean importance weight."""
-        losses = self.compute_losses(tasks, batch_size)
-        stacked = th.stack([losses[name].detach().float().reshape(()) for name in [*names, "importance_weight"]])
-        values = self._check_finite([*names, "importance_weight"], stacked, "training")
-        if self.ent_coef_optimizer is not None:
-            self.ent_coef_optimizer.zero_grad()
-            losses["ent_coef_loss"].backward()
-            self.ent_coef_optimizer.step()
-        optimizers = [self.actor.optimizer, self.critic.optimizer, self.policy.encoder_optimizer]
-        for optimizer in optimizers:
-            optimizer.zero_grad()
-        actor_loss = losses["actor"] + self.w_bc * losses["bc"]
-        encoder_loss = losses["critic"] + self.w_kl * losses["kl"] + self.w_mi * losses["info"] + self.w_aux * losses["aux"]
-        (actor_loss + encoder_loss).backward()
-        for optimizer in optimizers:
-            optimizer.step()
-        return values
-
     # ---------------------------------------------------------------- meta-test
-    def adapt(
-        self,
-        task: Any,
-        demos: Demonstrations | None = None,
-        n_rollouts: int = 3,
-        deterministic: bool = False,
-        latent_schedule: str | None = None,
-        env: gym.Env | None = None,
-        seed: int | None = 0,
-        frozen: bool = False,
-    ) -> AdaptationResult:
-        """Meta-test adaptation (Algorithm 3) on ``task``; see :func:`sb3_peril.peril.adaptation.adapt`."""
-        return adapt(self, task, demos, n_rollouts, deterministic, latent_schedule, env, seed, frozen)
+    def adapt(self, task: Any, *args: Any, **kwargs: Any) -> AdaptationResult:
+        """Meta-test adaptation (Algorithm 3) on ``task``: :func:`sb3_peril.peril.adaptation.adapt` with this model
+        (``demos``, ``n_rollouts``, ``deterministic``, ``latent_schedule``, ``env``, ``seed``, ``frozen``)."""
+        return adapt(self, task, *args, **kwargs)
 
-    def evaluate_tasks(
-        self,
-        tasks: Sequence[Any] | None = None,
-        demos: Sequence[Demonstrations] | dict[Any, Demonstrations] | None = None,
-        n_rollouts: int = 10,
-        deterministic: bool = False,
-        latent_schedule: str | None = None,
-        env: gym.Env | None = None,
-        seed: int = 0,
-        n_trials: int = 1,
-        frozen: bool = False,
-    ) -> dict[str, Any]:
-        """K-shot metrics over ``tasks`` (default: the test tasks); see :func:`sb3_peril.peril.adaptation.evaluate_tasks`."""
-        return evaluate_tasks(self, tasks, demos, n_rollouts, deterministic, latent_schedule, env, seed, n_trials, frozen)
+    def evaluate_tasks(self, tasks: Sequence[Any] | None = None, *args: Any, **kwargs: Any) -> dict[str, Any]:
+        """K-shot metrics over ``tasks`` (default: the test tasks): :func:`sb3_peril.peril.adaptation.evaluate_tasks`
+        with this model (``demos``, ``n_rollouts``, ``deterministic``, ``latent_schedule``, ``env``, ``seed``,
+        ``n_trials``, ``frozen``)."""
+        return evaluate_tasks(self, tasks, *args, **kwargs)
 
     def predict(  # type: ignore[override]
         self,
@@ -631,17 +434,10 @@ class PERIL(SAC):
         """Action(s) with the task context carried in ``state`` (see :meth:`PERILPolicy.predict`)."""
         return self.policy.predict(observation, state, episode_start, deterministic)
 
-    def observe(
-        self,
-        state: np.ndarray,
-        observation: np.ndarray,
-        action: np.ndarray,
-        sparse_reward: np.ndarray | float,
-        next_observation: np.ndarray,
-    ) -> np.ndarray:
-        """The ``predict`` state with the transitions of one step added to its context, with their true sparse
-        reward (see :meth:`PERILPolicy.observe`)."""
-        return self.policy.observe(state, observation, action, sparse_reward, next_observation)
+    def observe(self, state: np.ndarray, *args: Any) -> np.ndarray:
+        """The ``predict`` state with the transitions of one step added to its context with their true sparse reward:
+        :meth:`PERILPolicy.observe` (``observation``, ``action``, ``sparse_reward``, ``next_observation``)."""
+        return self.policy.observe(state, *args)
 
     def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
         env = make_task_env(env, 1)[0] if isinstance(env, str) else env

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -20,9 +19,10 @@ from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 from sb3_peril.demonstrations import Demonstrations
+from sb3_peril.peril.options import PERILSettings
 from sb3_peril.peril.policies import PERILPolicy
 from sb3_peril.peril.task_buffers import TaskBuffers
-from sb3_peril.task_interface import episode_limit, set_task
+from sb3_peril.task_interface import DEFAULT_EPISODE_LIMIT, episode_limit, set_task
 
 
 def make_task_env(env: GymEnv | str, n_envs: int) -> tuple[GymEnv, str | None]:
@@ -73,56 +73,37 @@ def env_has(env: GymEnv, name: str) -> bool:
         return False
 
 
-@dataclass
-class TaskSetup:
-    """The tasks PERIL trains and tests on, and what it learnt of the env from them."""
-
-    env_id: str | None
-    train_tasks: list[Any]
-    test_tasks: list[Any]
-    descriptor_dim: int
-    max_episode_steps: int
-
-
-def setup_tasks(
-    env: VecEnv,
-    env_id: str | None,
-    train_tasks: Sequence[Any],
-    test_tasks: Sequence[Any],
-    n_train_tasks: int,
-    n_test_tasks: int,
-    task_seed: int,
-    meta_batch_size: int,
-    tasks_per_epoch: int,
-    needs_descriptor: bool,
-    max_episode_steps: int | None,
-) -> TaskSetup:
-    """The task split (the env's own draw where none is given), checked against the env and the meta-batch sizes.
+def setup_tasks(env: VecEnv, settings: PERILSettings, n_train_tasks: int, n_test_tasks: int) -> None:
+    """Complete ``settings`` from the env: the task split (the env's own draw where none is given), checked against
+    the env and the meta-batch sizes, the env id, the task descriptor's size and the episode limit.
 
     :raises ValueError: for duplicate tasks, too few tasks, or a task the env rejects.
     """
     spec = env.get_attr("spec", indices=0)[0]
-    env_id = getattr(spec, "id", None) if env_id is None else env_id
-    train, test = list(train_tasks), list(test_tasks)
+    settings.env_id = getattr(spec, "id", None) if settings.env_id is None else settings.env_id
+    train, test = list(settings.train_tasks), list(settings.test_tasks)
     if not train or not test:
         if n_train_tasks < 1 or n_test_tasks < 0:
             raise ValueError(f"n_train_tasks must be >= 1 and n_test_tasks >= 0, got {n_train_tasks} and {n_test_tasks}")
-        rng = np.random.default_rng(task_seed)
+        rng = np.random.default_rng(settings.task_seed)
         tasks = env.env_method("sample_tasks", n_train_tasks + n_test_tasks, rng, indices=0)[0]
         train, test = train or list(tasks[:n_train_tasks]), test or list(tasks[n_train_tasks:])
     if len(set(train)) != len(train):
         raise ValueError("train_tasks must not contain duplicates")
-    for name, value in (("meta_batch_size (R={})", meta_batch_size), ("tasks_per_epoch ({})", tasks_per_epoch)):
+    for name, value in (
+        ("meta_batch_size (R={})", settings.meta_batch_size),
+        ("tasks_per_epoch ({})", settings.tasks_per_epoch),
+    ):
         if value > len(train):
             raise ValueError(f"{name.format(value)} must not exceed the number of training tasks ({len(train)})")
     _check_task(env, spec, train[0])
-    descriptor_dim = 1
+    settings.train_tasks, settings.test_tasks, settings.descriptor_dim = train, test, 1
     if env_has(env, "task_descriptor"):
-        descriptor_dim = max(int(np.asarray(env.env_method("task_descriptor", train[0], indices=0)[0]).size), 1)
-    elif needs_descriptor:
+        settings.descriptor_dim = max(int(np.asarray(env.env_method("task_descriptor", train[0], indices=0)[0]).size), 1)
+    elif settings.w_aux > 0:
         raise ValueError("w_aux > 0 (PERIL-A) needs an env with task_descriptor(task)")
-    steps = episode_limit(spec) if max_episode_steps is None else int(max_episode_steps)
-    return TaskSetup(env_id, train, test, descriptor_dim, steps)
+    if settings.max_episode_steps is None:
+        settings.max_episode_steps = episode_limit(spec)
 
 
 def _check_task(env: VecEnv, spec: Any, task: Any) -> None:
@@ -195,29 +176,23 @@ def single_env_like(env: VecEnv | None, env_id: str | None) -> gym.Env:
     return gym.make(spec.id, **(spec.kwargs or {}))
 
 
-def build_task_buffers(
-    policy: PERILPolicy,
-    demonstrations: Sequence[Demonstrations] | None,
-    n_tasks: int,
-    replay_capacity: int,
-    encoder_capacity: int,
-    horizon: int,
-    max_demos: int,
-    descriptor_dim: int,
-    normalize_context: bool,
-) -> TaskBuffers:
-    """The task buffers of a training run, with every task's demonstrations in ``D_i`` (actions in the policy's
-    [-1, 1] scale); with ``normalize_context``, the encoder's input standardisation fitted on those demonstrations."""
+def build_task_buffers(policy: PERILPolicy, settings: PERILSettings, buffer_size: int) -> TaskBuffers:
+    """The task buffers of a training run (``buffer_size`` replay rows split between the tasks), with every task's
+    demonstrations in ``D_i`` (actions in the policy's [-1, 1] scale); with ``normalize_context``, the encoder's input
+    standardisation fitted on those demonstrations."""
+    demonstrations, n_tasks = settings.demonstrations, len(settings.train_tasks)
+    horizon = int(settings.max_episode_steps or DEFAULT_EPISODE_LIMIT)
+    to_encoder = settings.steps_prior + settings.steps_posterior * (settings.training_context == "mixed")
     buffers = TaskBuffers(
         n_tasks,
         policy.obs_dim,
         policy.action_dim,
         policy.latent_dim,
-        replay_capacity=replay_capacity,
-        encoder_capacity=encoder_capacity,
+        replay_capacity=max(buffer_size // n_tasks, horizon),
+        encoder_capacity=max(to_encoder, settings.initial_steps, horizon) + horizon,
         max_episode_steps=max([horizon] + ([d.horizon for d in demonstrations] if demonstrations else [])),
-        max_demos=max_demos,
-        descriptor_dim=descriptor_dim,
+        max_demos=settings.max_demos,
+        descriptor_dim=settings.descriptor_dim,
         device=policy.device,
     )
     if demonstrations is not None:
@@ -225,7 +200,7 @@ def build_task_buffers(
             for obs, actions, sparse, next_obs in demos.trajectories():
                 buffers.add_demo(i, buffers.pack(obs, policy.scale_action(actions), sparse, next_obs), 0.0)
             buffers.demo_return[i, : demos.n_demos] = demos.returns
-        if normalize_context:
+        if settings.normalize_context:
             demo_rows = buffers.demo_context[buffers.demo_len[:, :, None] > np.arange(buffers.horizon)]
             policy.encoder.fit_normalization(th.as_tensor(demo_rows, dtype=th.float32, device=policy.device))
     return buffers
