@@ -21,6 +21,7 @@ import yaml
 
 import peril_envs
 from sb3_peril import PERIL, PRESETS
+from sb3_peril.peril.options import OPTION_NAMES
 from sb3_peril.zoo import (
     ZOO_ALGOS,
     MetaTestEvalCallback,
@@ -249,8 +250,8 @@ def test_sampler_and_converter_agree(variant: str) -> None:
     trial = study.ask()
     sampled = sample_peril_params(trial, 3, 1, {}, variant=variant)
     assert convert_peril_params(trial.params) == sampled
-    signature = inspect.signature(PERIL.__init__).parameters
-    assert set(sampled) <= set(signature), set(sampled) - set(signature)
+    accepted = set(inspect.signature(PERIL.__init__).parameters) | set(OPTION_NAMES)  # arguments and **options
+    assert set(sampled) <= accepted, set(sampled) - accepted
     assert sampled["batch_size"] in (128, 256)
     assert ("w_bc" in sampled) == (variant in ("peril", "peril_a"))
     assert ("w_aux" in sampled) == (variant == "peril_a")

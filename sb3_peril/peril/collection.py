@@ -37,14 +37,14 @@ class CollectionSettings:
     :param n_demos: ``k``, demonstrations in the prior context.
     :param use_demo_context: whether the prior context holds demonstrations (PEARL: empty).
     :param reward_scale: factor on the dense reward stored for the critic.
-    :param posterior_to_encoder: whether posterior-phase trajectories also join ``X_i``.
+    :param training_context: ``"mixed"``: posterior-phase trajectories also join ``X_i``.
     :param demo_augmentation: whether good posterior-phase trajectories join ``D_i``.
     """
 
     n_demos: int
     use_demo_context: bool
     reward_scale: float
-    posterior_to_encoder: bool
+    training_context: str
     demo_augmentation: bool
 
 
@@ -261,7 +261,7 @@ class TaskCollector:
             dones,
             latent.cpu().numpy(),
             log_probs,
-            to_encoder=prior_phase or settings.posterior_to_encoder,
+            to_encoder=prior_phase or settings.training_context == "mixed",
             prior=prior_phase,
         )
         rows = buffers.pack(obs, actions, sparse, next_obs)

@@ -1,18 +1,11 @@
 """PERIL: Probabilistic Embeddings for hybrid meta-Reinforcement and Imitation Learning, as an SB3 SAC subclass.
 
-Meta-training (paper Algorithms 1 and 2):
-
-1. an initial collection on every training task (``initial_steps`` each, ``z`` from the demonstration posterior),
-   then ``pretraining_steps`` steps of ``L_bc + w_kl L_KL (+ w_aux L_aux)`` on the demonstrations;
-2. each epoch, the collection of :mod:`sb3_peril.peril.collection` on ``tasks_per_epoch`` sampled training tasks;
-3. then ``gradient_steps`` updates, each over ``meta_batch_size`` (``R``) tasks in one forward pass over
-   ``[R * batch_size]`` rows, with the losses of :mod:`sb3_peril.peril.losses`: the actor optimiser takes
-   ``L_actor + w_bc L_bc``; the critic and encoder optimisers ``L_critic + w_kl L_KL + w_mi L_info + w_aux L_aux``
-   (``L_critic`` reaches the encoder through ``z``, scaled by ``critic_encoder_weight``; ``L_bc`` too with
-   ``bc_to_encoder``). The terms reach disjoint parameters except where said, so one backward pass serves all.
-
-The options, and why the ``peril`` preset departs from the paper's recipe (``peril_paper``), are in
-:mod:`sb3_peril.peril.presets`; meta-test adaptation (Algorithm 3) is :mod:`sb3_peril.peril.adaptation`.
+Meta-training (paper Algorithms 1 and 2): an initial collection on every training task, ``pretraining_steps`` steps
+of ``L_bc + w_kl L_KL (+ w_aux L_aux)`` on the demonstrations, then epochs of collection
+(:mod:`sb3_peril.peril.collection`) on ``tasks_per_epoch`` sampled tasks and ``gradient_steps`` updates
+(:mod:`sb3_peril.peril.updates`, :mod:`sb3_peril.peril.losses`), each over ``meta_batch_size`` tasks in one forward
+pass. The options, and why the ``peril`` preset departs from the paper's recipe, are in :mod:`sb3_peril.peril.presets`;
+meta-test adaptation (Algorithm 3) is :mod:`sb3_peril.peril.adaptation`.
 """
 
 from __future__ import annotations
@@ -36,15 +29,22 @@ from stable_baselines3.common.utils import update_learning_rate as update_learni
 from stable_baselines3.sac import SAC
 
 import peril_envs  # noqa: F401  (registers the environment ids)
-from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
+from sb3_peril.demonstrations import Demonstrations
 from sb3_peril.peril.adaptation import AdaptationResult, adapt, evaluate_tasks
 from sb3_peril.peril.collection import CollectionSettings, TaskCollector, collect_with_callback
 from sb3_peril.peril.losses import EntropyTemperature, LossSettings, training_losses
 from sb3_peril.peril.options import SAC_ARGUMENTS, PERILSettings
 from sb3_peril.peril.policies import MlpPolicy, PERILPolicy
 from sb3_peril.peril.task_buffers import TaskBuffers
-from sb3_peril.peril.task_setup import build_task_buffers, check_demonstrations, make_task_env, setup_tasks, single_env_like
-from sb3_peril.peril.updates import pretraining_step, training_step
+from sb3_peril.peril.task_setup import (
+    build_task_buffers,
+    check_demonstrations,
+    make_task_env,
+    setup_tasks,
+    single_env_like,
+    training_demonstrations,
+)
+from sb3_peril.peril.updates import run_pretraining, training_step
 
 SelfPERIL = TypeVar("SelfPERIL", bound="PERIL")
 
@@ -66,11 +66,9 @@ class PERIL(SAC, PERILSettings):
 
     Usable as ``PERIL("Peg2D-v0").learn()``.
 
-    :param env: the environment (an id, a ``gym.Env`` or a ``VecEnv``) with the task interface ``set_task`` /
-        ``sample_tasks`` (``peril_envs.TaskEnv``); ``None`` only when loading.
+    :param env: an env id, ``gym.Env`` or ``VecEnv`` with ``set_task`` / ``sample_tasks``; ``None`` only when loading.
     :param policy: the policy (``"MlpPolicy"`` or a ``PERILPolicy`` subclass).
-    :param variant: preset of flags and weights, one of ``peril``, ``peril_a``, ``metail``, ``pearl``
-        (see :mod:`sb3_peril.peril.presets`); ``options`` override it.
+    :param variant: preset of options (:mod:`sb3_peril.peril.presets`), e.g. ``peril``, ``peril_a``, ``metail``, ``pearl``.
     :param learning_rate: learning rate of every optimiser (actor, critics, encoder and belief module).
     :param buffer_size: total replay capacity, split evenly between the training tasks.
     :param batch_size: RL batch size per task (so ``R * batch_size`` rows per gradient step).
@@ -87,10 +85,8 @@ class PERIL(SAC, PERILSettings):
     :param n_test_tasks: number of test tasks when ``test_tasks`` is not given.
     :param task_seed: seed of the task split.
     :param n_demos: ``k``, demonstrations per task.
-    :param demonstrations: one :class:`~sb3_peril.demonstrations.Demonstrations` per training task (a list in the
-        order of ``train_tasks``, or a dict keyed by task); ``None`` generates them from ``expert``.
-    :param expert: the expert used when ``demonstrations`` is ``None``: an object with SB3's ``predict`` or a callable
-        ``env -> expert`` (default ``peril_envs.experts.expert_for``).
+    :param demonstrations: one ``Demonstrations`` per training task (list or dict by task); ``None``: from ``expert``.
+    :param expert: an object with SB3's ``predict``, or a callable ``env -> expert`` (default: the family's expert).
     :param demo_seed: seed of the generated demonstrations.
     :param demo_cache_dir: directory where generated demonstrations are cached (``None``: memory only).
     :param max_demos: capacity of each demonstration buffer ``D_i`` (augmentation replaces the worst when full).
@@ -113,11 +109,8 @@ class PERIL(SAC, PERILSettings):
     :param seed: random seed.
     :param device: device (``"auto"``, ``"cpu"``, ``"cuda"``...).
     :param _init_setup_model: whether to build the networks (``False`` when loading).
-    :param options: options of the preset by name, each overriding the variant's value (``None``: the preset's):
-        ``use_demo_context``, ``w_kl``, ``w_bc``, ``w_mi``, ``w_aux``, ``demo_augmentation``, ``pretraining_steps``,
-        ``pretraining_learning_rate``, ``bc_to_encoder``, ``bc_loss``, ``training_context``, ``latent_schedule``,
-        ``n_heldout_demos``, ``normalize_context``, ``critic_encoder_weight``, ``actor_q_scale``; each is described in
-        :mod:`sb3_peril.peril.presets`.
+    :param options: options by name over the variant's (``None``: the preset's), each described in
+        :mod:`sb3_peril.peril.presets`: ``w_kl``, ``w_bc``, ``w_mi``, ``w_aux``, ``bc_loss``, ``latent_schedule``...
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MlpPolicy}  # type: ignore[assignment]
@@ -180,28 +173,22 @@ class PERIL(SAC, PERILSettings):
         if env is not None:
             setup_tasks(self.env, self, n_train_tasks, n_test_tasks)  # type: ignore[arg-type]
             if demonstrations is not None:
-                self.demonstrations = self._check_demonstrations(demonstrations)
+                self.demonstrations = check_demonstrations(demonstrations, self, self.observation_space, self.action_space)
         if _init_setup_model:
             self._setup_model()
 
-    def _check_demonstrations(self, demonstrations: Any) -> list[Demonstrations]:
-        assert self.observation_space.shape is not None and self.action_space.shape is not None
-        obs_dim, action_dim = self.observation_space.shape[0], self.action_space.shape[0]
-        return check_demonstrations(demonstrations, self.train_tasks, obs_dim, action_dim, self.n_demos)
-
-    # ---------------------------------------------------------------------- model
     def _setup_model(self) -> None:
-        self.policy_kwargs = dict(self.policy_kwargs)
-        self.policy_kwargs.setdefault("latent_dim", self.latent_dim)
-        self.policy_kwargs.setdefault("descriptor_dim", self.descriptor_dim)
-        self.policy_kwargs.setdefault("max_context_size", self.max_context_size)
+        sizes = {
+            "latent_dim": self.latent_dim,
+            "descriptor_dim": self.descriptor_dim,
+            "max_context_size": self.max_context_size,
+        }
+        self.policy_kwargs = {**sizes, **self.policy_kwargs}
         # SB3 would allocate a ReplayBuffer of buffer_size: PERIL uses TaskBuffers (allocated lazily in learn)
         buffer_size, self.buffer_size = self.buffer_size, 1
         super()._setup_model()
         self.buffer_size = buffer_size
         self.replay_buffer = None
-        self.encoder = self.policy.encoder
-        self.belief = self.policy.belief
         self._rng = np.random.default_rng(self.seed)
 
     def _create_aliases(self) -> None:
@@ -210,14 +197,7 @@ class PERIL(SAC, PERILSettings):
         self.belief = self.policy.belief
 
     def _excluded_save_params(self) -> list[str]:
-        return [
-            *super()._excluded_save_params(),
-            "encoder",
-            "belief",
-            "task_buffers",
-            "_rng",
-            "_eval_env",
-        ]
+        return [*super()._excluded_save_params(), "encoder", "belief", "task_buffers", "_rng", "_eval_env"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts, variables = super()._get_torch_save_params()
@@ -240,47 +220,29 @@ class PERIL(SAC, PERILSettings):
         self.task_buffers = buffers
         self._initial_collection_done = bool(np.any(buffers.replay_size > 0))
 
-    # ------------------------------------------------------------------ helpers
     def make_single_env(self) -> gym.Env:
         """A fresh single env like the training env (for demonstrations and adaptation), made once."""
         if getattr(self, "_eval_env", None) is None:
             self._eval_env = single_env_like(self.env, self.env_id)
         return self._eval_env
 
-    def _ensure_demonstrations(self) -> None:
-        if self.demonstrations is not None or not self.use_demo_context:
-            return
-        env = self.make_single_env()
-        self.demonstrations = generate_demonstrations(
-            env,
-            self.train_tasks,
-            self.n_demos + self.n_heldout_demos,
-            expert=self.expert,
-            seed=self.demo_seed,
-            cache_dir=self.demo_cache_dir,
-        )
-        self._check_demonstrations(self.demonstrations)
-
     def _default_total_timesteps(self) -> int:
         steps = 0 if self._initial_collection_done else self.initial_steps * len(self.train_tasks)
         remaining_epochs = max(self.n_epochs - self.n_epochs_done, 0)
         return steps + remaining_epochs * self.tasks_per_epoch * (self.steps_prior + self.steps_posterior)
 
-    # --------------------------------------------------------------- collection
     def _collect(
         self, tasks: Sequence[int], steps_prior: int, steps_posterior: int, callback: BaseCallback, budget: int
     ) -> bool:
         """Collect ``steps_prior + steps_posterior`` steps on each task (:mod:`sb3_peril.peril.collection`); False if a
         callback asked to stop."""
         assert self.env is not None and self.task_buffers is not None
-        mixed = self.training_context == "mixed"
-        settings = CollectionSettings(self.n_demos, self.use_demo_context, self.reward_scale, mixed, self.demo_augmentation)
+        settings = CollectionSettings(**{f.name: getattr(self, f.name) for f in dataclasses.fields(CollectionSettings)})
         collector = TaskCollector(self.env, self.task_buffers, self.policy, self.train_tasks, settings, self._rng)
         go_on = collect_with_callback(self, collector, tasks, steps_prior, steps_posterior, callback, budget)
         self._n_augmented += collector.n_augmented
         return go_on
 
-    # ---------------------------------------------------------------------- learn
     def learn(  # type: ignore[override]
         self: SelfPERIL,
         total_timesteps: int | None = None,
@@ -290,16 +252,9 @@ class PERIL(SAC, PERILSettings):
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> SelfPERIL:
-        """Meta-train.
-
-        :param total_timesteps: environment steps to collect (as SB3 counts them); ``None`` runs the configured
-            initial collection and the remaining of ``n_epochs`` epochs.
-        :param callback: SB3 callback(s), called at every environment step.
-        :param log_interval: dump the logs every ``log_interval`` epochs.
-        :param tb_log_name: name of the tensorboard run.
-        :param reset_num_timesteps: whether to reset the step counter.
-        :param progress_bar: show a progress bar (tqdm/rich).
-        """
+        """Meta-train for ``total_timesteps`` environment steps (``None``: the initial collection, if not done, and the
+        rest of ``n_epochs`` epochs); ``callback`` is called at every step, the logs are dumped every ``log_interval``
+        epochs; the other arguments as SB3's."""
         if self.env is None:
             raise ValueError("PERIL.learn needs an environment: load the model with env=... or call set_env")
         if total_timesteps is None:
@@ -310,7 +265,9 @@ class PERIL(SAC, PERILSettings):
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
         )
         callback.on_training_start(locals(), globals())
-        self._ensure_demonstrations()
+        if self.demonstrations is None and self.use_demo_context:
+            demos = training_demonstrations(self.make_single_env(), self)
+            self.demonstrations = check_demonstrations(demos, self, self.observation_space, self.action_space)
         buffers = self.task_buffers = self.task_buffers or build_task_buffers(self.policy, self, self.buffer_size)
         self._n_augmented = 0
         continue_training = True
@@ -341,34 +298,28 @@ class PERIL(SAC, PERILSettings):
         callback.on_training_end()
         return self
 
-    # ------------------------------------------------------------------- training
     def _loss_settings(self) -> LossSettings:
         return LossSettings(**{f.name: getattr(self, f.name) for f in dataclasses.fields(LossSettings)})
 
     def pretrain(self, steps: int) -> None:
         """Pre-training on the demonstrations: ``steps`` steps of ``L_bc`` (actor, and the encoder with
         ``bc_to_encoder``) and ``L_KL (+ L_aux)`` (encoder) (see :func:`sb3_peril.peril.losses.pretraining_losses`)."""
-        buffers = self.task_buffers
-        assert buffers is not None
+        assert self.task_buffers is not None
         self.policy.set_training_mode(True)
-        settings, history = self._loss_settings(), []
         optimizers = [self.actor.optimizer, self.policy.encoder_optimizer]
         lr = self.lr_schedule(self._current_progress_remaining)
         for optimizer in optimizers:
-            update_learning_rate_of(
-                optimizer, lr if self.pretraining_learning_rate is None else self.pretraining_learning_rate
-            )
-        for _ in range(steps):
-            tasks = self._rng.choice(len(self.train_tasks), self.meta_batch_size, replace=False)
-            history.append(pretraining_step(self.policy, buffers, tasks, settings, self._rng, self._n_updates))
+            update_learning_rate_of(optimizer, self.pretraining_learning_rate or lr)
+        settings = self._loss_settings()
+        means = run_pretraining(
+            self.policy, self.task_buffers, steps, self.meta_batch_size, settings, self._rng, self._n_updates
+        )
         for optimizer in optimizers:
             update_learning_rate_of(optimizer, lr)
         if steps > 0:
-            bc_mean, kl_mean, aux_mean = np.mean(np.stack(history), axis=0)
-            self.logger.record("train/pretrain_bc_loss", float(bc_mean))
-            self.logger.record("train/pretrain_kl_loss", float(kl_mean))
-            if self.w_aux > 0:
-                self.logger.record("train/pretrain_aux_loss", float(aux_mean))
+            for name, value in zip(("bc", "kl", "aux"), means):
+                if name != "aux" or self.w_aux > 0:
+                    self.logger.record(f"train/pretrain_{name}_loss", float(value))
 
     def train(self, gradient_steps: int, batch_size: int = 256) -> None:
         """``gradient_steps`` PERIL updates, each over ``meta_batch_size`` tasks x ``batch_size`` transitions."""
@@ -395,9 +346,8 @@ class PERIL(SAC, PERILSettings):
         self._n_updates += gradient_steps
         if gradient_steps == 0:
             return
-        means = np.mean(np.stack(history), axis=0)
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        for name, value in zip(names, means[:-1]):
+        for name, value in zip(names, np.mean(np.stack(history), axis=0)):
             self.logger.record(f"train/{name}" if name.startswith("ent_coef") else f"train/{name}_loss", float(value))
         self.logger.record("train/importance_weight", float(np.nanmean(np.stack(history)[:, -1].astype(np.float64))))
 
@@ -412,7 +362,6 @@ class PERIL(SAC, PERILSettings):
             self.policy, self.task_buffers, tasks, batch_size, self._loss_settings(), self._rng, temperature
         )
 
-    # ---------------------------------------------------------------- meta-test
     def adapt(self, task: Any, *args: Any, **kwargs: Any) -> AdaptationResult:
         """Meta-test adaptation (Algorithm 3) on ``task``: :func:`sb3_peril.peril.adaptation.adapt` with this model
         (``demos``, ``n_rollouts``, ``deterministic``, ``latent_schedule``, ``env``, ``seed``, ``frozen``)."""

@@ -8,7 +8,6 @@ Without explicit tasks, the split is the env's ``sample_tasks(n_train + n_test, 
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -18,7 +17,7 @@ from gymnasium import spaces
 from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
-from sb3_peril.demonstrations import Demonstrations
+from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
 from sb3_peril.peril.options import PERILSettings
 from sb3_peril.peril.policies import PERILPolicy
 from sb3_peril.peril.task_buffers import TaskBuffers
@@ -127,13 +126,15 @@ def _check_task(env: VecEnv, spec: Any, task: Any) -> None:
 
 
 def check_demonstrations(
-    demonstrations: Any, train_tasks: Sequence[Any], obs_dim: int, action_dim: int, n_demos: int
+    demonstrations: Any, settings: PERILSettings, observation_space: Any, action_space: Any
 ) -> list[Demonstrations]:
-    """One :class:`Demonstrations` per training task, in order, from a list or a dict keyed by task, each checked.
+    """One :class:`Demonstrations` per training task, in order, from a list or a dict keyed by task, each checked
+    against the spaces and ``n_demos``.
 
     :raises ValueError: for a missing task, a wrong count or too few demonstrations in a task.
     :raises TypeError: for another container or element type.
     """
+    train_tasks = settings.train_tasks
     if isinstance(demonstrations, dict):
         missing = [t for t in train_tasks if t not in demonstrations]
         if missing:
@@ -151,6 +152,7 @@ def check_demonstrations(
             f"demonstrations must be a list (one per training task) or a dict task -> Demonstrations, "
             f"got {type(demonstrations).__name__}"
         )
+    obs_dim, action_dim, n_demos = observation_space.shape[0], action_space.shape[0], settings.n_demos
     for i, d in enumerate(demos):
         if not isinstance(d, Demonstrations):
             raise TypeError(f"demonstrations[{i}] must be a sb3_peril.Demonstrations, got {type(d).__name__}")
@@ -204,3 +206,16 @@ def build_task_buffers(policy: PERILPolicy, settings: PERILSettings, buffer_size
             demo_rows = buffers.demo_context[buffers.demo_len[:, :, None] > np.arange(buffers.horizon)]
             policy.encoder.fit_normalization(th.as_tensor(demo_rows, dtype=th.float32, device=policy.device))
     return buffers
+
+
+def training_demonstrations(env: gym.Env, settings: PERILSettings) -> list[Demonstrations]:
+    """``n_demos + n_heldout_demos`` demonstrations of every training task from the settings' expert (cached in
+    ``demo_cache_dir`` when set)."""
+    return generate_demonstrations(
+        env,
+        settings.train_tasks,
+        settings.n_demos + settings.n_heldout_demos,
+        expert=settings.expert,
+        seed=settings.demo_seed,
+        cache_dir=settings.demo_cache_dir,
+    )

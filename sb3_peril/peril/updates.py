@@ -54,6 +54,24 @@ def pretraining_step(
     return values
 
 
+def run_pretraining(
+    policy: PERILPolicy,
+    buffers: TaskBuffers,
+    steps: int,
+    meta_batch_size: int,
+    settings: LossSettings,
+    rng: np.random.Generator,
+    n_updates: int,
+) -> np.ndarray:
+    """``steps`` pre-training steps, each on ``meta_batch_size`` training tasks drawn without replacement; returns the
+    mean ``bc``, ``kl`` and ``aux`` values."""
+    history = []
+    for _ in range(steps):
+        tasks = rng.choice(buffers.n_tasks, meta_batch_size, replace=False)
+        history.append(pretraining_step(policy, buffers, tasks, settings, rng, n_updates))
+    return np.mean(np.stack(history), axis=0)
+
+
 def training_step(
     policy: PERILPolicy,
     losses: dict[str, th.Tensor],

@@ -12,6 +12,7 @@ import os
 from typing import Any, ClassVar
 
 from sb3_peril import PERIL, Demonstrations
+from sb3_peril.peril.task_setup import check_demonstrations
 
 
 def _load_dataset_demonstrations(value: Any) -> list[Demonstrations] | None:
@@ -84,7 +85,8 @@ class ZooPERIL(PERIL):
             kwargs["demonstrations"] = loaded
         model = super().load(path, env=env, device=device, **kwargs)
         if loaded is not None and model.train_tasks:
-            model.demonstrations = model._check_demonstrations({d.task: d for d in loaded})
+            demos = {d.task: d for d in loaded}
+            model.demonstrations = check_demonstrations(demos, model, model.observation_space, model.action_space)
         return model
 
 
