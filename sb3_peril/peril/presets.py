@@ -3,8 +3,8 @@
 ===============  ============  ======  =====  =====  =====  ============  ============  ==============  ==========
 variant          demo context  w_kl    w_bc   w_mi   w_aux  augmentation  pre-training  task inference  paper
 ===============  ============  ======  =====  =====  =====  ============  ============  ==============  ==========
-``peril``        yes           0.0001  1.0    0.2    0.0    yes           4000          fixed (below)   PERIL
-``peril_a``      yes           0.0001  1.0    0.2    4.0    yes           4000          fixed (below)   PERIL-A
+``peril``        yes           0.0001  4.0    0.2    0.0    yes           4000          fixed (below)   PERIL
+``peril_a``      yes           0.0001  4.0    0.2    4.0    yes           4000          fixed (below)   PERIL-A
 ``peril_paper``  yes           0.1     0.5    0.2    0.0    yes           1000          as written      PERIL
 ``metail``       yes           0.1     0.0    0.0    0.0    no            0             as written      MetaIL
 ``pearl``        no            0.1     0.0    0.0    0.0    no            0             as written      PEARL
@@ -24,6 +24,10 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
 - ``bc_loss`` (paper ``"nll"``, the log-likelihood of Eq. 15): ``"mse"`` is the squared error of the squashed actor
   mean against the demonstrated action. The log-likelihood's gradient is dominated by the log-std of saturated
   (|a| near 1) expert actions; the squared error is the same maximum-likelihood fit at a fixed std.
+- ``w_bc`` 4 (paper 0.5): chosen on validation tasks (``benchmarks/bench_learning.py --split validation``, never the
+  test split) of the two families that fell short with 1: Key2D 42% zero-shot / 78% within 3 rollouts against 34% /
+  70% (8 gave 40% / 80%), Reach3D 95% zero-shot against 3% in ad-hoc runs. Imitation carries the cloned policy
+  through the RL phase, where the critic's early targets would otherwise pull it away.
 - ``w_kl`` 0.0001 (paper 0.1): the KL of a product of ~200 factors to the prior is large against a BC loss of ~0.1;
   at 0.1 it squeezes the posterior means of all tasks together.
 - ``pretraining_steps`` 4000 at ``pretraining_learning_rate`` 1e-3 (paper 1000 at 3e-4): pre-training is where the
@@ -88,7 +92,7 @@ _FIXED_INFERENCE: dict[str, Any] = {
 _PERIL_FIXED: dict[str, Any] = {
     "use_demo_context": True,
     "w_kl": 1e-4,
-    "w_bc": 1.0,
+    "w_bc": 4.0,
     "w_mi": 0.2,
     "w_aux": 0.0,
     "demo_augmentation": True,
