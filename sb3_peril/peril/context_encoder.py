@@ -105,6 +105,17 @@ class ContextEncoder(nn.Module):
         mu, var_raw = params.split(self.latent_dim, dim=-1)
         return mu, F.softplus(var_raw).clamp_min(MIN_VARIANCE)
 
+    def masked_factors(self, context: th.Tensor, mask: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """As :meth:`factors`, computed for the real rows of a padded context only (``mask`` true), ``N(0, 1)`` on the
+        padding (which ``natural_params`` with the same mask leaves out): the encoder's cost follows the number of
+        real transitions, not the padded size."""
+        real = mask.reshape(-1) > 0
+        flat = context.reshape(-1, context.shape[-1])
+        mu_real, var_real = self.factors(flat[real])
+        mu = flat.new_zeros((flat.shape[0], self.latent_dim)).index_put((real,), mu_real)
+        var = flat.new_ones((flat.shape[0], self.latent_dim)).index_put((real,), var_real)
+        return mu.reshape(*context.shape[:-1], self.latent_dim), var.reshape(*context.shape[:-1], self.latent_dim)
+
     @staticmethod
     def natural_params(mu: th.Tensor, var: th.Tensor, mask: th.Tensor | None = None) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         """Sums over the factor axis (-2) of ``1/var`` and ``mu/var``, and the number of factors.

@@ -202,13 +202,14 @@ class _Posteriors:
 
 
 def _posteriors(encoder: ContextEncoder, ctx: ContextSamples, traj: TrajectorySamples | None) -> _Posteriors:
-    """One encoder pass over the hybrid contexts (and the ``L_info`` trajectories)."""
+    """One encoder pass over the real rows of the hybrid contexts (and of the ``L_info`` trajectories)."""
     n_ctx = ctx.context.shape[1]
     if traj is None:
-        mu_n, var_n = encoder.factors(ctx.context)
+        mu_n, var_n = encoder.masked_factors(ctx.context, ctx.mask)
         mu, var = encoder.combine(*encoder.natural_params(mu_n, var_n, ctx.mask))
         return _Posteriors(mu, var, (mu_n, var_n), n_ctx, None)
-    mu_n, var_n = encoder.factors(th.cat([ctx.context, traj.context], dim=1))
+    mask = th.cat([ctx.mask, traj.mask.to(ctx.mask.dtype)], dim=1)
+    mu_n, var_n = encoder.masked_factors(th.cat([ctx.context, traj.context], dim=1), mask)
     mu, var = encoder.combine(*encoder.natural_params(mu_n[:, :n_ctx], var_n[:, :n_ctx], ctx.mask))
     mu_traj, var_traj = encoder.combine(*encoder.natural_params(mu_n[:, n_ctx:], var_n[:, n_ctx:], traj.mask))
     return _Posteriors(mu, var, (mu_n, var_n), n_ctx, traj, mu_traj, var_traj)
