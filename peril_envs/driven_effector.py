@@ -8,9 +8,9 @@ kinematic effector (which static shapes cannot stop).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 
-import numpy as np
 import pymunk
 
 
@@ -46,23 +46,28 @@ class DrivenEffector:
         self.control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
         self.control.position = position
         self.control.angle = angle
-        self.body = pymunk.Body()
-        self.body.position = position
-        self.body.angle = angle
-        self.shapes = list(make_shapes(self.body))
-        total_area = sum(shape.area for shape in self.shapes)
-        for shape in self.shapes:
-            shape.mass = mass * shape.area / total_area
-            shape.friction = friction
-        space.add(self.control, self.body, *self.shapes)
-        outlines = []
-        for shape in self.shapes:
+        probes = list(make_shapes(pymunk.Body()))
+        outlines: list[list[tuple[float, float]]] = []
+        for shape in probes:
             if not isinstance(shape, pymunk.Poly):
                 raise TypeError(f"make_shapes must build pymunk.Poly shapes, got {type(shape).__name__}")
-            outlines.append(np.array([tuple(v) for v in shape.get_vertices()], dtype=np.float64))
+            outlines.append([(float(v.x), float(v.y)) for v in shape.get_vertices()])
         #: distance from the tip to the farthest point of the effector
-        self.reach = float(np.max(np.linalg.norm(np.concatenate(outlines), axis=1)))
-        inertia_about_tip = self.body.moment + self.body.mass * self.body.center_of_gravity.length_squared
+        self.reach = float(max(math.hypot(x, y) for outline in outlines for x, y in outline))
+        # the mass is spread over the shapes by area but the body's centre of gravity is the tip: the drive then turns
+        # the effector about the tip with no force at the pivot, so a spin in free space never drags the tip along
+        total_area = sum(shape.area for shape in probes)
+        inertia_about_tip = 0.0
+        for shape, outline in zip(probes, outlines):
+            inertia_about_tip += pymunk.moment_for_poly(mass * shape.area / total_area, outline)
+        self.body = pymunk.Body(mass, inertia_about_tip)
+        self.body.position = position
+        self.body.angle = angle
+        #: the effector's shapes, massless: the body carries the mass and moment
+        self.shapes = list(make_shapes(self.body))
+        for shape in self.shapes:
+            shape.friction = friction
+        space.add(self.control, self.body, *self.shapes)
         pivot = pymunk.PivotJoint(self.control, self.body, (0.0, 0.0), (0.0, 0.0))
         pivot.max_bias = 0.0
         pivot.max_force = max_acceleration * self.body.mass

@@ -18,8 +18,11 @@ ENTRY_REGION = ((975.0, 1025.0), (200.0, 520.0))
 HANDLE_RADIUS = 60.0
 SLOT_WIDTH = 28.0
 HANDLE_MASS = 1.0
-#: torque that holds the handle still (a detent), below what the inserted key can apply
+#: torque that holds the unlocked handle still (a detent), below what the inserted key can apply
 HANDLE_HOLDING_TORQUE = 2.0e4
+#: the lock: the handle turns only while the key's tip is in the slot and at most this far from the hinge (pixels,
+#: half the slot's depth); otherwise nothing can turn it
+UNLOCK_DEPTH = HANDLE_RADIUS / 2
 KEY_WIDTH = 24.0
 KEY_LENGTH = 150.0
 #: handle angles of the tasks: ``alpha = +-U(ALPHA_RANGE)`` (radians)
@@ -43,8 +46,10 @@ def handle_shapes(body: pymunk.Body, segments: int = 12) -> list[pymunk.Poly]:
 class Key2D(PlanarFamily):
     """A key must go into the slot of a hinged handle and turn it to ``alpha``; the goal ``G`` is the hinge.
 
-    The handle is a real hinged body. Its rim is frictionless, so pushing it anywhere but in the slot cannot turn
-    it, and a holding torque keeps it still until the inserted key turns it.
+    The handle is a real hinged body with a lock, as a pin-tumbler lock: it cannot turn at all unless the key's tip
+    is in the slot, within :data:`UNLOCK_DEPTH` of the hinge (checked before every control step). Unlocked, a
+    holding torque keeps it still until the inserted key turns it. So a key pressed or levered against the rim or
+    the slot's mouth never turns it, and neither the success test nor the reward's angle term can be met that way.
     """
 
     name = "Key2D"
@@ -74,9 +79,21 @@ class Key2D(PlanarFamily):
             shape.friction = 0.0
         hinge = pymunk.PivotJoint(space.static_body, handle, hinge_point)
         holding = pymunk.SimpleMotor(space.static_body, handle, 0.0)
-        holding.max_force = HANDLE_HOLDING_TORQUE
+        holding.max_force = math.inf  # locked until the key is in
         space.add(handle, *shapes, hinge, holding)
-        return Obstacles(list(shapes), handle)
+        return Obstacles(list(shapes), handle, holding)
+
+    def prepare_step(self, obstacles: Obstacles, x: float, y: float) -> None:
+        """Unlock the handle while the key's tip is in the slot within :data:`UNLOCK_DEPTH` of the hinge, else lock it."""
+        handle, holding = obstacles.handle, obstacles.holding
+        if handle is None or holding is None:
+            return
+        hx, hy = handle.position
+        angle = handle.angle
+        c, s = math.cos(angle), math.sin(angle)
+        along, across = (x - hx) * c + (y - hy) * s, (hx - x) * s + (y - hy) * c  # the slot runs along -x
+        inserted = -UNLOCK_DEPTH <= along <= 1.0 and abs(across) < SLOT_WIDTH / 2
+        holding.max_force = HANDLE_HOLDING_TORQUE if inserted else math.inf
 
     def dense_reward(self, distance: float, handle_angle: float, task: Task) -> float:
         return -(distance / REWARD_DISTANCE_UNIT + ANGLE_REWARD_WEIGHT * abs(handle_angle - task.alpha))

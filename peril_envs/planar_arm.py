@@ -1,7 +1,8 @@
 """Geometry of the planar workspace shared by the 2D families: domain, robot base, the 3-link arm.
 
 The arm is cosmetic: it is drawn from the effector pose by inverse kinematics. Its reach limits the poses the
-effector may be commanded to (:func:`clamp_to_workspace`).
+effector may be commanded to: :func:`clamp_to_workspace` limits the tip position at a given orientation and
+:func:`turn_room` the orientation at a given tip position.
 """
 
 from __future__ import annotations
@@ -19,9 +20,12 @@ LINKS = (375.0, 385.0, 275.0)
 #: margin kept between the commanded tip and the domain border; it holds the drive's overshoot when it brakes at a
 #: workspace limit (pixels)
 BORDER = 25.0
-#: the wrist (end of the second link) stays between these distances of the base
-WRIST_REACH = LINKS[0] + LINKS[1] - 2.0
-WRIST_INNER = abs(LINKS[0] - LINKS[1]) + 2.0
+#: margin kept between the commanded wrist and the limits of the arm's reach; it holds the drive's overshoot when it
+#: brakes at a reach limit (pixels)
+REACH_MARGIN = 25.0
+#: the commanded wrist (end of the second link) stays between these distances of the base
+WRIST_REACH = LINKS[0] + LINKS[1] - REACH_MARGIN
+WRIST_INNER = abs(LINKS[0] - LINKS[1]) + REACH_MARGIN
 _TOLERANCE = 1e-6
 
 
@@ -30,14 +34,15 @@ def _wrist_offset(x: float, y: float, angle: float, tool_length: float) -> tuple
     return x - back * math.cos(angle) - BASE[0], y - back * math.sin(angle) - BASE[1]
 
 
-def is_reachable(x: float, y: float, angle: float, tool_length: float) -> bool:
+def is_reachable(x: float, y: float, angle: float, tool_length: float, slack: float = 0.0) -> bool:
     """Whether the arm can hold the tool tip at ``(x, y)`` with orientation ``angle``, inside the domain less the
-    border."""
-    if not (BORDER - _TOLERANCE <= x <= DOMAIN[0] - BORDER + _TOLERANCE):
+    border; ``slack`` (pixels) widens every limit (the border, the wrist's reach and its inner limit)."""
+    low, high = BORDER - slack - _TOLERANCE, BORDER - slack - _TOLERANCE
+    if not (low <= x <= DOMAIN[0] - high and low <= y <= DOMAIN[1] - high):
         return False
-    if not (BORDER - _TOLERANCE <= y <= DOMAIN[1] - BORDER + _TOLERANCE):
-        return False
-    return WRIST_INNER - _TOLERANCE <= math.hypot(*_wrist_offset(x, y, angle, tool_length)) <= WRIST_REACH + _TOLERANCE
+    wx, wy = _wrist_offset(x, y, angle, tool_length)
+    wrist = math.hypot(wx, wy)
+    return WRIST_INNER - slack - _TOLERANCE <= wrist <= WRIST_REACH + slack + _TOLERANCE
 
 
 def clamp_to_workspace(x: float, y: float, angle: float, tool_length: float) -> tuple[float, float]:
@@ -63,6 +68,49 @@ def clamp_to_workspace(x: float, y: float, angle: float, tool_length: float) -> 
         x = min(max(x, BORDER), DOMAIN[0] - BORDER)
         y = min(max(y, BORDER), DOMAIN[1] - BORDER)
     return x, y
+
+
+def turn_room(x: float, y: float, angle: float, tool_length: float) -> tuple[float, float]:
+    """How far the tool may turn from ``angle`` with its tip at ``(x, y)`` while the wrist stays within reach.
+
+    With the tip fixed, the wrist distance ``|w|`` to the base depends on the orientation only through
+    ``cos(angle - phi)`` (``phi`` the direction of the tip from the base): ``|w|^2 = r^2 + b^2 - 2 b r cos(angle - phi)``
+    with ``r`` the tip's distance to the base and ``b`` the tool plus the last link. The orientations the arm can
+    hold are one or two arcs, found in closed form.
+
+    :return: ``(low, high)``: the arc holding ``angle`` is ``[angle + low, angle + high]`` (``low <= 0 <= high``,
+        infinite when every orientation is reachable); when ``angle`` is not reachable, the nearest arc (both of the
+        same sign); ``(0, 0)`` when no orientation is reachable there.
+    """
+    dx, dy = x - BASE[0], y - BASE[1]
+    r = math.hypot(dx, dy)
+    b = tool_length + LINKS[2]
+    if r < 1e-9:
+        return (-math.inf, math.inf) if WRIST_INNER <= b <= WRIST_REACH else (0.0, 0.0)
+    c_out = (r * r + b * b - WRIST_REACH * WRIST_REACH) / (2.0 * b * r)
+    c_in = (r * r + b * b - WRIST_INNER * WRIST_INNER) / (2.0 * b * r)
+    if c_out >= 1.0 or c_in <= -1.0:
+        return 0.0, 0.0
+    outer = math.pi if c_out <= -1.0 else math.acos(c_out)  # |angle - phi| <= outer: the wrist within WRIST_REACH
+    inner = 0.0 if c_in >= 1.0 else math.acos(c_in)  # |angle - phi| >= inner: the wrist beyond WRIST_INNER
+    if inner == 0.0:
+        if outer == math.pi:
+            return -math.inf, math.inf
+        arcs = [(-outer, outer)]
+    elif outer == math.pi:
+        arcs = [(inner, 2.0 * math.pi - inner)]
+    else:
+        arcs = [(inner, outer), (-outer, -inner)]
+    relative = angle - math.atan2(dy, dx)
+    best = (0.0, 0.0)
+    best_gap = math.inf
+    for low, high in arcs:
+        centre = 0.5 * (low + high)
+        here = centre + (relative - centre + math.pi) % (2.0 * math.pi) - math.pi
+        gap = max(low - here, here - high, 0.0)
+        if gap < best_gap:
+            best, best_gap = (low - here, high - here), gap
+    return best
 
 
 def arm_joints(x: float, y: float, angle: float, tool_length: float) -> np.ndarray:

@@ -16,7 +16,7 @@ import numpy as np
 import pymunk
 
 from peril_envs.driven_effector import DrivenEffector
-from peril_envs.planar_arm import BASE, DOMAIN, clamp_to_workspace, is_reachable
+from peril_envs.planar_arm import BASE, DOMAIN, clamp_to_workspace, is_reachable, turn_room
 from peril_envs.planar_family import Obstacles, PlanarFamily
 from peril_envs.planar_render import PlanarRenderer
 from peril_envs.task_env import TaskEnv
@@ -33,9 +33,20 @@ MAX_REFINEMENT = 64
 #: velocities of a unit action (px/s, rad/s)
 MAX_SPEED = 100.0
 MAX_ANGULAR_SPEED = 5.0 * math.pi / 8.0
+#: the motion of a unit action over a control step: along each axis (px), in all (px, the diagonal) and turned (rad)
+MAX_STEP = MAX_SPEED * CONTROL_DT
+FULL_STEP = math.sqrt(2.0) * MAX_STEP
+MAX_TURN = MAX_ANGULAR_SPEED * CONTROL_DT
 #: largest linear (px/s^2) and angular (rad/s^2) accelerations of the effector drive
 MAX_ACCELERATION = 500.0
 MAX_ANGULAR_ACCELERATION = 12.0
+#: the fraction of the drive's accelerations that a motion towards a workspace limit plans to brake with
+BRAKING = 0.5
+#: how far (pixels) beyond the limits of the commanded poses the effector may come to rest when it brakes; at most
+#: ``BORDER`` and ``REACH_MARGIN`` less the drive's unplanned overshoot
+STOPPING_SLACK = 15.0
+#: the fractions ``(linear, angular)`` of a motion tried in turn until its stopping pose is reachable
+SLOWER = ((1.0, 1.0), (1.0, 0.5), (1.0, 0.0), (0.5, 0.0), (0.25, 0.0))
 DAMPING = 0.95
 #: solver iterations and the fraction of an overlap left uncorrected after one second
 SOLVER_ITERATIONS = 10
@@ -174,23 +185,89 @@ class PlanarTaskEnv(TaskEnv):
         self._check_can_step()
         assert self._effector is not None and self._space is not None and self._task is not None
         ax, ay, aw = self._checked_action(action)
-        vx, vy, w = min(max(ax, -1.0), 1.0), min(max(ay, -1.0), 1.0), min(max(aw, -1.0), 1.0)
-        body = self._effector.body
-        x, y = body.position
-        angle = body.angle
-        omega = w * MAX_ANGULAR_SPEED
-        tx, ty = clamp_to_workspace(
-            x + vx * MAX_SPEED * CONTROL_DT,
-            y + vy * MAX_SPEED * CONTROL_DT,
-            angle + omega * CONTROL_DT,
-            self._active_family.tool_length,
-        )
-        vx, vy = (tx - x) / CONTROL_DT, (ty - y) / CONTROL_DT
+        if self._obstacles.handle is not None:
+            x, y = self._effector.body.position
+            self._active_family.prepare_step(self._obstacles, x, y)
+        vx, vy, omega = self._command(min(max(ax, -1.0), 1.0), min(max(ay, -1.0), 1.0), min(max(aw, -1.0), 1.0))
         self._effector.drive(vx, vy, omega)
         self._advance(vx, vy, omega)
         obs, reward, info = self._observe(self._task)
         terminated = self.terminate_on_success and info["is_success"]
         return obs, reward, terminated, False, info
+
+    def _command(self, ax: float, ay: float, aw: float) -> tuple[float, float, float]:
+        """The tip velocity and angular velocity the drive is given for a clipped action ``(ax, ay, aw)``.
+
+        The action's motion over the control step is limited to poses the arm can hold, never faster than a full
+        action: the tip position is clamped at the current orientation
+        (:func:`~peril_envs.planar_arm.clamp_to_workspace`), then the turn at that position
+        (:func:`~peril_envs.planar_arm.turn_room`). Near a limit the motion is slowed down so that the drive, which
+        lags the command and brakes at bounded accelerations, still stops inside the workspace: the pose where the
+        effector would come to rest if the next command were to stop (:meth:`_stopping_pose`) must be reachable.
+        """
+        assert self._effector is not None
+        body = self._effector.body
+        x, y = body.position
+        angle = body.angle
+        tool_length = self._active_family.tool_length
+        tx, ty = clamp_to_workspace(x + ax * MAX_STEP, y + ay * MAX_STEP, angle, tool_length)
+        dx, dy = tx - x, ty - y
+        length = math.hypot(dx, dy)
+        if length > FULL_STEP:  # only when contact or the drive's overshoot left the tip outside the workspace
+            dx, dy = dx * FULL_STEP / length, dy * FULL_STEP / length
+        low, high = turn_room(x + dx, y + dy, angle, tool_length)
+        if low > 0.0 or high < 0.0:  # the orientation is out of reach: turn back towards it, whatever the action
+            return dx / CONTROL_DT, dy / CONTROL_DT, min(max(low if low > 0.0 else high, -MAX_TURN), MAX_TURN) / CONTROL_DT
+        turn = aw * MAX_TURN
+        room = high if turn > 0.0 else -low
+        if room < math.inf:  # the fastest turn that can still be stopped inside the arc
+            braking = BRAKING * MAX_ANGULAR_ACCELERATION
+            fastest = braking * (math.sqrt(CONTROL_DT * CONTROL_DT + 2.0 * room / braking) - CONTROL_DT)
+            turn = min(max(turn, -fastest * CONTROL_DT), fastest * CONTROL_DT)
+        vx, vy, omega = dx / CONTROL_DT, dy / CONTROL_DT, turn / CONTROL_DT
+        if not is_reachable(x, y, angle, tool_length, STOPPING_SLACK):
+            return vx, vy, omega  # the clamped motion leads back into the workspace
+        velocity, spin = body.velocity, body.angular_velocity
+        for linear, angular in SLOWER:
+            sx, sy, sa = self._stopping_pose(x, y, angle, velocity, spin, linear * vx, linear * vy, angular * omega)
+            if is_reachable(sx, sy, sa, tool_length, STOPPING_SLACK):
+                return linear * vx, linear * vy, angular * omega
+        return 0.0, 0.0, 0.0
+
+    @staticmethod
+    def _stopping_pose(
+        x: float, y: float, angle: float, velocity: tuple[float, float], spin: float, vx: float, vy: float, omega: float
+    ) -> tuple[float, float, float]:
+        """Where the effector comes to rest if driven at ``(vx, vy, omega)`` for a control step, then told to stop.
+
+        The drive takes the tip velocity from ``velocity`` towards the command at :data:`MAX_ACCELERATION`, the
+        angular velocity from ``spin`` at :data:`MAX_ANGULAR_ACCELERATION`; the stop is planned at :data:`BRAKING`
+        of those.
+        """
+        dt = CONTROL_DT
+        ux, uy = velocity
+        ex, ey = vx - ux, vy - uy
+        error = math.hypot(ex, ey)
+        reach = MAX_ACCELERATION * dt
+        if error <= reach:  # the velocity reaches the command within the step
+            lag = 0.5 * dt / MAX_ACCELERATION
+            x, y = x + vx * dt - ex * error * lag, y + vy * dt - ey * error * lag
+            end_x, end_y = vx, vy
+        else:
+            ramp = reach / error
+            x, y = x + (ux + 0.5 * ramp * ex) * dt, y + (uy + 0.5 * ramp * ey) * dt
+            end_x, end_y = ux + ramp * ex, uy + ramp * ey
+        stop = math.hypot(end_x, end_y) / (2.0 * BRAKING * MAX_ACCELERATION)
+        error = omega - spin
+        if abs(error) <= MAX_ANGULAR_ACCELERATION * dt:
+            angle += omega * dt - error * abs(error) * 0.5 / MAX_ANGULAR_ACCELERATION
+            end_spin = omega
+        else:
+            step = math.copysign(MAX_ANGULAR_ACCELERATION * dt, error)
+            angle += (spin + 0.5 * step) * dt
+            end_spin = spin + step
+        angle += end_spin * abs(end_spin) / (2.0 * BRAKING * MAX_ANGULAR_ACCELERATION)
+        return x + end_x * stop, y + end_y * stop, angle
 
     def _advance(self, vx: float, vy: float, omega: float) -> None:
         """Run the physics of one control step: :data:`SUBSTEPS` substeps, each refined where contact may start in it."""

@@ -33,10 +33,12 @@ class Obstacles:
 
     :param shapes: static shapes and the shapes of ``handle``.
     :param handle: the hinged handle of Key2D, ``None`` elsewhere.
+    :param holding: the motor that holds ``handle`` still (its ``max_force`` is the torque it resists).
     """
 
     shapes: Sequence[pymunk.Shape] = field(default_factory=list)
     handle: pymunk.Body | None = None
+    holding: pymunk.SimpleMotor | None = None
 
     def bounds(self) -> np.ndarray:
         """Boxes ``[left, bottom, right, top]`` (shape ``(n, 4)``) that hold the obstacles wherever they can be.
@@ -90,6 +92,13 @@ class PlanarFamily(ABC):
     def build_obstacles(self, space: pymunk.Space, task: Task) -> Obstacles:
         """Add the task's geometry to ``space``; none by default."""
         return Obstacles()
+
+    def prepare_step(self, obstacles: Obstacles, x: float, y: float) -> None:
+        """Update the task's mechanism before a control step, the tip at ``(x, y)``; called when it has a handle.
+
+        Nothing to do by default.
+        """
+        return None
 
     def dense_reward(self, distance: float, handle_angle: float, task: Task) -> float:
         """Dense reward of Table 4 given the tip-goal distance (pixels)."""

@@ -25,7 +25,7 @@ from peril_envs.experts import expert_action, expert_for
 from peril_envs.key2d import Key2DEnv
 from peril_envs.multi2d import Multi2DEnv
 from peril_envs.peg2d import Peg2DEnv
-from peril_envs.planar_arm import BASE, BORDER, DOMAIN, LINKS, arm_joints, clamp_to_workspace, is_reachable
+from peril_envs.planar_arm import BASE, BORDER, DOMAIN, LINKS, WRIST_INNER, arm_joints, clamp_to_workspace, is_reachable
 from peril_envs.planar_env import PlanarTaskEnv
 from peril_envs.planar_render import GOAL
 from peril_envs.reach2d import Reach2DEnv
@@ -695,7 +695,7 @@ def test_arm_inner_limit() -> None:
     assert not is_reachable(x, y, angle, tool)
     cx, cy = clamp_to_workspace(x, y, angle, tool)
     assert is_reachable(cx, cy, angle, tool)
-    assert math.hypot(cx - x, cy - y) < 20.0  # moved out of the inner limit only
+    assert math.hypot(cx - x, cy - y) < WRIST_INNER + 1.0  # moved out of the inner limit only
     np.testing.assert_allclose(np.linalg.norm(np.diff(arm_joints(cx, cy, angle, tool), axis=0), axis=1), LINKS, atol=1e-6)
 
 

@@ -382,7 +382,8 @@ def test_key_against_rim_does_not_turn_handle(task: Task, dy: float, action: tup
     """Until some part of the key is in the slot, the handle stays put (|angle| < 0.02), whatever the key does."""
     env = _start(Key2DEnv, task)
     hinge_x, y = task.goal
-    _steer(env, hinge_x - HANDLE_RADIUS - 40.0, y + dy, 0.0)
+    # a slow key starts close, so that it meets the rim before its spin reaches a limit of the arm's reach
+    _steer(env, hinge_x - HANDLE_RADIUS - (40.0 if action[0] == 1.0 else 12.0), y + dy, 0.0)
     closest = math.inf
     for i in range(EPISODE):
         _push(env, action, steps=1)
