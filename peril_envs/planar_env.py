@@ -333,13 +333,18 @@ class PlanarTaskEnv(TaskEnv):
 
     # -------------------------------------------------------------- rendering
     def render(self) -> np.ndarray | None:  # type: ignore[override]
-        if self._renderer is None:
-            if self.render_mode is None:
-                gym.logger.warn("render() called without a render_mode; make the env with render_mode='rgb_array'")
+        """A frame of the current state in ``"rgb_array"`` mode, ``None`` (with a warning) without a render mode.
+
+        :raises peril_envs.task_env.ResetNeeded: before the first ``reset()`` or after ``close()``.
+        """
+        if not self._can_render():
             return None
-        if self._effector is None or self._space is None or self._task is None:
-            raise RuntimeError("call reset() before render()")
+        assert self._renderer is not None and self._space is not None and self._effector is not None
+        assert self._task is not None
         return self._renderer.draw(self._space, self._effector, self._active_family, self._task, self.handle_angle)
+
+    def _has_world(self) -> bool:
+        return self._space is not None and self._effector is not None and self._task is not None
 
     def close(self) -> None:
         self._space = None

@@ -176,6 +176,7 @@ class Reach3DEnv(TaskEnv):
         self._goal_rel_list = self._goal_rel.tolist()
         self._descriptor = (self._goal_rel * self._inv_scale).astype(np.float32)
         self._renderer: mujoco.Renderer | None = None
+        self._closed = False
 
     # ----------------------------------------------------------------- tasks
     def _draw_task(self, rng: np.random.Generator, index: int | None = None) -> Task:
@@ -228,6 +229,7 @@ class Reach3DEnv(TaskEnv):
         radius = float(np.cbrt(rng.uniform(low**3, high**3)))
         start = np.clip(self._goal_rel + radius * direction, self.workspace_low, self.workspace_high)
 
+        self._closed = False
         mujoco.mj_resetData(self._model, self._data)
         self._data.qpos[:3] = start
         self._data.mocap_pos[self._goal_mocap] = goal
@@ -264,9 +266,11 @@ class Reach3DEnv(TaskEnv):
     def render(self) -> np.ndarray | None:  # type: ignore[override]
         """A frame of the effector, the goal, the base and the arm drawn by inverse kinematics.
 
-        :return: an ``(height, width, 3)`` uint8 array in ``"rgb_array"`` mode, ``None`` without a render mode.
+        :return: an ``(height, width, 3)`` uint8 array in ``"rgb_array"`` mode, ``None`` (with a warning) without a
+            render mode.
+        :raises peril_envs.task_env.ResetNeeded: before the first ``reset()`` or after ``close()``.
         """
-        if self.render_mode is None:
+        if not self._can_render():
             return None
         if self._renderer is None:
             self._renderer = mujoco.Renderer(self._model, self.height, self.width, max_geom=self._model.ngeom + 32)
@@ -292,8 +296,12 @@ class Reach3DEnv(TaskEnv):
             scene.ngeom += 1
 
     def close(self) -> None:
-        """Release the renderer (if any)."""
+        """Release the renderer (if any); ``render()`` then needs a ``reset()`` again."""
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+        self._closed = True
         super().close()
+
+    def _has_world(self) -> bool:
+        return self._task is not None and not self._closed

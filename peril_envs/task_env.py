@@ -7,6 +7,10 @@ Modelled on Meta-World's ``set_task`` and garage's ``sample_tasks``:
   to the default, where each ``reset()`` draws a fresh task from ``np_random`` (so a seeded reset is reproducible);
 - ``reset(options={"task": task})`` sets the task and resets in one call;
 - ``get_task()`` / ``task`` tell the current task.
+
+``step()`` and ``render()`` before the first ``reset()`` raise :class:`ResetNeeded` (``step()`` also after a
+``set_task``), as gymnasium's ``OrderEnforcing`` wrapper does; ``render()`` without a render mode warns and returns
+``None``.
 """
 
 from __future__ import annotations
@@ -19,6 +23,10 @@ import gymnasium as gym
 import numpy as np
 
 from peril_envs.tasks import Task
+
+
+class ResetNeeded(gym.error.ResetNeeded, RuntimeError):
+    """``step()`` or ``render()`` called before ``reset()``: gymnasium's error, and a ``RuntimeError`` too."""
 
 
 class TaskEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -107,7 +115,25 @@ class TaskEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def _check_can_step(self) -> None:
         if self._needs_reset:
-            raise RuntimeError(f"{type(self).__name__}: call reset() before step() (and after set_task())")
+            raise ResetNeeded(f"{type(self).__name__}: call reset() before step() (and after set_task())")
+
+    def _can_render(self) -> bool:
+        """Whether ``render()`` should draw a frame: ``False`` (with a warning) without a render mode.
+
+        :raises ResetNeeded: with a render mode, before the first ``reset()`` (or after ``close()``).
+        """
+        if self.render_mode is None:
+            gym.logger.warn(
+                f"{type(self).__name__}.render() called without a render_mode; make the env with render_mode='rgb_array'"
+            )
+            return False
+        if not self._has_world():
+            raise ResetNeeded(f"{type(self).__name__}: call reset() before render()")
+        return True
+
+    def _has_world(self) -> bool:
+        """Whether a ``reset()`` has built the world (and ``close()`` has not released it since)."""
+        return self._task is not None
 
     @staticmethod
     def _checked_action(action: Any) -> tuple[float, float, float]:
