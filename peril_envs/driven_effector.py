@@ -76,6 +76,22 @@ class DrivenEffector:
         gear.max_force = max_angular_acceleration * inertia_about_tip
         space.add(pivot, gear)
 
+    def limit_speed(self, max_speed: float, max_spin: float) -> None:
+        """Slow the effector down to at most ``max_speed`` at the tip and ``max_spin`` in rotation.
+
+        The arm's speed limit: contacts can push the effector (a tool turned against a wall pivots on it and drags
+        the tip), but never faster than this. Slowing down cannot make shapes overlap (the solver's overlap
+        correction runs apart from the velocities).
+        """
+        body = self.body
+        vx, vy = body.velocity  # the velocity of the centre of gravity, which is the tip
+        speed = math.hypot(vx, vy)
+        if speed > max_speed:
+            body.velocity = vx * max_speed / speed, vy * max_speed / speed
+        spin = body.angular_velocity
+        if abs(spin) > max_spin:
+            body.angular_velocity = math.copysign(max_spin, spin)
+
     def drive(self, vx: float, vy: float, omega: float) -> None:
         """Command the tip velocity ``(vx, vy)`` and the angular velocity ``omega`` until the next call."""
         control = self.control

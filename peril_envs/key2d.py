@@ -23,6 +23,8 @@ HANDLE_HOLDING_TORQUE = 2.0e4
 #: the lock: the handle turns only while the key's tip is in the slot and at most this far from the hinge (pixels,
 #: half the slot's depth); otherwise nothing can turn it
 UNLOCK_DEPTH = HANDLE_RADIUS / 2
+#: the locked handle is this much heavier (mass and moment), so that contacts cannot make it creep
+LOCKED_MASS_FACTOR = 1.0e6
 KEY_WIDTH = 24.0
 KEY_LENGTH = 150.0
 #: handle angles of the tasks: ``alpha = +-U(ALPHA_RANGE)`` (radians)
@@ -41,6 +43,12 @@ def handle_shapes(body: pymunk.Body, segments: int = 12) -> list[pymunk.Poly]:
     upper = [(0.0, half), *arc]
     lower = [(x, -y) for x, y in upper]
     return [pymunk.Poly(body, right), pymunk.Poly(body, upper), pymunk.Poly(body, lower)]
+
+
+def _set_handle_mass(shapes: Sequence[pymunk.Shape], mass: float) -> None:
+    total_area = sum(shape.area for shape in shapes)
+    for shape in shapes:
+        shape.mass = mass * shape.area / total_area
 
 
 class Key2D(PlanarFamily):
@@ -73,18 +81,22 @@ class Key2D(PlanarFamily):
         handle = pymunk.Body()
         handle.position = hinge_point
         shapes = handle_shapes(handle)
-        total_area = sum(shape.area for shape in shapes)
         for shape in shapes:
-            shape.mass = HANDLE_MASS * shape.area / total_area
             shape.friction = 0.0
+        _set_handle_mass(shapes, HANDLE_MASS * LOCKED_MASS_FACTOR)  # locked until the key is in
         hinge = pymunk.PivotJoint(space.static_body, handle, hinge_point)
         holding = pymunk.SimpleMotor(space.static_body, handle, 0.0)
-        holding.max_force = math.inf  # locked until the key is in
+        holding.max_force = math.inf
         space.add(handle, *shapes, hinge, holding)
-        return Obstacles(list(shapes), handle, holding)
+        return Obstacles(list(shapes), handle, holding, locked=True)
 
     def prepare_step(self, obstacles: Obstacles, x: float, y: float) -> None:
-        """Unlock the handle while the key's tip is in the slot within :data:`UNLOCK_DEPTH` of the hinge, else lock it."""
+        """Unlock the handle while the key's tip is in the slot within :data:`UNLOCK_DEPTH` of the hinge, else lock it.
+
+        Locked, the holding torque is infinite and the handle :data:`LOCKED_MASS_FACTOR` times heavier: the solver's
+        correction of a contact's overlap, which no motor resists, would otherwise let a key pressed on it make it
+        creep (by up to 2e-3 rad in a step).
+        """
         handle, holding = obstacles.handle, obstacles.holding
         if handle is None or holding is None:
             return
@@ -93,7 +105,12 @@ class Key2D(PlanarFamily):
         c, s = math.cos(angle), math.sin(angle)
         along, across = (x - hx) * c + (y - hy) * s, (hx - x) * s + (y - hy) * c  # the slot runs along -x
         inserted = -UNLOCK_DEPTH <= along <= 1.0 and abs(across) < SLOT_WIDTH / 2
-        holding.max_force = HANDLE_HOLDING_TORQUE if inserted else math.inf
+        if inserted != obstacles.locked:
+            return
+        obstacles.locked = not inserted
+        holding.max_force = math.inf if obstacles.locked else HANDLE_HOLDING_TORQUE
+        _set_handle_mass(obstacles.shapes, HANDLE_MASS * (LOCKED_MASS_FACTOR if obstacles.locked else 1.0))
+        handle.angular_velocity = 0.0
 
     def dense_reward(self, distance: float, handle_angle: float, task: Task) -> float:
         return -(distance / REWARD_DISTANCE_UNIT + ANGLE_REWARD_WEIGHT * abs(handle_angle - task.alpha))

@@ -36,6 +36,8 @@ MAX_ANGULAR_SPEED = 5.0 * math.pi / 8.0
 #: the motion of a unit action over a control step: along each axis (px), in all (px, the diagonal) and turned (rad)
 MAX_STEP = MAX_SPEED * CONTROL_DT
 FULL_STEP = math.sqrt(2.0) * MAX_STEP
+#: the arm's speed limit at the tip: a full diagonal action (px/s)
+FULL_SPEED = FULL_STEP / CONTROL_DT
 MAX_TURN = MAX_ANGULAR_SPEED * CONTROL_DT
 #: largest linear (px/s^2) and angular (rad/s^2) accelerations of the effector drive
 MAX_ACCELERATION = 500.0
@@ -200,10 +202,11 @@ class PlanarTaskEnv(TaskEnv):
 
         The action's motion over the control step is limited to poses the arm can hold, never faster than a full
         action: the tip position is clamped at the current orientation
-        (:func:`~peril_envs.planar_arm.clamp_to_workspace`), then the turn at that position
+        (:func:`~peril_envs.planar_arm.clamp_to_workspace`), then the turn, at that position and at the current one
         (:func:`~peril_envs.planar_arm.turn_room`). Near a limit the motion is slowed down so that the drive, which
         lags the command and brakes at bounded accelerations, still stops inside the workspace: the pose where the
-        effector would come to rest if the next command were to stop (:meth:`_stopping_pose`) must be reachable.
+        effector would come to rest if the next command were to stop (:meth:`_stopping_pose`) must be reachable,
+        within :data:`STOPPING_SLACK`.
         """
         assert self._effector is not None
         body = self._effector.body
@@ -218,6 +221,9 @@ class PlanarTaskEnv(TaskEnv):
         low, high = turn_room(x + dx, y + dy, angle, tool_length)
         if low > 0.0 or high < 0.0:  # the orientation is out of reach: turn back towards it, whatever the action
             return dx / CONTROL_DT, dy / CONTROL_DT, min(max(low if low > 0.0 else high, -MAX_TURN), MAX_TURN) / CONTROL_DT
+        here_low, here_high = turn_room(x, y, angle, tool_length)
+        if here_low <= 0.0 <= here_high:  # and turn within reach from here too, should contact hold the tip back
+            low, high = max(low, here_low), min(high, here_high)
         turn = aw * MAX_TURN
         room = high if turn > 0.0 else -low
         if room < math.inf:  # the fastest turn that can still be stopped inside the arc
@@ -230,7 +236,8 @@ class PlanarTaskEnv(TaskEnv):
         velocity, spin = body.velocity, body.angular_velocity
         for linear, angular in SLOWER:
             sx, sy, sa = self._stopping_pose(x, y, angle, velocity, spin, linear * vx, linear * vy, angular * omega)
-            if is_reachable(sx, sy, sa, tool_length, STOPPING_SLACK):
+            # where it comes to rest, and where it would if contact held the tip back
+            if is_reachable(sx, sy, sa, tool_length, STOPPING_SLACK) and is_reachable(x, y, sa, tool_length, STOPPING_SLACK):
                 return linear * vx, linear * vy, angular * omega
         return 0.0, 0.0, 0.0
 
@@ -270,18 +277,24 @@ class PlanarTaskEnv(TaskEnv):
         return x + end_x * stop, y + end_y * stop, angle
 
     def _advance(self, vx: float, vy: float, omega: float) -> None:
-        """Run the physics of one control step: :data:`SUBSTEPS` substeps, each refined where contact may start in it."""
-        assert self._space is not None
+        """Run the physics of one control step: :data:`SUBSTEPS` substeps, each refined where contact may start in it.
+
+        Where it may touch the geometry, the effector is held to the arm's speed limit (:data:`FULL_SPEED`,
+        :data:`MAX_ANGULAR_SPEED`) after every piece of a substep; in free space the drive alone never exceeds it.
+        """
+        assert self._space is not None and self._effector is not None
         step, h = self._space.step, CONTROL_DT / SUBSTEPS
         if not self._may_touch(vx, vy, omega, CONTROL_DT):
             for _ in range(SUBSTEPS):
                 step(h)
             return
+        limit_speed = self._effector.limit_speed
         for _ in range(SUBSTEPS):
             sweep = self._may_touch(vx, vy, omega, h)
             pieces = min(MAX_REFINEMENT, math.ceil(sweep / CONTACT_STEP)) if sweep else 1
             for _ in range(pieces):
                 step(h / pieces)
+                limit_speed(FULL_SPEED, MAX_ANGULAR_SPEED)
 
     def _may_touch(self, vx: float, vy: float, omega: float, duration: float) -> float:
         """How far a point of the effector can move in ``duration`` if it may meet the task geometry then, else 0."""

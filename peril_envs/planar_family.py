@@ -34,11 +34,13 @@ class Obstacles:
     :param shapes: static shapes and the shapes of ``handle``.
     :param handle: the hinged handle of Key2D, ``None`` elsewhere.
     :param holding: the motor that holds ``handle`` still (its ``max_force`` is the torque it resists).
+    :param locked: whether ``handle`` is locked (Key2D's lock).
     """
 
     shapes: Sequence[pymunk.Shape] = field(default_factory=list)
     handle: pymunk.Body | None = None
     holding: pymunk.SimpleMotor | None = None
+    locked: bool = False
 
     def bounds(self) -> np.ndarray:
         """Boxes ``[left, bottom, right, top]`` (shape ``(n, 4)``) that hold the obstacles wherever they can be.

@@ -384,7 +384,8 @@ def test_arm_links_keep_their_lengths_in_the_workspace(env: Reach3DEnv) -> None:
 
 def test_render_without_mode_returns_none(env: Reach3DEnv) -> None:
     env.reset(seed=0)
-    assert env.render() is None
+    with pytest.warns(UserWarning, match="render_mode"):
+        assert env.render() is None
 
 
 @needs_gl
