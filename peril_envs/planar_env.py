@@ -46,7 +46,7 @@ MAX_ANGULAR_ACCELERATION = 12.0
 BRAKING = 0.5
 #: how far (pixels) beyond the limits of the commanded poses the effector may come to rest when it brakes; at most
 #: ``BORDER`` and ``REACH_MARGIN`` less the drive's unplanned overshoot
-STOPPING_SLACK = 15.0
+STOPPING_SLACK = 10.0
 #: the fractions ``(linear, angular)`` of a motion tried in turn until its stopping pose is reachable
 SLOWER = ((1.0, 1.0), (1.0, 0.5), (1.0, 0.0), (0.5, 0.0), (0.25, 0.0))
 DAMPING = 0.95
@@ -219,17 +219,18 @@ class PlanarTaskEnv(TaskEnv):
         if length > FULL_STEP:  # only when contact or the drive's overshoot left the tip outside the workspace
             dx, dy = dx * FULL_STEP / length, dy * FULL_STEP / length
         low, high = turn_room(x + dx, y + dy, angle, tool_length)
-        if low > 0.0 or high < 0.0:  # the orientation is out of reach: turn back towards it, whatever the action
-            return dx / CONTROL_DT, dy / CONTROL_DT, min(max(low if low > 0.0 else high, -MAX_TURN), MAX_TURN) / CONTROL_DT
-        here_low, here_high = turn_room(x, y, angle, tool_length)
-        if here_low <= 0.0 <= here_high:  # and turn within reach from here too, should contact hold the tip back
-            low, high = max(low, here_low), min(high, here_high)
-        turn = aw * MAX_TURN
-        room = high if turn > 0.0 else -low
-        if room < math.inf:  # the fastest turn that can still be stopped inside the arc
-            braking = BRAKING * MAX_ANGULAR_ACCELERATION
-            fastest = braking * (math.sqrt(CONTROL_DT * CONTROL_DT + 2.0 * room / braking) - CONTROL_DT)
-            turn = min(max(turn, -fastest * CONTROL_DT), fastest * CONTROL_DT)
+        if low > 0.0 or high < 0.0:  # the orientation is out of reach there: turn back towards it, whatever the action
+            turn = min(max(low if low > 0.0 else high, -MAX_TURN), MAX_TURN)
+        else:
+            here_low, here_high = turn_room(x, y, angle, tool_length)
+            if here_low <= 0.0 <= here_high:  # and turn within reach from here too, should contact hold the tip back
+                low, high = max(low, here_low), min(high, here_high)
+            turn = aw * MAX_TURN
+            room = high if turn > 0.0 else -low
+            if room < math.inf:  # the fastest turn that can still be stopped inside the arc
+                braking = BRAKING * MAX_ANGULAR_ACCELERATION
+                fastest = braking * (math.sqrt(CONTROL_DT * CONTROL_DT + 2.0 * room / braking) - CONTROL_DT)
+                turn = min(max(turn, -fastest * CONTROL_DT), fastest * CONTROL_DT)
         vx, vy, omega = dx / CONTROL_DT, dy / CONTROL_DT, turn / CONTROL_DT
         if not is_reachable(x, y, angle, tool_length, STOPPING_SLACK):
             return vx, vy, omega  # the clamped motion leads back into the workspace
@@ -257,7 +258,7 @@ class PlanarTaskEnv(TaskEnv):
         error = math.hypot(ex, ey)
         reach = MAX_ACCELERATION * dt
         if error <= reach:  # the velocity reaches the command within the step
-            lag = 0.5 * dt / MAX_ACCELERATION
+            lag = 0.5 / MAX_ACCELERATION
             x, y = x + vx * dt - ex * error * lag, y + vy * dt - ey * error * lag
             end_x, end_y = vx, vy
         else:
