@@ -13,6 +13,8 @@ from collections.abc import Callable, Sequence
 
 import pymunk
 
+from peril_envs.pymunk_fast import BodyAccess, shape_bounds
+
 
 class DrivenEffector:
     """A dynamic effector whose origin (the tip ``P``) is driven at commanded linear and angular velocities.
@@ -68,6 +70,10 @@ class DrivenEffector:
         for shape in self.shapes:
             shape.friction = friction
         space.add(self.control, self.body, *self.shapes)
+        #: fast access to the body's state, and to the shapes' bounding boxes (as of the last physics step)
+        self.access = BodyAccess(self.body)
+        self.shape_bounds = [shape_bounds(shape) for shape in self.shapes]
+        self._control = BodyAccess(self.control)
         pivot = pymunk.PivotJoint(self.control, self.body, (0.0, 0.0), (0.0, 0.0))
         pivot.max_bias = 0.0
         pivot.max_force = max_acceleration * self.body.mass
@@ -83,19 +89,18 @@ class DrivenEffector:
         the tip), but never faster than this. Slowing down cannot make shapes overlap (the solver's overlap
         correction runs apart from the velocities).
         """
-        body = self.body
-        vx, vy = body.velocity  # the velocity of the centre of gravity, which is the tip
-        speed = math.hypot(vx, vy)
-        if speed > max_speed:
-            body.velocity = vx * max_speed / speed, vy * max_speed / speed
-        spin = body.angular_velocity
-        if abs(spin) > max_spin:
-            body.angular_velocity = math.copysign(max_spin, spin)
+        vx, vy, spin = self.access.velocity()  # the velocity of the centre of gravity, which is the tip
+        speed_squared = vx * vx + vy * vy
+        if speed_squared > max_speed * max_speed or abs(spin) > max_spin:
+            scale = min(1.0, max_speed / math.sqrt(speed_squared)) if speed_squared > 0.0 else 1.0
+            self.access.set_velocity(vx * scale, vy * scale, min(max(spin, -max_spin), max_spin))
 
-    def drive(self, vx: float, vy: float, omega: float) -> None:
-        """Command the tip velocity ``(vx, vy)`` and the angular velocity ``omega`` until the next call."""
-        control = self.control
-        control.position = self.body.position
-        control.angle = self.body.angle
-        control.velocity = (vx, vy)
-        control.angular_velocity = omega
+    def drive(self, vx: float, vy: float, omega: float, pose: tuple[float, float, float] | None = None) -> None:
+        """Command the tip velocity ``(vx, vy)`` and the angular velocity ``omega`` until the next call.
+
+        :param pose: the effector's current ``(x, y, angle)`` if the caller has it (read from the body otherwise).
+        """
+        x, y, angle = pose if pose is not None else self.access.state()[:3]
+        control = self._control
+        control.set_pose(x, y, angle)
+        control.set_velocity(vx, vy, omega)

@@ -9,6 +9,7 @@ task geometry pushes back.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
@@ -19,6 +20,7 @@ from peril_envs.driven_effector import DrivenEffector
 from peril_envs.planar_arm import BASE, DOMAIN, clamp_to_workspace, is_reachable, turn_room
 from peril_envs.planar_family import Obstacles, PlanarFamily
 from peril_envs.planar_render import PlanarRenderer
+from peril_envs.pymunk_fast import space_stepper
 from peril_envs.task_env import TaskEnv
 from peril_envs.tasks import Task
 
@@ -94,6 +96,8 @@ class PlanarTaskEnv(TaskEnv):
         self._obstacle_boxes: list[tuple[float, ...]] = []
         self._active_family = family
         self._goal = (0.0, 0.0)
+        self._descriptor = np.zeros(2, dtype=np.float32)
+        self._step_space: Callable[[float], None] = lambda dt: None
 
     # ------------------------------------------------------------------ tasks
     @property
@@ -133,6 +137,8 @@ class PlanarTaskEnv(TaskEnv):
         self._space, self._effector, self._obstacles = space, effector, obstacles
         self._obstacle_boxes = [tuple(map(float, row)) for row in obstacles.bounds()]
         self._active_family, self._goal = family, (task.goal[0], task.goal[1])
+        self._descriptor = self.task_descriptor(task)
+        self._step_space = space_stepper(space)
         obs, _, info = self._observe(task)
         return obs, info
 
@@ -163,41 +169,43 @@ class PlanarTaskEnv(TaskEnv):
 
     def _observe(self, task: Task) -> tuple[np.ndarray, float, dict[str, Any]]:
         assert self._effector is not None
-        body = self._effector.body
-        x, y = body.position
-        angle = body.angle
+        x, y, angle = self._effector.access.state()[:3]
         # the tip never leaves the domain by more than a contact's push; the clip keeps the bounds exact
         ox = min(max((x - BASE[0]) / DOMAIN[0], -1.0), 1.0)
         oy = min(max((y - BASE[1]) / DOMAIN[1], -1.0), 1.0)
         obs = np.array((ox, oy, math.cos(angle), math.sin(angle)), dtype=np.float32)
         distance = math.hypot(self._goal[0] - x, self._goal[1] - y)
-        handle_angle = self.handle_angle
+        handle = self._obstacles.handle
+        handle_angle = 0.0 if handle is None else float(handle.angle)
         family = self._active_family
         success = family.is_success(distance, handle_angle, task)
         reward = family.dense_reward(distance, handle_angle, task)
         info = {
             "sparse_reward": 1.0 if success else 0.0,
             "is_success": success,
-            "task_descriptor": self.task_descriptor(task),
+            "task_descriptor": self._descriptor.copy(),
             "distance": distance,
         }
         return obs, reward, info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         self._check_can_step()
-        assert self._effector is not None and self._space is not None and self._task is not None
+        effector, task = self._effector, self._task
+        assert effector is not None and task is not None
         ax, ay, aw = self._checked_action(action)
+        state = effector.access.state()
         if self._obstacles.handle is not None:
-            x, y = self._effector.body.position
-            self._active_family.prepare_step(self._obstacles, x, y)
-        vx, vy, omega = self._command(min(max(ax, -1.0), 1.0), min(max(ay, -1.0), 1.0), min(max(aw, -1.0), 1.0))
-        self._effector.drive(vx, vy, omega)
-        self._advance(vx, vy, omega)
-        obs, reward, info = self._observe(self._task)
+            self._active_family.prepare_step(self._obstacles, state[0], state[1])
+        vx, vy, omega = self._command(min(max(ax, -1.0), 1.0), min(max(ay, -1.0), 1.0), min(max(aw, -1.0), 1.0), state)
+        effector.drive(vx, vy, omega, state[:3])
+        self._advance(vx, vy, omega, state[3:])
+        obs, reward, info = self._observe(task)
         terminated = self.terminate_on_success and info["is_success"]
         return obs, reward, terminated, False, info
 
-    def _command(self, ax: float, ay: float, aw: float) -> tuple[float, float, float]:
+    def _command(
+        self, ax: float, ay: float, aw: float, state: tuple[float, float, float, float, float, float]
+    ) -> tuple[float, float, float]:
         """The tip velocity and angular velocity the drive is given for a clipped action ``(ax, ay, aw)``.
 
         The action's motion over the control step is limited to poses the arm can hold, never faster than a full
@@ -207,11 +215,10 @@ class PlanarTaskEnv(TaskEnv):
         lags the command and brakes at bounded accelerations, still stops inside the workspace: the pose where the
         effector would come to rest if the next command were to stop (:meth:`_stopping_pose`) must be reachable,
         within :data:`STOPPING_SLACK`.
+
+        :param state: the effector's ``(x, y, angle, vx, vy, angular_velocity)`` now.
         """
-        assert self._effector is not None
-        body = self._effector.body
-        x, y = body.position
-        angle = body.angle
+        x, y, angle, ux, uy, spin = state
         tool_length = self._active_family.tool_length
         tx, ty = clamp_to_workspace(x + ax * MAX_STEP, y + ay * MAX_STEP, angle, tool_length)
         dx, dy = tx - x, ty - y
@@ -234,9 +241,8 @@ class PlanarTaskEnv(TaskEnv):
         vx, vy, omega = dx / CONTROL_DT, dy / CONTROL_DT, turn / CONTROL_DT
         if not is_reachable(x, y, angle, tool_length, STOPPING_SLACK):
             return vx, vy, omega  # the clamped motion leads back into the workspace
-        velocity, spin = body.velocity, body.angular_velocity
         for linear, angular in SLOWER:
-            sx, sy, sa = self._stopping_pose(x, y, angle, velocity, spin, linear * vx, linear * vy, angular * omega)
+            sx, sy, sa = self._stopping_pose(x, y, angle, (ux, uy), spin, linear * vx, linear * vy, angular * omega)
             # where it comes to rest, and where it would if contact held the tip back
             if is_reachable(sx, sy, sa, tool_length, STOPPING_SLACK) and is_reachable(x, y, sa, tool_length, STOPPING_SLACK):
                 return linear * vx, linear * vy, angular * omega
@@ -277,41 +283,46 @@ class PlanarTaskEnv(TaskEnv):
         angle += end_spin * abs(end_spin) / (2.0 * BRAKING * MAX_ANGULAR_ACCELERATION)
         return x + end_x * stop, y + end_y * stop, angle
 
-    def _advance(self, vx: float, vy: float, omega: float) -> None:
+    def _advance(self, vx: float, vy: float, omega: float, velocity: tuple[float, float, float]) -> None:
         """Run the physics of one control step: :data:`SUBSTEPS` substeps, each refined where contact may start in it.
 
         Where it may touch the geometry, the effector is held to the arm's speed limit (:data:`FULL_SPEED`,
         :data:`MAX_ANGULAR_SPEED`) after every piece of a substep; in free space the drive alone never exceeds it.
+
+        :param velocity: the effector's ``(vx, vy, angular_velocity)`` at the start of the step.
         """
-        assert self._space is not None and self._effector is not None
-        step, h = self._space.step, CONTROL_DT / SUBSTEPS
-        if not self._may_touch(vx, vy, omega, CONTROL_DT):
+        assert self._effector is not None
+        step, h = self._step_space, CONTROL_DT / SUBSTEPS
+        if not self._may_touch(vx, vy, omega, CONTROL_DT, velocity):
             for _ in range(SUBSTEPS):
                 step(h)
             return
-        limit_speed = self._effector.limit_speed
+        effector = self._effector
         for _ in range(SUBSTEPS):
-            sweep = self._may_touch(vx, vy, omega, h)
+            sweep = self._may_touch(vx, vy, omega, h, effector.access.velocity())
             pieces = min(MAX_REFINEMENT, math.ceil(sweep / CONTACT_STEP)) if sweep else 1
             for _ in range(pieces):
                 step(h / pieces)
-                limit_speed(FULL_SPEED, MAX_ANGULAR_SPEED)
+                effector.limit_speed(FULL_SPEED, MAX_ANGULAR_SPEED)
 
-    def _may_touch(self, vx: float, vy: float, omega: float, duration: float) -> float:
-        """How far a point of the effector can move in ``duration`` if it may meet the task geometry then, else 0."""
-        assert self._effector is not None and self._space is not None
-        if not self._obstacles.shapes:
+    def _may_touch(self, vx: float, vy: float, omega: float, duration: float, velocity: tuple[float, float, float]) -> float:
+        """How far a point of the effector can move in ``duration`` if it may meet the task geometry then, else 0.
+
+        :param velocity: the effector's ``(vx, vy, angular_velocity)`` now.
+        """
+        assert self._effector is not None
+        if not self._obstacle_boxes:
             return 0.0
         effector = self._effector
-        body = effector.body
-        speed = max(math.hypot(vx, vy), body.velocity.length)
-        spin = max(abs(omega), abs(body.angular_velocity))
+        bx, by, bw = velocity
+        speed = math.sqrt(max(vx * vx + vy * vy, bx * bx + by * by))
+        spin = max(abs(omega), abs(bw))
         sweep = (speed + spin * effector.reach) * duration
         if sweep <= CONTACT_STEP:
             return 0.0
-        for shape in effector.shapes:
-            bb = shape.bb  # as of the last physics step
-            left, bottom, right, top = bb.left - sweep, bb.bottom - sweep, bb.right + sweep, bb.top + sweep
+        for bounds in effector.shape_bounds:
+            left, bottom, right, top = bounds()  # as of the last physics step
+            left, bottom, right, top = left - sweep, bottom - sweep, right + sweep, top + sweep
             for o_left, o_bottom, o_right, o_top in self._obstacle_boxes:
                 if left <= o_right and right >= o_left and bottom <= o_top and top >= o_bottom:
                     return sweep
