@@ -27,6 +27,7 @@ REACH_MARGIN = 25.0
 WRIST_REACH = LINKS[0] + LINKS[1] - REACH_MARGIN
 WRIST_INNER = abs(LINKS[0] - LINKS[1]) + REACH_MARGIN
 _TOLERANCE = 1e-6
+_TAU = 2.0 * math.pi
 
 
 def _wrist_offset(x: float, y: float, angle: float, tool_length: float) -> tuple[float, float]:
@@ -37,11 +38,12 @@ def _wrist_offset(x: float, y: float, angle: float, tool_length: float) -> tuple
 def is_reachable(x: float, y: float, angle: float, tool_length: float, slack: float = 0.0) -> bool:
     """Whether the arm can hold the tool tip at ``(x, y)`` with orientation ``angle``, inside the domain less the
     border; ``slack`` (pixels) widens every limit (the border, the wrist's reach and its inner limit)."""
-    low, high = BORDER - slack - _TOLERANCE, BORDER - slack - _TOLERANCE
-    if not (low <= x <= DOMAIN[0] - high and low <= y <= DOMAIN[1] - high):
+    edge = BORDER - slack - _TOLERANCE
+    if x < edge or y < edge or x > DOMAIN[0] - edge or y > DOMAIN[1] - edge:
         return False
-    wx, wy = _wrist_offset(x, y, angle, tool_length)
-    wrist = math.hypot(wx, wy)
+    back = tool_length + LINKS[2]
+    wx, wy = x - back * math.cos(angle) - BASE[0], y - back * math.sin(angle) - BASE[1]
+    wrist = math.sqrt(wx * wx + wy * wy)
     return WRIST_INNER - slack - _TOLERANCE <= wrist <= WRIST_REACH + slack + _TOLERANCE
 
 
@@ -92,21 +94,21 @@ def turn_room(x: float, y: float, angle: float, tool_length: float) -> tuple[flo
     if c_out >= 1.0 or c_in <= -1.0:
         return 0.0, 0.0
     outer = math.pi if c_out <= -1.0 else math.acos(c_out)  # |angle - phi| <= outer: the wrist within WRIST_REACH
-    inner = 0.0 if c_in >= 1.0 else math.acos(c_in)  # |angle - phi| >= inner: the wrist beyond WRIST_INNER
-    if inner == 0.0:
+    relative = angle - math.atan2(dy, dx)
+    if c_in >= 1.0:  # the inner limit binds nowhere: one arc around phi
         if outer == math.pi:
             return -math.inf, math.inf
-        arcs = [(-outer, outer)]
-    elif outer == math.pi:
-        arcs = [(inner, 2.0 * math.pi - inner)]
-    else:
-        arcs = [(inner, outer), (-outer, -inner)]
-    relative = angle - math.atan2(dy, dx)
+        here = (relative + math.pi) % _TAU - math.pi
+        return -outer - here, outer - here
+    inner = math.acos(c_in)  # |angle - phi| >= inner: the wrist beyond WRIST_INNER
+    if outer == math.pi:  # one arc around the far side, phi + pi
+        here = relative % _TAU
+        return inner - here, _TAU - inner - here
     best = (0.0, 0.0)
     best_gap = math.inf
-    for low, high in arcs:
+    for low, high in ((inner, outer), (-outer, -inner)):
         centre = 0.5 * (low + high)
-        here = centre + (relative - centre + math.pi) % (2.0 * math.pi) - math.pi
+        here = centre + (relative - centre + math.pi) % _TAU - math.pi
         gap = max(low - here, here - high, 0.0)
         if gap < best_gap:
             best, best_gap = (low - here, high - here), gap

@@ -170,6 +170,7 @@ class Reach3DEnv(TaskEnv):
         self._obs_low = ((self.workspace_low - _OBS_SLACK) * self._inv_scale).astype(np.float32)
         self._obs_high = ((self.workspace_high + _OBS_SLACK) * self._inv_scale).astype(np.float32)
         self.observation_space = spaces.Box(self._obs_low.copy(), self._obs_high.copy(), dtype=np.float32)
+        self._obs_bounds = (tuple(self._obs_low.tolist()), tuple(self._obs_high.tolist()))
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
 
         self._goal_rel = (GOAL_LOW + GOAL_HIGH) / 2.0  # relative to the base; replaced at every reset
@@ -237,9 +238,13 @@ class Reach3DEnv(TaskEnv):
         return self._observation(), self._info(math.dist(start.tolist(), self._goal_rel_list))
 
     def _observation(self) -> np.ndarray:
-        obs = (self._data.qpos * self._inv_scale).astype(np.float32)  # qpos is (x, y, z): P - BASE
-        np.maximum(obs, self._obs_low, out=obs)  # a last resort: the soft joint limits keep it far inside
-        return np.minimum(obs, self._obs_high, out=obs)
+        scale = self._inv_scale
+        x, y, z = self._data.qpos.tolist()  # qpos is (x, y, z): P - BASE
+        x, y, z = x * scale, y * scale, z * scale
+        (lx, ly, lz), (hx, hy, hz) = self._obs_bounds
+        if lx <= x <= hx and ly <= y <= hy and lz <= z <= hz:  # always, in practice: the soft joint limits keep it inside
+            return np.array((x, y, z), dtype=np.float32)
+        return np.clip(np.array((x, y, z)), self._obs_low, self._obs_high).astype(np.float32)
 
     def _info(self, distance: float) -> dict[str, Any]:
         success = distance < SUCCESS_RADIUS
@@ -255,7 +260,8 @@ class Reach3DEnv(TaskEnv):
         self._check_can_step()
         data = self._data
         # a NaN control would be accepted by MuJoCo (with a warning written to MUJOCO_LOG.TXT) and act as 0
-        np.multiply(self._checked_action(action), MAX_SPEED, out=data.ctrl)
+        ax, ay, az = self._checked_action(action)
+        data.ctrl[:] = (ax * MAX_SPEED, ay * MAX_SPEED, az * MAX_SPEED)
         mujoco.mj_step(self._model, data, nstep=FRAME_SKIP)
         distance = math.dist(data.qpos.tolist(), self._goal_rel_list)
         info = self._info(distance)

@@ -138,10 +138,13 @@ class TaskEnv(gym.Env[np.ndarray, np.ndarray]):
     @staticmethod
     def _checked_action(action: Any) -> tuple[float, float, float]:
         """The 3 components of ``action``, or a ``ValueError`` naming it when it is not 3 finite numbers."""
-        try:
-            ax, ay, az = (float(v) for v in np.asarray(action).reshape(3))
-        except (ValueError, TypeError) as error:
-            raise ValueError(f"action must hold 3 numbers, got {action!r}") from error
+        if type(action) is np.ndarray and action.shape == (3,) and action.dtype.kind == "f":
+            ax, ay, az = action.tolist()  # the usual case, fast
+        else:
+            try:
+                ax, ay, az = (float(v) for v in np.asarray(action).reshape(3))
+            except (ValueError, TypeError) as error:
+                raise ValueError(f"action must hold 3 numbers, got {action!r}") from error
         if not (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(az)):
             raise ValueError(f"action must be finite, got {action!r}")
         return ax, ay, az

@@ -29,7 +29,7 @@ from test_planar_physics import _key_reach, _steer
 from peril_envs.key2d import UNLOCK_DEPTH, Key2DEnv
 from peril_envs.multi2d import Multi2DEnv
 from peril_envs.peg2d import Peg2DEnv
-from peril_envs.planar_arm import arm_joints
+from peril_envs.planar_arm import WRIST_INNER, WRIST_REACH, arm_joints, turn_room
 from peril_envs.planar_env import PlanarTaskEnv
 from peril_envs.reach2d import Reach2DEnv
 from peril_envs.stick2d import Stick2DEnv
@@ -243,3 +243,40 @@ def test_inserted_key_turns_the_unlocked_handle_to_the_goal() -> None:
         success = success or env.step(np.zeros(3, dtype=np.float32))[4]["is_success"]
     assert abs(env.handle_angle - task.alpha) < 0.05 and success
     env.close()
+
+
+def _wrist_within_limits(x: float, y: float, angle: float, tool: float) -> bool:
+    back = tool + LINKS[2]
+    reach = math.dist((x - back * math.cos(angle), y - back * math.sin(angle)), BASE)
+    return WRIST_INNER <= reach <= WRIST_REACH
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    x=st.floats(0.0, WIDTH),
+    y=st.floats(0.0, HEIGHT),
+    angle=st.floats(-10.0, 10.0),
+    tool=st.sampled_from([30.0, 150.0, 180.0, 230.0]),
+)
+def test_turn_room_is_the_arc_of_reachable_orientations(x: float, y: float, angle: float, tool: float) -> None:
+    """Sampled orientations agree with the closed form: inside the arc the wrist is within its limits, just past
+    its ends it is not; an unreachable orientation gets the nearest arc (both offsets of one sign)."""
+    low, high = turn_room(x, y, angle, tool)
+    assert low <= high
+    if (low, high) == (0.0, 0.0):
+        assert not any(_wrist_within_limits(x, y, a, tool) for a in np.linspace(-math.pi, math.pi, 721))
+        return
+    if math.isinf(low) and math.isinf(high):
+        assert all(_wrist_within_limits(x, y, a, tool) for a in np.linspace(-math.pi, math.pi, 73))
+        return
+    assert _wrist_within_limits(x, y, angle, tool) == (low <= 0.0 <= high)
+    eps = 1e-6
+    for a in np.linspace(angle + low + eps, angle + high - eps, 25):
+        assert _wrist_within_limits(x, y, float(a), tool)
+    if high - low < 2.0 * math.pi - 4 * eps:
+        assert not _wrist_within_limits(x, y, angle + low - 1e-4, tool)
+        assert not _wrist_within_limits(x, y, angle + high + 1e-4, tool)
+    if not low <= 0.0 <= high:  # the nearest arc: no reachable orientation is closer to angle than its near end
+        near = min(abs(low), abs(high))
+        for a in np.linspace(angle - near + 1e-4, angle + near - 1e-4, 49):
+            assert not _wrist_within_limits(x, y, float(a), tool)
