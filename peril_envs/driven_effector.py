@@ -48,27 +48,27 @@ class DrivenEffector:
         self.control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
         self.control.position = position
         self.control.angle = angle
-        probes = list(make_shapes(pymunk.Body()))
-        outlines: list[list[tuple[float, float]]] = []
-        for shape in probes:
-            if not isinstance(shape, pymunk.Poly):
-                raise TypeError(f"make_shapes must build pymunk.Poly shapes, got {type(shape).__name__}")
-            outlines.append([(float(v.x), float(v.y)) for v in shape.get_vertices()])
-        #: distance from the tip to the farthest point of the effector
-        self.reach = float(max(math.hypot(x, y) for outline in outlines for x, y in outline))
         # the mass is spread over the shapes by area but the body's centre of gravity is the tip: the drive then turns
         # the effector about the tip with no force at the pivot, so a spin in free space never drags the tip along
-        total_area = sum(shape.area for shape in probes)
-        inertia_about_tip = 0.0
-        for shape, outline in zip(probes, outlines):
-            inertia_about_tip += pymunk.moment_for_poly(mass * shape.area / total_area, outline)
-        self.body = pymunk.Body(mass, inertia_about_tip)
+        self.body = pymunk.Body(mass, 1.0)  # the moment is set below, from the shapes
         self.body.position = position
         self.body.angle = angle
         #: the effector's shapes, massless: the body carries the mass and moment
         self.shapes = list(make_shapes(self.body))
+        outlines: list[list[tuple[float, float]]] = []
         for shape in self.shapes:
+            if not isinstance(shape, pymunk.Poly):
+                raise TypeError(f"make_shapes must build pymunk.Poly shapes, got {type(shape).__name__}")
+            outlines.append([(float(v.x), float(v.y)) for v in shape.get_vertices()])
             shape.friction = friction
+        #: distance from the tip to the farthest point of the effector
+        self.reach = float(max(math.hypot(x, y) for outline in outlines for x, y in outline))
+        areas = [shape.area for shape in self.shapes]
+        total_area = sum(areas)
+        inertia_about_tip = 0.0
+        for area, outline in zip(areas, outlines):
+            inertia_about_tip += pymunk.moment_for_poly(mass * area / total_area, outline)
+        self.body.moment = inertia_about_tip
         space.add(self.control, self.body, *self.shapes)
         #: fast access to the body's state, and to the shapes' bounding boxes (as of the last physics step)
         self.access = BodyAccess(self.body)

@@ -97,6 +97,7 @@ class PlanarTaskEnv(TaskEnv):
         self._active_family = family
         self._goal = (0.0, 0.0)
         self._descriptor = np.zeros(2, dtype=np.float32)
+        self._probes: dict[str, tuple[pymunk.Body, list[pymunk.Shape]]] = {}
         self._step_space: Callable[[float], None] = lambda dt: None
 
     # ------------------------------------------------------------------ tasks
@@ -146,10 +147,7 @@ class PlanarTaskEnv(TaskEnv):
         """An initial tip pose from the family's distribution that the arm can hold and that overlaps nothing."""
         rng = self.np_random
         ex, ey = family.entry_point(task)
-        probe = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
-        probe_shapes = list(family.effector_shapes(probe))
-        for shape in probe_shapes:
-            shape.filter = pymunk.ShapeFilter(group=1)  # the probe's own shapes do not count as overlaps
+        probe, probe_shapes = self._probe(family)
         space.add(probe, *probe_shapes)
         try:
             for _ in range(1000):
@@ -166,6 +164,16 @@ class PlanarTaskEnv(TaskEnv):
         finally:
             space.remove(probe, *probe_shapes)
         raise RuntimeError(f"could not draw an initial pose for {task} in 1000 tries")
+
+    def _probe(self, family: PlanarFamily) -> tuple[pymunk.Body, list[pymunk.Shape]]:
+        """A kinematic body with the family's effector shapes, to test initial poses for overlaps (kept per family)."""
+        if family.name not in self._probes:
+            probe = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+            shapes = list(family.effector_shapes(probe))
+            for shape in shapes:
+                shape.filter = pymunk.ShapeFilter(group=1)  # the probe's own shapes do not count as overlaps
+            self._probes[family.name] = (probe, shapes)
+        return self._probes[family.name]
 
     def _observe(self, task: Task) -> tuple[np.ndarray, float, dict[str, Any]]:
         assert self._effector is not None
