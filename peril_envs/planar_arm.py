@@ -22,7 +22,7 @@ LINKS = (375.0, 385.0, 275.0)
 BORDER = 25.0
 #: margin kept between the commanded wrist and the limits of the arm's reach; it holds the drive's overshoot when it
 #: brakes at a reach limit (pixels)
-REACH_MARGIN = 25.0
+REACH_MARGIN = 35.0
 #: the commanded wrist (end of the second link) stays between these distances of the base
 WRIST_REACH = LINKS[0] + LINKS[1] - REACH_MARGIN
 WRIST_INNER = abs(LINKS[0] - LINKS[1]) + REACH_MARGIN
