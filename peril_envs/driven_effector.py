@@ -3,7 +3,8 @@
 The control body moves at the commanded velocity; a pivot joint and a gear joint with ``max_bias = 0`` and finite
 forces make the effector follow that velocity as long as nothing resists. Walls, hole sides and handles push back
 through ordinary contacts, so the effector never tunnels, unlike a body whose velocity is written directly or a
-kinematic effector (which static shapes cannot stop).
+kinematic effector (which static shapes cannot stop). The effector's centre of gravity is its tip, so the drive turns
+it about the tip without pulling on the pivot.
 """
 
 from __future__ import annotations
