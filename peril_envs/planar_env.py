@@ -9,6 +9,7 @@ task geometry pushes back.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
@@ -16,9 +17,10 @@ import numpy as np
 import pymunk
 
 from peril_envs.driven_effector import DrivenEffector
-from peril_envs.planar_arm import BASE, DOMAIN, clamp_to_workspace, is_reachable
+from peril_envs.planar_arm import BASE, DOMAIN, clamp_to_workspace, is_reachable, turn_room
 from peril_envs.planar_family import Obstacles, PlanarFamily
 from peril_envs.planar_render import PlanarRenderer
+from peril_envs.pymunk_fast import space_stepper
 from peril_envs.task_env import TaskEnv
 from peril_envs.tasks import Task
 
@@ -33,9 +35,22 @@ MAX_REFINEMENT = 64
 #: velocities of a unit action (px/s, rad/s)
 MAX_SPEED = 100.0
 MAX_ANGULAR_SPEED = 5.0 * math.pi / 8.0
+#: the motion of a unit action over a control step: along each axis (px), in all (px, the diagonal) and turned (rad)
+MAX_STEP = MAX_SPEED * CONTROL_DT
+FULL_STEP = math.sqrt(2.0) * MAX_STEP
+#: the arm's speed limit at the tip: a full diagonal action (px/s)
+FULL_SPEED = FULL_STEP / CONTROL_DT
+MAX_TURN = MAX_ANGULAR_SPEED * CONTROL_DT
 #: largest linear (px/s^2) and angular (rad/s^2) accelerations of the effector drive
 MAX_ACCELERATION = 500.0
 MAX_ANGULAR_ACCELERATION = 12.0
+#: the fraction of the drive's accelerations that a motion towards a workspace limit plans to brake with
+BRAKING = 0.5
+#: how far (pixels) beyond the limits of the commanded poses the effector may come to rest when it brakes; at most
+#: ``BORDER`` and ``REACH_MARGIN`` less the drive's unplanned overshoot
+STOPPING_SLACK = 10.0
+#: the fractions ``(linear, angular)`` of a motion tried in turn until its stopping pose is reachable
+SLOWER = ((1.0, 1.0), (1.0, 0.5), (1.0, 0.0), (0.5, 0.0), (0.25, 0.0))
 DAMPING = 0.95
 #: solver iterations and the fraction of an overlap left uncorrected after one second
 SOLVER_ITERATIONS = 10
@@ -81,6 +96,9 @@ class PlanarTaskEnv(TaskEnv):
         self._obstacle_boxes: list[tuple[float, ...]] = []
         self._active_family = family
         self._goal = (0.0, 0.0)
+        self._descriptor = np.zeros(2, dtype=np.float32)
+        self._probes: dict[str, tuple[pymunk.Body, list[pymunk.Shape]]] = {}
+        self._step_space: Callable[[float], None] = lambda dt: None
 
     # ------------------------------------------------------------------ tasks
     @property
@@ -120,6 +138,8 @@ class PlanarTaskEnv(TaskEnv):
         self._space, self._effector, self._obstacles = space, effector, obstacles
         self._obstacle_boxes = [tuple(map(float, row)) for row in obstacles.bounds()]
         self._active_family, self._goal = family, (task.goal[0], task.goal[1])
+        self._descriptor = self.task_descriptor(task)
+        self._step_space = space_stepper(space)
         obs, _, info = self._observe(task)
         return obs, info
 
@@ -127,10 +147,7 @@ class PlanarTaskEnv(TaskEnv):
         """An initial tip pose from the family's distribution that the arm can hold and that overlaps nothing."""
         rng = self.np_random
         ex, ey = family.entry_point(task)
-        probe = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
-        probe_shapes = list(family.effector_shapes(probe))
-        for shape in probe_shapes:
-            shape.filter = pymunk.ShapeFilter(group=1)  # the probe's own shapes do not count as overlaps
+        probe, probe_shapes = self._probe(family)
         space.add(probe, *probe_shapes)
         try:
             for _ in range(1000):
@@ -148,79 +165,172 @@ class PlanarTaskEnv(TaskEnv):
             space.remove(probe, *probe_shapes)
         raise RuntimeError(f"could not draw an initial pose for {task} in 1000 tries")
 
+    def _probe(self, family: PlanarFamily) -> tuple[pymunk.Body, list[pymunk.Shape]]:
+        """A kinematic body with the family's effector shapes, to test initial poses for overlaps (kept per family)."""
+        if family.name not in self._probes:
+            probe = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+            shapes = list(family.effector_shapes(probe))
+            for shape in shapes:
+                shape.filter = pymunk.ShapeFilter(group=1)  # the probe's own shapes do not count as overlaps
+            self._probes[family.name] = (probe, shapes)
+        return self._probes[family.name]
+
     def _observe(self, task: Task) -> tuple[np.ndarray, float, dict[str, Any]]:
         assert self._effector is not None
-        body = self._effector.body
-        x, y = body.position
-        angle = body.angle
+        x, y, angle = self._effector.access.state()[:3]
         # the tip never leaves the domain by more than a contact's push; the clip keeps the bounds exact
         ox = min(max((x - BASE[0]) / DOMAIN[0], -1.0), 1.0)
         oy = min(max((y - BASE[1]) / DOMAIN[1], -1.0), 1.0)
         obs = np.array((ox, oy, math.cos(angle), math.sin(angle)), dtype=np.float32)
         distance = math.hypot(self._goal[0] - x, self._goal[1] - y)
-        handle_angle = self.handle_angle
+        handle = self._obstacles.handle
+        handle_angle = 0.0 if handle is None else float(handle.angle)
         family = self._active_family
         success = family.is_success(distance, handle_angle, task)
         reward = family.dense_reward(distance, handle_angle, task)
         info = {
             "sparse_reward": 1.0 if success else 0.0,
             "is_success": success,
-            "task_descriptor": self.task_descriptor(task),
+            "task_descriptor": self._descriptor.copy(),
             "distance": distance,
         }
         return obs, reward, info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         self._check_can_step()
-        assert self._effector is not None and self._space is not None and self._task is not None
+        effector, task = self._effector, self._task
+        assert effector is not None and task is not None
         ax, ay, aw = self._checked_action(action)
-        vx, vy, w = min(max(ax, -1.0), 1.0), min(max(ay, -1.0), 1.0), min(max(aw, -1.0), 1.0)
-        body = self._effector.body
-        x, y = body.position
-        angle = body.angle
-        omega = w * MAX_ANGULAR_SPEED
-        tx, ty = clamp_to_workspace(
-            x + vx * MAX_SPEED * CONTROL_DT,
-            y + vy * MAX_SPEED * CONTROL_DT,
-            angle + omega * CONTROL_DT,
-            self._active_family.tool_length,
-        )
-        vx, vy = (tx - x) / CONTROL_DT, (ty - y) / CONTROL_DT
-        self._effector.drive(vx, vy, omega)
-        self._advance(vx, vy, omega)
-        obs, reward, info = self._observe(self._task)
+        state = effector.access.state()
+        if self._obstacles.handle is not None:
+            self._active_family.prepare_step(self._obstacles, state[0], state[1])
+        vx, vy, omega = self._command(min(max(ax, -1.0), 1.0), min(max(ay, -1.0), 1.0), min(max(aw, -1.0), 1.0), state)
+        effector.drive(vx, vy, omega, state[:3])
+        self._advance(vx, vy, omega, state[3:])
+        obs, reward, info = self._observe(task)
         terminated = self.terminate_on_success and info["is_success"]
         return obs, reward, terminated, False, info
 
-    def _advance(self, vx: float, vy: float, omega: float) -> None:
-        """Run the physics of one control step: :data:`SUBSTEPS` substeps, each refined where contact may start in it."""
-        assert self._space is not None
-        step, h = self._space.step, CONTROL_DT / SUBSTEPS
-        if not self._may_touch(vx, vy, omega, CONTROL_DT):
+    def _command(
+        self, ax: float, ay: float, aw: float, state: tuple[float, float, float, float, float, float]
+    ) -> tuple[float, float, float]:
+        """The tip velocity and angular velocity the drive is given for a clipped action ``(ax, ay, aw)``.
+
+        The action's motion over the control step is limited to poses the arm can hold, never faster than a full
+        action: the tip position is clamped at the current orientation
+        (:func:`~peril_envs.planar_arm.clamp_to_workspace`), then the turn, at that position and at the current one
+        (:func:`~peril_envs.planar_arm.turn_room`). Near a limit the motion is slowed down so that the drive, which
+        lags the command and brakes at bounded accelerations, still stops inside the workspace: the pose where the
+        effector would come to rest if the next command were to stop (:meth:`_stopping_pose`) must be reachable,
+        within :data:`STOPPING_SLACK`.
+
+        :param state: the effector's ``(x, y, angle, vx, vy, angular_velocity)`` now.
+        """
+        x, y, angle, ux, uy, spin = state
+        tool_length = self._active_family.tool_length
+        tx, ty = clamp_to_workspace(x + ax * MAX_STEP, y + ay * MAX_STEP, angle, tool_length)
+        dx, dy = tx - x, ty - y
+        length = math.hypot(dx, dy)
+        if length > FULL_STEP:  # only when contact or the drive's overshoot left the tip outside the workspace
+            dx, dy = dx * FULL_STEP / length, dy * FULL_STEP / length
+        low, high = turn_room(x + dx, y + dy, angle, tool_length)
+        if low > 0.0 or high < 0.0:  # the orientation is out of reach there: turn back towards it, whatever the action
+            turn = min(max(low if low > 0.0 else high, -MAX_TURN), MAX_TURN)
+        else:
+            here_low, here_high = turn_room(x, y, angle, tool_length)
+            if here_low <= 0.0 <= here_high:  # and turn within reach from here too, should contact hold the tip back
+                low, high = max(low, here_low), min(high, here_high)
+            turn = aw * MAX_TURN
+            room = high if turn > 0.0 else -low
+            if room < math.inf:  # the fastest turn that can still be stopped inside the arc
+                braking = BRAKING * MAX_ANGULAR_ACCELERATION
+                fastest = braking * (math.sqrt(CONTROL_DT * CONTROL_DT + 2.0 * room / braking) - CONTROL_DT)
+                turn = min(max(turn, -fastest * CONTROL_DT), fastest * CONTROL_DT)
+        vx, vy, omega = dx / CONTROL_DT, dy / CONTROL_DT, turn / CONTROL_DT
+        if not is_reachable(x, y, angle, tool_length, STOPPING_SLACK):
+            return vx, vy, omega  # the clamped motion leads back into the workspace
+        for linear, angular in SLOWER:
+            sx, sy, sa = self._stopping_pose(x, y, angle, (ux, uy), spin, linear * vx, linear * vy, angular * omega)
+            # where it comes to rest, and where it would if contact held the tip back
+            if is_reachable(sx, sy, sa, tool_length, STOPPING_SLACK) and is_reachable(x, y, sa, tool_length, STOPPING_SLACK):
+                return linear * vx, linear * vy, angular * omega
+        return 0.0, 0.0, 0.0
+
+    @staticmethod
+    def _stopping_pose(
+        x: float, y: float, angle: float, velocity: tuple[float, float], spin: float, vx: float, vy: float, omega: float
+    ) -> tuple[float, float, float]:
+        """Where the effector comes to rest if driven at ``(vx, vy, omega)`` for a control step, then told to stop.
+
+        The drive takes the tip velocity from ``velocity`` towards the command at :data:`MAX_ACCELERATION`, the
+        angular velocity from ``spin`` at :data:`MAX_ANGULAR_ACCELERATION`; the stop is planned at :data:`BRAKING`
+        of those.
+        """
+        dt = CONTROL_DT
+        ux, uy = velocity
+        ex, ey = vx - ux, vy - uy
+        error = math.hypot(ex, ey)
+        reach = MAX_ACCELERATION * dt
+        if error <= reach:  # the velocity reaches the command within the step
+            lag = 0.5 / MAX_ACCELERATION
+            x, y = x + vx * dt - ex * error * lag, y + vy * dt - ey * error * lag
+            end_x, end_y = vx, vy
+        else:
+            ramp = reach / error
+            x, y = x + (ux + 0.5 * ramp * ex) * dt, y + (uy + 0.5 * ramp * ey) * dt
+            end_x, end_y = ux + ramp * ex, uy + ramp * ey
+        stop = math.hypot(end_x, end_y) / (2.0 * BRAKING * MAX_ACCELERATION)
+        error = omega - spin
+        if abs(error) <= MAX_ANGULAR_ACCELERATION * dt:
+            angle += omega * dt - error * abs(error) * 0.5 / MAX_ANGULAR_ACCELERATION
+            end_spin = omega
+        else:
+            step = math.copysign(MAX_ANGULAR_ACCELERATION * dt, error)
+            angle += (spin + 0.5 * step) * dt
+            end_spin = spin + step
+        angle += end_spin * abs(end_spin) / (2.0 * BRAKING * MAX_ANGULAR_ACCELERATION)
+        return x + end_x * stop, y + end_y * stop, angle
+
+    def _advance(self, vx: float, vy: float, omega: float, velocity: tuple[float, float, float]) -> None:
+        """Run the physics of one control step: :data:`SUBSTEPS` substeps, each refined where contact may start in it.
+
+        Where it may touch the geometry, the effector is held to the arm's speed limit (:data:`FULL_SPEED`,
+        :data:`MAX_ANGULAR_SPEED`) after every piece of a substep; in free space the drive alone never exceeds it.
+
+        :param velocity: the effector's ``(vx, vy, angular_velocity)`` at the start of the step.
+        """
+        assert self._effector is not None
+        step, h = self._step_space, CONTROL_DT / SUBSTEPS
+        if not self._may_touch(vx, vy, omega, CONTROL_DT, velocity):
             for _ in range(SUBSTEPS):
                 step(h)
             return
+        effector = self._effector
         for _ in range(SUBSTEPS):
-            sweep = self._may_touch(vx, vy, omega, h)
+            sweep = self._may_touch(vx, vy, omega, h, effector.access.velocity())
             pieces = min(MAX_REFINEMENT, math.ceil(sweep / CONTACT_STEP)) if sweep else 1
             for _ in range(pieces):
                 step(h / pieces)
+                effector.limit_speed(FULL_SPEED, MAX_ANGULAR_SPEED)
 
-    def _may_touch(self, vx: float, vy: float, omega: float, duration: float) -> float:
-        """How far a point of the effector can move in ``duration`` if it may meet the task geometry then, else 0."""
-        assert self._effector is not None and self._space is not None
-        if not self._obstacles.shapes:
+    def _may_touch(self, vx: float, vy: float, omega: float, duration: float, velocity: tuple[float, float, float]) -> float:
+        """How far a point of the effector can move in ``duration`` if it may meet the task geometry then, else 0.
+
+        :param velocity: the effector's ``(vx, vy, angular_velocity)`` now.
+        """
+        assert self._effector is not None
+        if not self._obstacle_boxes:
             return 0.0
         effector = self._effector
-        body = effector.body
-        speed = max(math.hypot(vx, vy), body.velocity.length)
-        spin = max(abs(omega), abs(body.angular_velocity))
+        bx, by, bw = velocity
+        speed = math.sqrt(max(vx * vx + vy * vy, bx * bx + by * by))
+        spin = max(abs(omega), abs(bw))
         sweep = (speed + spin * effector.reach) * duration
         if sweep <= CONTACT_STEP:
             return 0.0
-        for shape in effector.shapes:
-            bb = shape.bb  # as of the last physics step
-            left, bottom, right, top = bb.left - sweep, bb.bottom - sweep, bb.right + sweep, bb.top + sweep
+        for bounds in effector.shape_bounds:
+            left, bottom, right, top = bounds()  # as of the last physics step
+            left, bottom, right, top = left - sweep, bottom - sweep, right + sweep, top + sweep
             for o_left, o_bottom, o_right, o_top in self._obstacle_boxes:
                 if left <= o_right and right >= o_left and bottom <= o_top and top >= o_bottom:
                     return sweep
@@ -256,13 +366,18 @@ class PlanarTaskEnv(TaskEnv):
 
     # -------------------------------------------------------------- rendering
     def render(self) -> np.ndarray | None:  # type: ignore[override]
-        if self._renderer is None:
-            if self.render_mode is None:
-                gym.logger.warn("render() called without a render_mode; make the env with render_mode='rgb_array'")
+        """A frame of the current state in ``"rgb_array"`` mode, ``None`` (with a warning) without a render mode.
+
+        :raises peril_envs.task_env.ResetNeeded: before the first ``reset()`` or after ``close()``.
+        """
+        if not self._can_render():
             return None
-        if self._effector is None or self._space is None or self._task is None:
-            raise RuntimeError("call reset() before render()")
+        assert self._renderer is not None and self._space is not None and self._effector is not None
+        assert self._task is not None
         return self._renderer.draw(self._space, self._effector, self._active_family, self._task, self.handle_angle)
+
+    def _has_world(self) -> bool:
+        return self._space is not None and self._effector is not None and self._task is not None
 
     def close(self) -> None:
         self._space = None

@@ -170,12 +170,14 @@ class Reach3DEnv(TaskEnv):
         self._obs_low = ((self.workspace_low - _OBS_SLACK) * self._inv_scale).astype(np.float32)
         self._obs_high = ((self.workspace_high + _OBS_SLACK) * self._inv_scale).astype(np.float32)
         self.observation_space = spaces.Box(self._obs_low.copy(), self._obs_high.copy(), dtype=np.float32)
+        self._obs_bounds = (tuple(self._obs_low.tolist()), tuple(self._obs_high.tolist()))
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
 
         self._goal_rel = (GOAL_LOW + GOAL_HIGH) / 2.0  # relative to the base; replaced at every reset
         self._goal_rel_list = self._goal_rel.tolist()
         self._descriptor = (self._goal_rel * self._inv_scale).astype(np.float32)
         self._renderer: mujoco.Renderer | None = None
+        self._closed = False
 
     # ----------------------------------------------------------------- tasks
     def _draw_task(self, rng: np.random.Generator, index: int | None = None) -> Task:
@@ -228,6 +230,7 @@ class Reach3DEnv(TaskEnv):
         radius = float(np.cbrt(rng.uniform(low**3, high**3)))
         start = np.clip(self._goal_rel + radius * direction, self.workspace_low, self.workspace_high)
 
+        self._closed = False
         mujoco.mj_resetData(self._model, self._data)
         self._data.qpos[:3] = start
         self._data.mocap_pos[self._goal_mocap] = goal
@@ -235,9 +238,13 @@ class Reach3DEnv(TaskEnv):
         return self._observation(), self._info(math.dist(start.tolist(), self._goal_rel_list))
 
     def _observation(self) -> np.ndarray:
-        obs = (self._data.qpos * self._inv_scale).astype(np.float32)  # qpos is (x, y, z): P - BASE
-        np.maximum(obs, self._obs_low, out=obs)  # a last resort: the soft joint limits keep it far inside
-        return np.minimum(obs, self._obs_high, out=obs)
+        scale = self._inv_scale
+        x, y, z = self._data.qpos.tolist()  # qpos is (x, y, z): P - BASE
+        x, y, z = x * scale, y * scale, z * scale
+        (lx, ly, lz), (hx, hy, hz) = self._obs_bounds
+        if lx <= x <= hx and ly <= y <= hy and lz <= z <= hz:  # always, in practice: the soft joint limits keep it inside
+            return np.array((x, y, z), dtype=np.float32)
+        return np.clip(np.array((x, y, z)), self._obs_low, self._obs_high).astype(np.float32)
 
     def _info(self, distance: float) -> dict[str, Any]:
         success = distance < SUCCESS_RADIUS
@@ -253,7 +260,8 @@ class Reach3DEnv(TaskEnv):
         self._check_can_step()
         data = self._data
         # a NaN control would be accepted by MuJoCo (with a warning written to MUJOCO_LOG.TXT) and act as 0
-        np.multiply(self._checked_action(action), MAX_SPEED, out=data.ctrl)
+        ax, ay, az = self._checked_action(action)
+        data.ctrl[:] = (ax * MAX_SPEED, ay * MAX_SPEED, az * MAX_SPEED)
         mujoco.mj_step(self._model, data, nstep=FRAME_SKIP)
         distance = math.dist(data.qpos.tolist(), self._goal_rel_list)
         info = self._info(distance)
@@ -264,9 +272,11 @@ class Reach3DEnv(TaskEnv):
     def render(self) -> np.ndarray | None:  # type: ignore[override]
         """A frame of the effector, the goal, the base and the arm drawn by inverse kinematics.
 
-        :return: an ``(height, width, 3)`` uint8 array in ``"rgb_array"`` mode, ``None`` without a render mode.
+        :return: an ``(height, width, 3)`` uint8 array in ``"rgb_array"`` mode, ``None`` (with a warning) without a
+            render mode.
+        :raises peril_envs.task_env.ResetNeeded: before the first ``reset()`` or after ``close()``.
         """
-        if self.render_mode is None:
+        if not self._can_render():
             return None
         if self._renderer is None:
             self._renderer = mujoco.Renderer(self._model, self.height, self.width, max_geom=self._model.ngeom + 32)
@@ -292,8 +302,12 @@ class Reach3DEnv(TaskEnv):
             scene.ngeom += 1
 
     def close(self) -> None:
-        """Release the renderer (if any)."""
+        """Release the renderer (if any); ``render()`` then needs a ``reset()`` again."""
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+        self._closed = True
         super().close()
+
+    def _has_world(self) -> bool:
+        return self._task is not None and not self._closed
