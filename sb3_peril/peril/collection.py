@@ -23,7 +23,11 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.sac.policies import LOG_STD_MAX, LOG_STD_MIN, Actor
+from torch import nn
+from torch.nn import functional as F
 
 from sb3_peril.peril.policies import PERILPolicy
 from sb3_peril.peril.task_buffers import TaskBuffers
@@ -82,9 +86,24 @@ def sample_latents(policy: PERILPolicy, contexts: list[th.Tensor], width: int) -
         return policy.encoder.sample(mu, var)
 
 
+def action_dist_params(actor: Actor, actor_input: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    """The actor's ``(mean, log_std)``, as :meth:`Actor.get_action_dist_params` computes them, with functional calls
+    on its own parameters: at the few rows of a collection step, ``nn.Module`` call overhead is most of the cost."""
+    if actor.use_sde or not isinstance(actor.features_extractor, FlattenExtractor):
+        mean, log_std, _ = actor.get_action_dist_params(actor_input)
+        return mean, log_std
+    x = actor_input.flatten(1)
+    for layer in actor.latent_pi:
+        x = F.linear(x, layer.weight, layer.bias) if isinstance(layer, nn.Linear) else layer(x)
+    mu, log_std_layer = actor.mu, actor.log_std
+    assert isinstance(mu, nn.Linear) and isinstance(log_std_layer, nn.Linear)
+    log_std = th.clamp(F.linear(x, log_std_layer.weight, log_std_layer.bias), LOG_STD_MIN, LOG_STD_MAX)
+    return F.linear(x, mu.weight, mu.bias), log_std
+
+
 def action_and_log_prob(policy: PERILPolicy, actor_input: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
     """Squashed-Gaussian action and its log-probability, without ``torch.distributions`` overhead."""
-    mean, log_std, _ = policy.actor.get_action_dist_params(actor_input)
+    mean, log_std = action_dist_params(policy.actor, actor_input)
     noise = th.randn_like(mean)
     actions = th.tanh(mean + log_std.exp() * noise)
     log_prob = (-0.5 * noise.pow(2) - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
@@ -114,6 +133,7 @@ class TaskCollector:
     ) -> None:
         self.env, self.buffers, self.policy, self.tasks = env, buffers, policy, tasks
         self.settings, self.rng = settings, rng
+        self.device = policy.device  # looked up once: the policy's device property walks its parameters
         self.n_augmented = 0
 
     def collect(
@@ -243,7 +263,7 @@ class TaskCollector:
         """``n_demos`` demonstrations of ``D_i`` as packed rows (empty without demo context)."""
         buffers = self.buffers
         if not self.settings.use_demo_context or buffers.demo_count[task_index] == 0:
-            return th.zeros((0, buffers.width), device=self.policy.device)
+            return th.zeros((0, buffers.width), device=self.device)
         rows, mask = buffers.demo_rows(np.array([task_index]), self.settings.n_demos, self.rng)
         return self._tensor(rows[0][mask[0]])
 
@@ -273,7 +293,7 @@ class TaskCollector:
         return self._tensor(rows)
 
     def _tensor(self, array: np.ndarray) -> th.Tensor:
-        return th.as_tensor(array, dtype=th.float32, device=self.policy.device)
+        return th.as_tensor(array, dtype=th.float32, device=self.device)
 
 
 def collect_with_callback(
