@@ -122,32 +122,7 @@ def plot_curves(
         raise ValueError(f"labels: expected one per log folder ({len(log_folders)}), got {len(labels)}")
     plt = _pyplot()
     fig, axes = plt.subplots(1, len(env_ids), figsize=(4.5 * len(env_ids), 3.6), squeeze=False)
-    n_lines = 0
-    for ax, env_id in zip(axes[0], env_ids):
-        for f, folder in enumerate(log_folders):
-            for algo in algos:
-                curves = []
-                for run in run_folders(folder, algo, env_id):
-                    try:
-                        curves.append(curve_of(run, key))
-                    except FileNotFoundError:
-                        continue
-                if not curves:
-                    continue
-                grid, mean, low, high = aggregate(curves)
-                name = algo if len(log_folders) == 1 and labels is None else f"{algo} ({(labels or log_folders)[f]})"
-                line = ax.plot(grid, mean, label=f"{name}, {len(curves)} run{'s' if len(curves) > 1 else ''}")[0]
-                if len(curves) > 1:
-                    ax.fill_between(grid, low, high, color=line.get_color(), alpha=0.2)
-                n_lines += 1
-        ax.set_title(env_id)
-        ax.set_xlabel("collected transitions")
-        ax.set_ylabel(CURVE_KEYS[key])
-        if key in ("successes", "zero_shot"):
-            ax.set_ylim(-0.02, 1.02)
-        ax.grid(alpha=0.3)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=8)
+    n_lines = sum(_plot_panel(ax, env_id, log_folders, algos, key, labels) for ax, env_id in zip(axes[0], env_ids))
     if n_lines == 0:
         plt.close(fig)
         raise FileNotFoundError(
@@ -155,6 +130,44 @@ def plot_curves(
         )
     if title:
         fig.suptitle(title)
+    return _save_figure(plt, fig, output)
+
+
+def _plot_panel(
+    ax: Any, env_id: str, log_folders: Sequence[str | os.PathLike[str]], algos: Sequence[str], key: str, labels: Any
+) -> int:
+    """One panel of :func:`plot_curves`: a line (mean and 95% interval over runs) per (folder, algo); the number of
+    lines drawn."""
+    n_lines = 0
+    for f, folder in enumerate(log_folders):
+        for algo in algos:
+            curves = []
+            for run in run_folders(folder, algo, env_id):
+                try:
+                    curves.append(curve_of(run, key))
+                except FileNotFoundError:
+                    continue
+            if not curves:
+                continue
+            grid, mean, low, high = aggregate(curves)
+            name = algo if len(log_folders) == 1 and labels is None else f"{algo} ({(labels or log_folders)[f]})"
+            line = ax.plot(grid, mean, label=f"{name}, {len(curves)} run{'s' if len(curves) > 1 else ''}")[0]
+            if len(curves) > 1:
+                ax.fill_between(grid, low, high, color=line.get_color(), alpha=0.2)
+            n_lines += 1
+    ax.set_title(env_id)
+    ax.set_xlabel("collected transitions")
+    ax.set_ylabel(CURVE_KEYS[key])
+    if key in ("successes", "zero_shot"):
+        ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
+    return n_lines
+
+
+def _save_figure(plt: Any, fig: Any, output: str | os.PathLike[str]) -> Path:
+    """Write ``fig`` to the PNG ``output`` (its folder made if needed), close it, return the path."""
     fig.tight_layout()
     output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)
@@ -261,43 +274,44 @@ def plot_latents(
     plt = _pyplot()
     fig, axes = plt.subplots(len(runs), 2, figsize=(9.0, 4.0 * len(runs)), squeeze=False)
     for row, run in zip(axes, runs):
-        run = Path(run)
-        data = latents_from_model(run, n_rollouts, seed=seed) if from_model or not (run / "latents.npz").is_file() else None
-        data = data or load_latents(run)
-        latents = np.asarray(data["latents"])[evaluation]  # [n_tasks, n_rollouts, |z|]
-        n_tasks, n_r = latents.shape[:2]
-        points = embed_2d(latents.reshape(n_tasks * n_r, -1), perplexity, seed)
-        task_of_point = np.repeat(np.arange(n_tasks), n_r)
-        families = np.asarray(data["task_family"]).astype(str)
-        family_of_point = np.repeat(families, n_r)
-        step = int(np.asarray(data["timesteps"]).reshape(-1)[evaluation])
-        name = f"{run.parent.name} on {_env_id_of(run)} ({step} steps)"
-        cmap = plt.get_cmap("tab20" if n_tasks > 10 else "tab10")
-        for t in range(n_tasks):
-            sel = task_of_point == t
-            row[0].scatter(points[sel, 0], points[sel, 1], s=28, color=cmap(t % cmap.N), label=f"task {t}")
-        row[0].set_title(f"{name}: by test task")
-        if n_tasks <= 12:
-            row[0].legend(fontsize=7, ncol=2)
-        markers = "osD^v<>p*h"
-        for f, family in enumerate(sorted(set(families.tolist()))):
-            sel = family_of_point == family
-            row[1].scatter(
-                points[sel, 0], points[sel, 1], s=28, marker=markers[f % len(markers)], color=f"C{f}", label=family or "?"
-            )
-        row[1].set_title(f"{name}: by family")
-        row[1].legend(fontsize=8)
-        for ax in row:
-            ax.set_xticks([])
-            ax.set_yticks([])
-            ax.set_xlabel("t-SNE 1")
-            ax.set_ylabel("t-SNE 2")
-    fig.tight_layout()
-    output = Path(output)
-    output.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(output, dpi=120)
-    plt.close(fig)
-    return output
+        _plot_latent_row(plt, row, Path(run), evaluation, from_model, n_rollouts, perplexity, seed)
+    return _save_figure(plt, fig, output)
+
+
+def _plot_latent_row(
+    plt: Any, row: Any, run: Path, evaluation: int, from_model: bool, n_rollouts: int, perplexity: float, seed: int
+) -> None:
+    """One row of :func:`plot_latents`: the run's t-SNE coloured by test task (left) and by family (right)."""
+    data = latents_from_model(run, n_rollouts, seed=seed) if from_model or not (run / "latents.npz").is_file() else None
+    data = data or load_latents(run)
+    latents = np.asarray(data["latents"])[evaluation]  # [n_tasks, n_rollouts, |z|]
+    n_tasks, n_r = latents.shape[:2]
+    points = embed_2d(latents.reshape(n_tasks * n_r, -1), perplexity, seed)
+    task_of_point = np.repeat(np.arange(n_tasks), n_r)
+    families = np.asarray(data["task_family"]).astype(str)
+    family_of_point = np.repeat(families, n_r)
+    step = int(np.asarray(data["timesteps"]).reshape(-1)[evaluation])
+    name = f"{run.parent.name} on {_env_id_of(run)} ({step} steps)"
+    cmap = plt.get_cmap("tab20" if n_tasks > 10 else "tab10")
+    for t in range(n_tasks):
+        sel = task_of_point == t
+        row[0].scatter(points[sel, 0], points[sel, 1], s=28, color=cmap(t % cmap.N), label=f"task {t}")
+    row[0].set_title(f"{name}: by test task")
+    if n_tasks <= 12:
+        row[0].legend(fontsize=7, ncol=2)
+    markers = "osD^v<>p*h"
+    for f, family in enumerate(sorted(set(families.tolist()))):
+        sel = family_of_point == family
+        row[1].scatter(
+            points[sel, 0], points[sel, 1], s=28, marker=markers[f % len(markers)], color=f"C{f}", label=family or "?"
+        )
+    row[1].set_title(f"{name}: by family")
+    row[1].legend(fontsize=8)
+    for ax in row:
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_xlabel("t-SNE 1")
+        ax.set_ylabel("t-SNE 2")
 
 
 # ------------------------------------------------------------------------------------ CLIs

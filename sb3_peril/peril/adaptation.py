@@ -97,13 +97,11 @@ def adapt(
     :param demos: its demonstrations (``None``: generated with the model's expert unless the model uses no
         demonstration context, e.g. PEARL).
     :param n_rollouts: number ``R`` of rollouts.
-    :param deterministic: deterministic actions (the mean of the squashed Gaussian). The default acts as the
-        policy was trained and collected, stochastically: in the contact families a deterministic policy jams where
-        the stochastic one slides in.
-    :param latent_schedule: ``"sample"`` (a fresh ``z ~ q(z|c)`` each rollout, Algorithm 3), ``"mean"`` (the posterior
-        mean), ``"explore"`` (the mean at the first rollout and once a rollout of this trial succeeded, a sampled
-        ``z`` otherwise) or ``"explore_keep"`` (as ``"explore"``, but after a success the ``z`` of the last successful
-        rollout); ``None``: the model's ``latent_schedule``.
+    :param deterministic: act on the mean of the squashed Gaussian. The default acts stochastically, as in training:
+        in the contact families the mean action jams where the stochastic one slides in.
+    :param latent_schedule: ``"sample"`` (a fresh ``z ~ q(z|c)`` each rollout, Algorithm 3), ``"mean"``, ``"explore"``
+        (the mean at the first rollout and once one succeeded, else sampled) or ``"explore_keep"`` (after a success
+        the ``z`` that succeeded); ``None``: the model's.
     :param env: a single env (default: a copy of the model's env).
     :param seed: seeds the start pose (every rollout of the trial resets with it) and the latent draws; ``None`` for
         unseeded.
@@ -114,36 +112,25 @@ def adapt(
     schedule = check_choice(
         "latent_schedule", model.latent_schedule if latent_schedule is None else latent_schedule, LATENT_SCHEDULES
     )
-    env = model.make_single_env() if env is None else env
-    policy = model.policy
-    policy.set_training_mode(False)
-    demo_rows = _demonstration_context(model, env, task, demos, seed)
+    env, policy = model.make_single_env() if env is None else env, model.policy
+    demo_rows, generator = _start_trial(model, env, task, demos, seed)
     explore_rows = demo_rows[:0]
-    generator = th.Generator(device=policy.device)
-    if seed is not None:
-        generator.manual_seed(int(seed))
-    set_task(env, task)
     latent_of_success = th.zeros(policy.latent_dim, device=policy.device)
-    returns: list[float] = []
-    successes: list[bool] = []
-    latents: list[np.ndarray] = []
-    lengths: list[int] = []
+    rollouts: list[tuple[float, bool, np.ndarray, int]] = []  # return, success, z, length
     for r in range(int(n_rollouts)):
-        exploring = r > 0 and not any(successes)
+        solved = any(success for _, success, _, _ in rollouts)
         with th.no_grad():
-            if schedule == "explore_keep" and any(successes):
+            if schedule == "explore_keep" and solved:
                 z = latent_of_success  # act again on the belief that last succeeded
             else:
-                z = _episode_latent(policy, policy.cap_context(demo_rows, explore_rows), schedule, exploring, generator)
+                context = policy.cap_context(demo_rows, explore_rows)
+                z = _episode_latent(policy, context, schedule, r > 0 and not solved, generator)
         rows, total, success = _rollout(model, env, z, seed, deterministic)
         if not frozen:  # context update c <- c U tau (Algorithm 3, line 5)
             explore_rows = th.cat([explore_rows, policy.as_context(rows)])
-        returns.append(total)
-        successes.append(success)
-        if success:
-            latent_of_success = z
-        latents.append(z.cpu().numpy())
-        lengths.append(len(rows))
+        latent_of_success = z if success else latent_of_success
+        rollouts.append((total, success, z.cpu().numpy(), len(rows)))
+    returns, successes, latents, lengths = zip(*rollouts)
     return AdaptationResult(
         task=task,
         returns=np.asarray(returns),
@@ -152,6 +139,21 @@ def adapt(
         k_shot=k_shot_of(successes),
         lengths=np.asarray(lengths, dtype=np.int64),
     )
+
+
+def _start_trial(
+    model: AdaptableModel, env: gym.Env, task: Any, demos: Demonstrations | None, seed: int | None
+) -> tuple[th.Tensor, th.Generator]:
+    """Set ``env`` to ``task`` and the policy to evaluation; return the trial's prior context (``demos``, checked,
+    generated when ``None``; empty without demo context) and its generator of latent draws (seeded with ``seed``)."""
+    policy = model.policy
+    policy.set_training_mode(False)
+    demo_rows = _demonstration_context(model, env, task, demos, seed)
+    generator = th.Generator(device=policy.device)
+    if seed is not None:
+        generator.manual_seed(int(seed))
+    set_task(env, task)
+    return demo_rows, generator
 
 
 def _demonstration_context(

@@ -27,7 +27,8 @@ from torch.nn import functional as F
 from sb3_peril.peril.belief import BeliefModule
 from sb3_peril.peril.context_encoder import ContextEncoder
 from sb3_peril.peril.policies import PERILPolicy
-from sb3_peril.peril.task_buffers import ContextSamples, ReplaySamples, TaskBuffers, TrajectorySamples
+from sb3_peril.peril.samples import ContextSamples, ReplaySamples, TrajectorySamples
+from sb3_peril.peril.task_buffers import TaskBuffers
 
 #: most of the agent's own trajectories in a "mixed" training context (meta-test contexts hold up to R - 1 of them)
 MIXED_OWN_TRAJECTORIES = 3
@@ -259,6 +260,25 @@ def _soft_target(
         return target_q, truncated_importance_weights(log_pi.reshape(traj.mask.shape), traj.log_probs, traj.mask)
 
 
+def _temperature(temperature: EntropyTemperature, log_prob: th.Tensor, zero: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    """The entropy coefficient ``alpha`` of this update (detached) and its loss (zero when ``alpha`` is fixed)."""
+    if temperature.log_ent_coef is None:
+        assert temperature.fixed is not None
+        return temperature.fixed, zero
+    ent_coef = th.exp(temperature.log_ent_coef.detach())
+    return ent_coef, entropy_coef_loss(temperature.log_ent_coef, log_prob, temperature.target_entropy)
+
+
+def _frozen_critic_q(policy: PERILPolicy, obs: th.Tensor, z_bar: th.Tensor, actions_pi: th.Tensor) -> th.Tensor:
+    """``Q_j(o, a_pi, z_bar)`` of every critic ``[n, n_critics]``, differentiable in the actions only: the critic's
+    weights need no gradient of ``L_actor``, which never updates them."""
+    policy.critic.requires_grad_(False)
+    try:
+        return th.cat(policy.critic(policy.actor_input(obs, z_bar), actions_pi), dim=1)
+    finally:
+        policy.critic.requires_grad_(True)
+
+
 def training_losses(
     policy: PERILPolicy,
     buffers: TaskBuffers,
@@ -297,11 +317,7 @@ def training_losses(
         losses["bc"] = bc_loss(
             mean[n_rl:], log_std[n_rl:], act_d.flatten(0, 1), valid_d, settings.bc_loss, _action_dist(policy)
         )
-    losses["ent_coef_loss"], ent_coef = zero, temperature.fixed
-    if temperature.log_ent_coef is not None:
-        ent_coef = th.exp(temperature.log_ent_coef.detach())
-        losses["ent_coef_loss"] = entropy_coef_loss(temperature.log_ent_coef, log_prob, temperature.target_entropy)
-    assert ent_coef is not None
+    ent_coef, losses["ent_coef_loss"] = _temperature(temperature, log_prob, zero)
     target_q, traj_weight = _soft_target(policy, rb, z_bar, ent_coef, post, settings.gamma)
     # L_critic reaches the encoder through z, its gradient there scaled by critic_encoder_weight
     w = settings.critic_encoder_weight
@@ -314,12 +330,7 @@ def training_losses(
         losses["info"] = info_loss(log_q, traj_weight, post.traj.valid)
     losses["aux"] = aux_loss(policy.belief, z, buffers.sample_descriptors(tasks)) if settings.w_aux > 0 else zero
     # L_actor, z detached; the critic's weights are frozen here (the actor step never updates them)
-    policy.critic.requires_grad_(False)
-    try:
-        q_pi = th.cat(policy.critic(policy.actor_input(obs, z_bar), actions_pi), dim=1)
-    finally:
-        policy.critic.requires_grad_(True)
-    losses["actor"] = actor_loss(log_prob, q_pi, ent_coef, settings.actor_q_scale)
+    losses["actor"] = actor_loss(log_prob, _frozen_critic_q(policy, obs, z_bar, actions_pi), ent_coef, settings.actor_q_scale)
     losses["ent_coef"] = ent_coef.detach().reshape(())
     losses["importance_weight"] = zero + 1.0 if traj_weight is None else traj_weight.mean().detach()
     return losses

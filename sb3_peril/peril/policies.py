@@ -30,6 +30,21 @@ from sb3_peril.peril.belief import BeliefModule
 from sb3_peril.peril.context_encoder import ContextEncoder
 
 
+def _checked_spaces(
+    observation_space: spaces.Space, action_space: spaces.Space, use_sde: bool, latent_dim: int
+) -> tuple[spaces.Box, spaces.Box]:
+    """The spaces, checked for what :class:`PERILPolicy` needs: 1-D Boxes, no gSDE, a positive integer ``latent_dim``."""
+    if not isinstance(observation_space, spaces.Box) or len(observation_space.shape) != 1:
+        raise TypeError(f"PERILPolicy needs a 1-D Box observation space, got {observation_space}")
+    if not isinstance(action_space, spaces.Box) or len(action_space.shape) != 1:
+        raise TypeError(f"PERILPolicy needs a 1-D Box action space, got {action_space}")
+    if use_sde:
+        raise ValueError("PERILPolicy: use_sde=True is not supported")
+    if int(latent_dim) != latent_dim or latent_dim < 1:
+        raise ValueError(f"latent_dim must be a positive integer, got {latent_dim!r}")
+    return observation_space, action_space
+
+
 class PERILPolicy(SACPolicy):
     """Policy class of PERIL: SAC actor and critics on ``[obs, z]``, with the context encoder and the belief module.
 
@@ -84,14 +99,7 @@ class PERILPolicy(SACPolicy):
         n_critics: int = 2,
         share_features_extractor: bool = False,
     ) -> None:
-        if not isinstance(observation_space, spaces.Box) or len(observation_space.shape) != 1:
-            raise TypeError(f"PERILPolicy needs a 1-D Box observation space, got {observation_space}")
-        if not isinstance(action_space, spaces.Box) or len(action_space.shape) != 1:
-            raise TypeError(f"PERILPolicy needs a 1-D Box action space, got {action_space}")
-        if use_sde:
-            raise ValueError("PERILPolicy: use_sde=True is not supported")
-        if int(latent_dim) != latent_dim or latent_dim < 1:
-            raise ValueError(f"latent_dim must be a positive integer, got {latent_dim!r}")
+        observation_space, action_space = _checked_spaces(observation_space, action_space, use_sde, latent_dim)
         self.latent_dim = int(latent_dim)
         self.encoder_feature_dim = int(encoder_feature_dim)
         self.encoder_arch = encoder_arch

@@ -14,44 +14,10 @@ tasks at once returns tensors of shape ``[R, batch, ...]`` with fancy indexing, 
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import numpy as np
 import torch as th
 
-
-class ReplaySamples(NamedTuple):
-    """A batch of ``R`` tasks x ``batch`` transitions (all ``[R, batch, ...]``)."""
-
-    observations: th.Tensor
-    actions: th.Tensor
-    next_observations: th.Tensor
-    rewards: th.Tensor
-    sparse_rewards: th.Tensor
-    dones: th.Tensor
-
-
-class ContextSamples(NamedTuple):
-    """Padded contexts of ``R`` tasks: ``context [R, n, width]``, ``mask`` (its real rows), ``demo_mask`` (its
-    demonstration rows), and the demonstration rows ``L_bc`` clones, ``clone_rows [R, m, width]`` with
-    ``clone_mask``."""
-
-    context: th.Tensor
-    mask: th.Tensor
-    demo_mask: th.Tensor
-    clone_rows: th.Tensor
-    clone_mask: th.Tensor
-
-
-class TrajectorySamples(NamedTuple):
-    """One encoder-buffer trajectory per task, for ``L_info``: ``context [R, H, width]``, ``mask [R, H]``,
-    ``latents [R, |z|]`` (the z it was collected with), ``log_probs [R, H]`` (behaviour policy), ``valid [R]``."""
-
-    context: th.Tensor
-    mask: th.Tensor
-    latents: th.Tensor
-    log_probs: th.Tensor
-    valid: th.Tensor
+from sb3_peril.peril.samples import ContextSamples, ReplaySamples, TrajectorySamples
 
 
 class TaskBuffers:
@@ -102,6 +68,10 @@ class TaskBuffers:
         self.max_demos = int(max_demos)
         self.descriptor_dim = int(descriptor_dim)
         self.device = th.device(device)
+        self._allocate()
+
+    def _allocate(self) -> None:
+        """The arrays of every buffer, zero-filled."""
         n, f32 = self.n_tasks, np.float32
         # B_i: replay ring per task
         self.observations = np.zeros((n, self.replay_capacity, self.obs_dim), dtype=f32)

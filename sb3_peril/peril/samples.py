@@ -1,0 +1,41 @@
+"""The batches :class:`~sb3_peril.peril.task_buffers.TaskBuffers` samples for ``R`` tasks at once, as tensors."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import torch as th
+
+
+class ReplaySamples(NamedTuple):
+    """A batch of ``R`` tasks x ``batch`` transitions (all ``[R, batch, ...]``)."""
+
+    observations: th.Tensor
+    actions: th.Tensor
+    next_observations: th.Tensor
+    rewards: th.Tensor
+    sparse_rewards: th.Tensor
+    dones: th.Tensor
+
+
+class ContextSamples(NamedTuple):
+    """Padded contexts of ``R`` tasks: ``context [R, n, width]``, ``mask`` (its real rows), ``demo_mask`` (its
+    demonstration rows), and the demonstration rows ``L_bc`` clones, ``clone_rows [R, m, width]`` with
+    ``clone_mask``."""
+
+    context: th.Tensor
+    mask: th.Tensor
+    demo_mask: th.Tensor
+    clone_rows: th.Tensor
+    clone_mask: th.Tensor
+
+
+class TrajectorySamples(NamedTuple):
+    """One encoder-buffer trajectory per task, for ``L_info``: ``context [R, H, width]``, ``mask [R, H]``,
+    ``latents [R, |z|]`` (the z it was collected with), ``log_probs [R, H]`` (behaviour policy), ``valid [R]``."""
+
+    context: th.Tensor
+    mask: th.Tensor
+    latents: th.Tensor
+    log_probs: th.Tensor
+    valid: th.Tensor
