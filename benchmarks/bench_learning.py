@@ -36,7 +36,7 @@ import torch as th
 import yaml
 
 import peril_envs
-from sb3_peril import PERIL, NoisyBC
+from sb3_peril import PERIL, PRESETS, NoisyBC
 from sb3_peril.demonstrations import generate_demonstrations
 from sb3_peril.zoo import default_config
 
@@ -53,11 +53,8 @@ VARIANTS = ("peril", "peril_a", "peril_paper", "metail", "pearl", "noisy_bc")
 
 
 def budget_config(env_id: str, variant: str, budget: str) -> dict[str, Any]:
-    """The family's entry of the budget's hyperparameter file (the variant's own file, else ``peril.yml``)."""
-    path = default_config(variant, budget)
-    if not path.is_file():
-        path = default_config("peril", budget)
-    with open(path) as f:
+    """The family's entry of the budget's hyperparameter file (shared by every variant)."""
+    with open(default_config(variant if variant in PRESETS else "peril", budget)) as f:
         config = dict(yaml.safe_load(f)[env_id])
     config.pop("policy", None)
     return config

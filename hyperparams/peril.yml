@@ -1,5 +1,5 @@
-# PERIL (variant peril: demonstrations + BC + L_info + demo augmentation, no L_aux)
-# on the paper's budget (appendix A.4). rl-zoo3 keys entries by env id: `sb3-peril train --algo peril --env <id>`
+# The paper's budget (appendix A.4), shared by every variant (peril, peril_a, metail, pearl: their recipes are their
+# presets in sb3_peril/peril/presets.py). rl-zoo3 keys entries by env id: `sb3-peril train --algo <variant> --env <id>`
 # (or `python -m sb3_peril.train ...`) reads this file unless -conf is given. A 2-core CPU budget of every entry is
 # in hyperparams/cpu/peril.yml (`--budget cpu`).
 #

@@ -307,7 +307,7 @@ def test_train_command_line_defaults() -> None:
     assert args[args.index("--conf-file") + 1] == str(REPO / "hyperparams" / "peril.yml")
     assert args[args.index("--gym-packages") + 1] == "peril_envs"
     args = prepare_argv(["--algo", "pearl", "--env", "Peg2D-v0", "--budget", "cpu", "--gym-packages", "foo", "-n", "5"])
-    assert args[args.index("--conf-file") + 1] == str(REPO / "hyperparams" / "cpu" / "pearl.yml")
+    assert args[args.index("--conf-file") + 1] == str(REPO / "hyperparams" / "cpu" / "peril.yml")  # one budget for all
     assert args[args.index("--gym-packages") : args.index("--gym-packages") + 3] == ["--gym-packages", "peril_envs", "foo"]
     assert "--budget" not in args
     assert "--conf-file" not in prepare_argv(["--algo", "peril", "-conf", "mine.yml"])

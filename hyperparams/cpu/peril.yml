@@ -1,8 +1,8 @@
-# PERIL (variant peril: demonstrations, L_bc into the encoder, L_info, demo augmentation; see sb3_peril/presets.py)
-# on a CPU budget: one run takes <= 20 min on 2 CPU cores, evaluation included. Use it with
+# A CPU budget, shared by every variant (peril, peril_a, metail, pearl; see sb3_peril/peril/presets.py): one run
+# takes <= 20 min on 2 CPU cores, evaluation included. Use it with
 #   sb3-peril train --algo peril --env Reach2D-v0 --budget cpu     (same as -conf hyperparams/cpu/peril.yml)
-# The variant's recipe (loss weights, pre-training, task-inference options) is its preset in sb3_peril/presets.py; this
-# file holds only the budget, shared by every variant so that they compare at equal cost. The paper's budget is
+# The variant's recipe (loss weights, pre-training, task-inference options) is its preset in
+# sb3_peril/peril/presets.py; this file holds only the budget, shared by every variant so that they compare at equal cost. The paper's budget is
 # hyperparams/peril.yml. Differences from the paper's A.4: 120 training tasks per family instead of 40 (the
 # encoder and the latent-conditioned actor generalise to held-out tasks from many tasks, and tasks cost nothing but
 # their demonstrations: after pre-training alone, Reach3D validation tasks got 23% zero-shot from 40 tasks and 90% from

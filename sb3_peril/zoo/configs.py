@@ -6,8 +6,8 @@ import os
 import sys
 from pathlib import Path
 
-#: budgets with their own hyperparameter files: ``paper`` is ``hyperparams/<algo>.yml``, ``cpu``
-#: ``hyperparams/cpu/<algo>.yml``
+#: budgets with their own hyperparameter files: ``paper`` is ``hyperparams/peril.yml``, ``cpu``
+#: ``hyperparams/cpu/peril.yml`` (every variant shares its budget's file)
 BUDGETS = ("paper", "cpu")
 
 
@@ -31,7 +31,9 @@ def hyperparams_dir() -> Path:
 
 
 def default_config(algo: str, budget: str = "paper") -> Path:
-    """The hyperparameter file of ``algo`` for ``budget`` (see :data:`BUDGETS`).
+    """The hyperparameter file of ``algo`` for ``budget`` (see :data:`BUDGETS`): ``<algo>.yml`` if the folder has
+    one, else ``peril.yml``, the budget every variant shares (the variants differ only in their presets, so that they
+    compare at equal cost).
 
     :param algo: a zoo algorithm of :data:`sb3_peril.zoo.ZOO_ALGOS`.
     :param budget: ``paper`` (the paper's A.4 values) or ``cpu`` (a small budget for 2 CPU cores).
@@ -39,4 +41,5 @@ def default_config(algo: str, budget: str = "paper") -> Path:
     if budget not in BUDGETS:
         raise ValueError(f"budget must be one of {', '.join(BUDGETS)}, got {budget!r}")
     folder = hyperparams_dir() if budget == "paper" else hyperparams_dir() / budget
-    return folder / f"{algo}.yml"
+    own = folder / f"{algo}.yml"
+    return own if own.is_file() else folder / "peril.yml"

@@ -1,6 +1,6 @@
 """Roll the scripted expert on a task of each family and write what it sees: one GIF per env and an overview PNG.
 
-Usage: ``python -m peril_envs.demo [--output demo_output] [--seed 0] [--env Peg2D-v0 ...]``
+Usage: ``python -m peril_envs.showcase [--output showcase_output] [--seed 0] [--env Peg2D-v0 ...]``
 """
 
 from __future__ import annotations
@@ -48,8 +48,8 @@ def _tile(frames: Sequence[np.ndarray], columns: int = 3) -> np.ndarray:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m peril_envs.demo", description=__doc__.splitlines()[0])
-    parser.add_argument("--output", type=Path, default=Path("demo_output"), help="folder to write to (default: %(default)s)")
+    parser = argparse.ArgumentParser(prog="python -m peril_envs.showcase", description=__doc__.splitlines()[0])
+    parser.add_argument("--output", type=Path, default=Path("showcase_output"), help="output folder (default: %(default)s)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the task split and of the reset (default: %(default)s)")
     parser.add_argument("--env", nargs="+", default=list(ENV_IDS), choices=ENV_IDS, help="env ids (default: all)")
     args = parser.parse_args(argv)
