@@ -1,31 +1,53 @@
-"""Benchmark: one PERIL gradient step (R=16 tasks x 256) against one SB3 SAC step at batch 4096, and collection speed.
+"""Benchmark: one PERIL gradient step (R=16 tasks x 256) against one SB3 SAC step at batch 4096, where the PERIL step
+spends its time, and collection speed against the raw env.
 
 Both models see the same observation/action sizes (Reach2D-v0) and train from buffers filled with random data, so
-only the update itself is timed. Collection is timed as PERIL's ``learn`` with no gradient steps (initial collection
-plus epochs), in env steps per second, next to the raw env's random-action steps per second.
+only the update itself is timed, in interleaved rounds (a change of load hits both alike). The breakdown times the
+named parts of one PERIL update (:mod:`sb3_peril.peril.losses`, :mod:`sb3_peril.peril.updates`) by wrapping them.
+Collection is PERIL's ``learn`` with no gradient steps (initial collection plus epochs) with ``n_envs`` sub-envs
+(one batched policy pass serves them all), in env steps per second, next to the raw env's random-action steps per
+second through ``gym.make``. Times are wall-clock and, in brackets, the process's CPU time.
 
-    python benchmarks/bench_train.py [--steps 30] [--threads 2] [--env Reach2D-v0]
+    python benchmarks/bench_train.py [--steps 30] [--threads 2] [--env Reach2D-v0] [--note "..."]
 
-The printed report is also written to ``benchmarks/results/bench_train.txt``.
+Goals (issue "one house plan"): the PERIL step <= 1.15x SAC's at equal batch; collection >= 50% of the raw env's
+speed with n_envs >= 4. The printed report is also written to ``benchmarks/results/bench_train.txt``.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime
+import importlib
 import os
 import platform
 import sys
 import time
+from collections import defaultdict
+from collections.abc import Callable, Iterator
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import torch as th
 from stable_baselines3 import SAC
+from stable_baselines3.common.logger import configure
 
 import peril_envs
 from sb3_peril import PERIL, Demonstrations
+from sb3_peril.peril import losses
 from sb3_peril.peril.task_setup import build_task_buffers
+
+#: the parts of one PERIL update the breakdown times (module, function name, label)
+PARTS = (
+    (losses, "_posteriors", "encoder pass over the contexts (+ L_info trajectories)"),
+    (losses, "sample_bc_rows", "BC rows drawn"),
+    (losses, "_soft_target", "soft target (no grad: actor + target critics)"),
+    (losses, "critic_loss", "critic loss (given Q)"),
+    (losses, "_frozen_critic_q", "critic on the actor's actions (L_actor)"),
+    (importlib.import_module("sb3_peril.peril.peril"), "training_step", "backward pass + optimiser steps"),
+)
 
 
 def synthetic_demos(tasks: list, obs_dim: int, action_dim: int, k: int, horizon: int, rng: np.random.Generator) -> list:
@@ -59,11 +81,98 @@ def fill_peril(model: PERIL, rng: np.random.Generator, per_task: int) -> None:
             )
 
 
-def time_steps(fn, steps: int, warmup: int = 3) -> float:
+def timed(fn: Callable[[int], Any], steps: int, warmup: int = 1) -> tuple[float, float]:
+    """Wall-clock and CPU seconds per step of ``fn(steps)``."""
     fn(warmup)
-    start = time.perf_counter()
+    wall, cpu = time.perf_counter(), time.process_time()
     fn(steps)
-    return (time.perf_counter() - start) / steps
+    return (time.perf_counter() - wall) / steps, (time.process_time() - cpu) / steps
+
+
+@contextlib.contextmanager
+def part_timers(totals: dict[str, float]) -> Iterator[None]:
+    """Accumulate the CPU time of each of :data:`PARTS` into ``totals`` while active."""
+    originals = []
+    for module, name, label in PARTS:
+        original = getattr(module, name)
+
+        def wrapper(*args: Any, _original: Any = original, _label: str = label, **kwargs: Any) -> Any:
+            start = time.process_time()
+            try:
+                return _original(*args, **kwargs)
+            finally:
+                totals[_label] += time.process_time() - start
+
+        originals.append((module, name, original))
+        setattr(module, name, wrapper)
+    try:
+        yield
+    finally:
+        for module, name, original in originals:
+            setattr(module, name, original)
+
+
+def update_report(peril: PERIL, sac: SAC, steps: int, rounds: int) -> list[str]:
+    per_round = max(steps // rounds, 1)
+    results: dict[str, list[tuple[float, float]]] = {"peril": [], "sac": []}
+    for _ in range(rounds):
+        results["peril"].append(timed(lambda n: peril.train(n, 256), per_round))
+        results["sac"].append(timed(lambda k: sac.train(k, 4096), per_round))
+    p_wall, p_cpu = np.median(results["peril"], axis=0)
+    s_wall, s_cpu = np.median(results["sac"], axis=0)
+    ratios = [p[0] / s[0] for p, s in zip(results["peril"], results["sac"])]
+    cpu_ratios = [p[1] / s[1] for p, s in zip(results["peril"], results["sac"])]
+    lines = [
+        f"PERIL gradient step (R=16 x 256 = 4096 rows, mixed contexts of 3 demos + own trajectories, BC 16 x 64): "
+        f"{1000 * p_wall:.1f} ms [{1000 * p_cpu:.1f} ms CPU] (median)",
+        f"SB3 SAC gradient step (batch 4096): {1000 * s_wall:.1f} ms [{1000 * s_cpu:.1f} ms CPU] (median)",
+        f"ratio PERIL / SAC: {np.median(ratios):.2f}x wall [{np.median(cpu_ratios):.2f}x CPU], median of {rounds} "
+        f"interleaved rounds (wall min {min(ratios):.2f}x, max {max(ratios):.2f}x; goal <= 1.15x)",
+    ]
+    totals: dict[str, float] = defaultdict(float)
+    with part_timers(totals):
+        _, cpu = timed(lambda n: peril.train(n, 256), per_round)
+    lines.append(f"breakdown of the PERIL step (CPU ms per step, {per_round} steps):")
+    for _, _, label in PARTS:
+        lines.append(f"  {label:58s} {1000 * totals[label] / per_round:7.1f}")
+    rest = cpu - sum(totals.values()) / per_round
+    lines.append(f"  {'the rest (actor pass, replay/context sampling, logging)':58s} {1000 * rest:7.1f}")
+    return lines
+
+
+def collection_report(env_id: str, demos: list, train: list, test: list, steps: int, device: str) -> list[str]:
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    wall, cpu = time.perf_counter(), time.process_time()
+    for _ in range(steps):
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        if terminated or truncated:
+            env.reset()
+    raw_wall, raw_cpu = steps / (time.perf_counter() - wall), steps / (time.process_time() - cpu)
+    lines = [f"raw {env_id} through gym.make, random actions: {raw_wall:,.0f} env steps/s [{raw_cpu:,.0f} per CPU-s]"]
+    for n_envs in (1, 4, 8):
+        model = PERIL(
+            env_id,
+            n_envs=n_envs,
+            demonstrations=demos,
+            train_tasks=train,
+            test_tasks=test,
+            device=device,
+            gradient_steps=0,
+            pretraining_steps=0,
+            initial_steps=60,
+        )
+        model.set_logger(configure(None, []))
+        wall, cpu = time.perf_counter(), time.process_time()
+        model.learn(total_timesteps=steps, log_interval=0)
+        rate_wall = model.num_timesteps / (time.perf_counter() - wall)
+        rate_cpu = model.num_timesteps / (time.process_time() - cpu)
+        lines.append(
+            f"collection, n_envs={n_envs} (DummyVecEnv, one batched policy pass): {rate_wall:,.0f} env steps/s "
+            f"[{rate_cpu:,.0f} per CPU-s], {rate_wall / raw_wall:.0%} of the raw env [{rate_cpu / raw_cpu:.0%} CPU] "
+            f"(goal >= 50% with n_envs >= 4)"
+        )
+    return lines
 
 
 def main() -> None:
@@ -72,8 +181,9 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=30, help="gradient steps timed per model")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--rounds", type=int, default=5, help="interleaved PERIL/SAC timing rounds")
-    parser.add_argument("--collect-steps", type=int, default=2400)
+    parser.add_argument("--collect-steps", type=int, default=4800)
     parser.add_argument("--device", default="cpu")
+    parser.add_argument("--note", default="", help="a line for the results file, e.g. what else ran")
     parser.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results", "bench_train.txt"))
     args = parser.parse_args()
     th.set_num_threads(args.threads)
@@ -82,19 +192,18 @@ def main() -> None:
         f"command: python {' '.join(sys.argv)}",
         f"date: {datetime.datetime.now(datetime.timezone.utc).isoformat(timespec='seconds')}",
         f"machine: {platform.node()} {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
-        f"torch {th.__version__} with {th.get_num_threads()} threads, device {args.device}",
+        f"torch {th.__version__} with {th.get_num_threads()} threads, device {args.device}; "
+        f"load average at start {' '.join(f'{x:.2f}' for x in os.getloadavg())}",
     ]
-
+    if args.note:
+        lines.append(f"note: {args.note}")
     env = gym.make(args.env)
-    obs_dim, action_dim = env.observation_space.shape[0], env.action_space.shape[0]
+    obs_dim, action_dim = env.observation_space.shape[0], env.action_space.shape[0]  # type: ignore[index]
     train, test = peril_envs.task_split(args.env, 40, 10)
     demos = synthetic_demos(train, obs_dim, action_dim, 3, 60, rng)
     peril = PERIL(args.env, demonstrations=demos, train_tasks=train, test_tasks=test, device=args.device, seed=0)
     fill_peril(peril, rng, per_task=1200)
-    from stable_baselines3.common.logger import configure
-
     peril.set_logger(configure(None, []))
-
     sac = SAC("MlpPolicy", env, gamma=0.98, ent_coef=0.1, buffer_size=50_000, device=args.device, seed=0)
     sac.set_logger(configure(None, []))
     n = 48_000
@@ -105,52 +214,11 @@ def main() -> None:
     buffer.actions[:n] = rng.uniform(-1, 1, buffer.actions[:n].shape)
     buffer.rewards[:n] = rng.normal(size=buffer.rewards[:n].shape)
     buffer.pos = n
-    # interleaved rounds, so that a change of load on a shared machine hits both models alike
-    rounds = max(args.rounds, 1)
-    per_round = max(args.steps // rounds, 1)
     peril.train(3, 256)
     sac.train(3, 4096)
-    peril_times, sac_times = [], []
-    for _ in range(rounds):
-        peril_times.append(time_steps(lambda n: peril.train(n, 256), per_round, warmup=1))
-        sac_times.append(time_steps(lambda k: sac.train(k, 4096), per_round, warmup=1))
-    ratios = [p / q for p, q in zip(peril_times, sac_times)]
-    t_peril, t_sac = float(np.median(peril_times)), float(np.median(sac_times))
-    lines += [
-        f"PERIL gradient step (R=16 x 256 = 4096 rows, encoder on 16 x {3 * 60 + 64 + 60} context rows, BC 16 x 64): "
-        f"{1000 * t_peril:.1f} ms (median)",
-        f"SB3 SAC gradient step (batch 4096): {1000 * t_sac:.1f} ms (median)",
-        f"ratio PERIL / SAC: {float(np.median(ratios)):.2f}x median of {rounds} interleaved rounds "
-        f"(min {min(ratios):.2f}x, max {max(ratios):.2f}x; goal <= 1.6x)",
-    ]
-
-    # collection: env steps/s of PERIL's meta-training loop without gradient steps, vs the raw env
-    collector = PERIL(
-        args.env,
-        demonstrations=demos,
-        train_tasks=train,
-        test_tasks=test,
-        device=args.device,
-        seed=0,
-        gradient_steps=0,
-        pretraining_steps=0,
-        initial_steps=60,
-    )
-    collector.set_logger(configure(None, []))
-    start = time.perf_counter()
-    collector.learn(total_timesteps=args.collect_steps, log_interval=0)
-    collect_rate = collector.num_timesteps / (time.perf_counter() - start)
-    env.reset(seed=0)
-    start = time.perf_counter()
-    for _i in range(args.collect_steps):
-        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
-        if terminated or truncated:
-            env.reset()
-    raw_rate = args.collect_steps / (time.perf_counter() - start)
-    lines += [
-        f"collection ({args.env}, n_envs=1, policy + posterior updates): {collect_rate:,.0f} env steps/s",
-        f"raw {args.env} through gym.make, random actions: {raw_rate:,.0f} env steps/s",
-    ]
+    lines += update_report(peril, sac, args.steps, max(args.rounds, 1))
+    lines += collection_report(args.env, demos, train, test, args.collect_steps, args.device)
+    lines.append(f"load average at the end {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     report = "\n".join(lines)
     print(report)
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
