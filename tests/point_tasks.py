@@ -9,13 +9,10 @@ straight for the goal (privileged information).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import pytest
-import torch as th
 from gymnasium import spaces
 from gymnasium.envs.registration import register, registry
 
@@ -87,15 +84,6 @@ class PointExpert:
 def point_expert(env: gym.Env) -> PointExpert:
     """Expert factory for PERIL's ``expert=`` argument."""
     return PointExpert(env)
-
-
-@pytest.fixture(autouse=True, scope="module")
-def single_thread() -> Iterator[None]:
-    """One torch thread for the module's tests (tiny networks: extra threads only contend on a busy machine)."""
-    threads = th.get_num_threads()
-    th.set_num_threads(1)
-    yield
-    th.set_num_threads(threads)
 
 
 if ENV_ID not in registry:

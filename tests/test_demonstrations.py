@@ -7,7 +7,7 @@ import pathlib
 import gymnasium as gym
 import numpy as np
 import pytest
-from point_tasks import ENV_ID, point_expert, single_thread  # noqa: F401  (autouse fixture)
+from point_tasks import ENV_ID, point_expert
 
 from sb3_peril import Demonstrations, NoisyBC, generate_demonstrations
 from sb3_peril.demonstrations import load_demonstrations_npz, save_demonstrations_npz

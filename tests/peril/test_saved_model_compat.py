@@ -12,11 +12,10 @@ from __future__ import annotations
 import pathlib
 
 import numpy as np
-from point_tasks import single_thread  # noqa: F401  (autouse fixture)
 
 from sb3_peril import PERIL
 
-DATA = pathlib.Path(__file__).parent / "data"
+DATA = pathlib.Path(__file__).resolve().parents[1] / "data"
 
 
 def test_model_saved_by_0_1_0_loads_and_predicts_identically() -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from point_tasks import ENV_ID, PointTaskEnv, single_thread, tiny_peril  # noqa: F401  (autouse fixture)
+from point_tasks import ENV_ID, PointTaskEnv, tiny_peril
 
 from sb3_peril import PERIL, Demonstrations
 

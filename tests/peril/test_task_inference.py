@@ -11,7 +11,7 @@ import itertools
 import time
 
 import numpy as np
-from point_tasks import ENV_ID, point_expert, single_thread  # noqa: F401  (autouse fixture)
+from point_tasks import ENV_ID, point_expert
 
 from sb3_peril import PERIL
 from sb3_peril.demonstrations import generate_demonstrations

@@ -34,7 +34,7 @@ from sb3_peril.zoo import (
     sample_peril_params,
 )
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 ENV_ID = "Reach2D-v0"
 N_TEST_TASKS = 2
 #: a tiny budget: 4 train tasks x 60 initial steps, then one epoch of 2 tasks x (60 + 60) steps

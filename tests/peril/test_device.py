@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch as th
-from point_tasks import single_thread, tiny_peril  # noqa: F401  (autouse fixture)
+from point_tasks import tiny_peril
 
 
 @pytest.mark.skipif(not th.cuda.is_available(), reason="needs a CUDA device")

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from point_tasks import single_thread  # noqa: F401  (autouse fixture)
 
 from sb3_peril.peril.task_buffers import TaskBuffers
 

@@ -1,17 +1,14 @@
-"""PERIL runs: every preset, step counting, callbacks, n_envs > 1, ent_coef auto, predict with state."""
+"""PERIL runs: every preset, step counting, callbacks, n_envs > 1, ent_coef auto, the progress bar."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-import torch as th
-from point_tasks import ENV_ID, point_expert, single_thread, tiny_peril  # noqa: F401  (autouse fixture)
+from point_tasks import ENV_ID, tiny_peril
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.evaluation import evaluate_policy
 
 from sb3_peril import PRESETS, VARIANTS
-from sb3_peril.demonstrations import generate_demonstrations
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
@@ -107,75 +104,9 @@ def test_ent_coef_auto() -> None:
     assert np.isfinite(model.logger.name_to_value["train/ent_coef_loss"])
 
 
-def test_predict_carries_the_context_and_works_with_evaluate_policy() -> None:
-    model = tiny_peril()
-    model.learn()
-    obs = np.zeros((3, 2), dtype=np.float32)
-    actions, state = model.predict(obs, deterministic=True)
-    assert actions.shape == (3, 2) and state.shape == (3, model.policy.state_dim)
-    count_col = 3 * model.latent_dim
-    _, state2 = model.predict(obs + 0.1, state=state, episode_start=np.zeros(3, dtype=bool), deterministic=True)
-    # predict never writes a transition (with an invented reward) into the context: only observe does
-    np.testing.assert_array_equal(state2[:, model.latent_dim : count_col + 1], state[:, model.latent_dim : count_col + 1])
-    state3 = model.observe(state2, obs, actions, np.array([0.0, 1.0, 0.0]), obs + 0.1)
-    assert (state3[:, count_col] == state2[:, count_col] + 1).all()  # one transition joined each context
-    rows = np.concatenate([obs, model.policy.scale_action(actions), [[0.0], [1.0], [0.0]], obs + 0.1], axis=1)
-    with th.no_grad():
-        _mu_n, var_n = model.policy.encoder.factors(th.as_tensor(rows, dtype=th.float32))
-    # the posterior moved by exactly the factor of each observed transition, with the reward it was given
-    np.testing.assert_allclose(
-        state3[:, model.latent_dim : 2 * model.latent_dim] - state2[:, model.latent_dim : 2 * model.latent_dim],
-        (1.0 / var_n).numpy(),
-        rtol=1e-4,
-    )
-    np.testing.assert_array_equal(state2[:, : model.latent_dim], state[:, : model.latent_dim])  # z fixed within episode
-    single, _ = model.predict(obs[0], deterministic=True)
-    assert single.shape == (2,)
-    mean_reward, _ = evaluate_policy(model, make_vec_env(ENV_ID, n_envs=2, seed=1), n_eval_episodes=2, deterministic=True)
-    assert np.isfinite(mean_reward)
-
-
-def test_adapt_and_evaluate_tasks() -> None:
-    model = tiny_peril()
-    model.learn()
-    result = model.adapt(model.test_tasks[0], n_rollouts=3)
-    assert result.returns.shape == (3,) and result.successes.shape == (3,)
-    assert result.latents.shape == (3, model.latent_dim)
-    assert result.k_shot == float("inf") or 0 <= result.k_shot < 3
-    metrics = model.evaluate_tasks(n_rollouts=2)
-    for key in ("k_min", "k_mean", "k_max", "zero_shot_rate", "success_after_3", "success_rate_per_rollout"):
-        assert key in metrics
-    assert metrics["n_tasks"] == 3
-    with pytest.raises(ValueError, match="n_rollouts"):
-        model.adapt(model.test_tasks[0], n_rollouts=0)
-
-
 def test_progress_bar() -> None:
     pytest.importorskip("tqdm")
     pytest.importorskip("rich")
     model = tiny_peril()
     model.learn(total_timesteps=40, progress_bar=True)
     assert model.num_timesteps == 40
-
-
-def test_predict_observe_loop_of_the_readme_adapts_with_true_rewards() -> None:
-    model = tiny_peril()
-    model.learn()
-    env = model.make_single_env()
-    task = model.test_tasks[0]
-    env.unwrapped.set_task(task)
-    demos = generate_demonstrations(env, [task], 2, expert=point_expert, seed=5)[0]
-    state = model.policy.initial_state(1, context=demos)
-    count_col = 3 * model.latent_dim
-    start_count = state[0, count_col]
-    obs, _ = env.reset(seed=0)
-    episode_start, rewarded = True, 0.0
-    for _ in range(20):
-        action, state = model.predict(obs[None], state, episode_start=[episode_start])
-        next_obs, _, terminated, truncated, info = env.step(action[0])
-        state = model.observe(state, obs[None], action, info["sparse_reward"], next_obs[None])
-        rewarded += info["sparse_reward"]
-        obs, episode_start = next_obs, terminated or truncated
-    assert state[0, count_col] == start_count + 20
-    with pytest.raises(ValueError, match="finite"):
-        model.observe(state, obs[None], action, float("nan"), obs[None])

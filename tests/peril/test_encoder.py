@@ -7,7 +7,6 @@ import pytest
 import torch as th
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from point_tasks import single_thread  # noqa: F401  (autouse fixture)
 
 from sb3_peril.peril.belief import BeliefModule
 from sb3_peril.peril.context_encoder import ContextEncoder

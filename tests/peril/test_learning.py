@@ -9,7 +9,7 @@ from __future__ import annotations
 import time
 
 import pytest
-from point_tasks import ENV_ID, point_expert, single_thread  # noqa: F401  (autouse fixture)
+from point_tasks import ENV_ID, point_expert
 
 from sb3_peril import PERIL
 

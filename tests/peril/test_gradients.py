@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch as th
-from point_tasks import single_thread, tiny_peril  # noqa: F401  (autouse fixture)
+from point_tasks import tiny_peril
 
 from sb3_peril import PERIL
 from sb3_peril.peril.collection import action_and_log_prob
