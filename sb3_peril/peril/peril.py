@@ -22,7 +22,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
+from stable_baselines3.common.save_util import save_to_pkl
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import polyak_update
 from stable_baselines3.common.utils import update_learning_rate as update_learning_rate_of
@@ -35,7 +35,7 @@ from sb3_peril.peril.collection import CollectionSettings, TaskCollector, collec
 from sb3_peril.peril.losses import EntropyTemperature, LossSettings, training_losses
 from sb3_peril.peril.options import SAC_ARGUMENTS, PERILSettings
 from sb3_peril.peril.policies import MlpPolicy, PERILPolicy
-from sb3_peril.peril.task_buffers import TaskBuffers
+from sb3_peril.peril.saved_models import checked_model_file, load_task_buffers
 from sb3_peril.peril.task_setup import (
     build_task_buffers,
     check_demonstrations,
@@ -210,15 +210,16 @@ class PERIL(SAC, PERILSettings):
         save_to_pkl(path, self.task_buffers, self.verbose)
 
     def load_replay_buffer(self, path: str | pathlib.Path | Any, truncate_last_traj: bool = True) -> None:
-        """Load task buffers saved by :meth:`save_replay_buffer`."""
-        buffers = load_from_pkl(path, self.verbose)
-        if not isinstance(buffers, TaskBuffers):
-            raise TypeError(f"{path} does not hold PERIL TaskBuffers but a {type(buffers).__name__}")
-        if self.train_tasks and buffers.n_tasks != len(self.train_tasks):
-            raise ValueError(f"the task buffers hold {buffers.n_tasks} tasks, the model has {len(self.train_tasks)}")
+        """Load task buffers saved by :meth:`save_replay_buffer` (:func:`~sb3_peril.peril.saved_models.load_task_buffers`)."""
+        buffers = load_task_buffers(path, len(self.train_tasks or ()), self.verbose)
         buffers.device = self.device
         self.task_buffers = buffers
         self._initial_collection_done = bool(np.any(buffers.replay_size > 0))
+
+    @classmethod
+    def load(cls: type[SelfPERIL], path: str | pathlib.Path | Any, *args: Any, **kwargs: Any) -> SelfPERIL:
+        """SB3's ``load`` of a file first checked to hold a saved PERIL model (:mod:`sb3_peril.peril.saved_models`)."""
+        return super().load(checked_model_file(path), *args, **kwargs)
 
     def make_single_env(self) -> gym.Env:
         """A fresh single env like the training env (for demonstrations and adaptation), made once."""
