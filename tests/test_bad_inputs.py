@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
-from point_tasks import single_thread, tiny_peril  # noqa: F401  (autouse fixture)
+from point_tasks import tiny_peril
 from stable_baselines3 import SAC
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import SubprocVecEnv
