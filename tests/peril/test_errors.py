@@ -138,3 +138,8 @@ def test_env_instance_and_sb3_argument_order() -> None:
     assert isinstance(model.policy, __import__("sb3_peril").PERILPolicy)
     model = PERIL(env=PointTaskEnv(), policy="MlpPolicy", **__import__("point_tasks").TINY_CONFIG)
     assert len(model.train_tasks) == 6
+
+
+def test_unknown_option_is_a_type_error_listing_the_options() -> None:
+    with pytest.raises(TypeError, match=r"unexpected arguments \['w_bcc'\].*w_bc"):
+        tiny_peril(w_bcc=1.0)
