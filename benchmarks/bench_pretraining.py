@@ -4,7 +4,7 @@ Builds PERIL at a budget (default ``cpu``) with any option overridden, runs the 
 pre-training only (no RL), then, on *validation* tasks (drawn with their own seed, never the test split), reports
 the zero-shot rate (one rollout per task from the demonstrations' posterior) and how far apart the posterior means of
 different tasks are, in posterior standard deviations. It is the ablation behind the task-inference options of
-``sb3_peril/presets.py``.
+``sb3_peril/peril/presets.py``.
 
     python benchmarks/bench_pretraining.py --env Peg2D-v0 --set normalize_context=false
     python benchmarks/bench_pretraining.py --env Reach3D-v0 --set n_train_tasks=40
