@@ -82,6 +82,8 @@ def _strip(summary: dict[str, Any], n_tasks: int, n_trials: int) -> dict[str, An
     out["k_shots"] = [[None if np.isinf(x) else x for x in row] for row in k.tolist()]
     out["per_task_zero_shot"] = (k == 0).mean(axis=1).tolist()
     out["per_task_success_after_3"] = (k < 3).mean(axis=1).tolist()
+    successes = np.stack([r.successes for r in summary["results"]]).reshape(n_tasks, n_trials, -1)
+    out["per_task_success_per_rollout"] = successes.mean(axis=1).tolist()  # [task, rollout]
     for key in ("k_min", "k_mean", "k_max"):
         out[key] = None if np.isinf(out[key]) else out[key]
     return out
@@ -147,6 +149,31 @@ def run_one(
     record["adaptive"] = _strip(adaptive, len(test_tasks), n_trials)
     record["frozen"] = _strip(frozen, len(test_tasks), n_trials)
     return record
+
+
+def reevaluate(record: dict[str, Any], model_path: Path) -> dict[str, Any]:
+    """``record`` with its protocol numbers measured again on the run's saved model (training fields kept)."""
+    env_id, n_trials, n_rollouts = record["env"], record["n_trials"], record["n_rollouts"]
+    config = record["config"]
+    env = gym.make(env_id)
+    if record.get("split", "test") == "test":
+        _, tasks = peril_envs.task_split(env_id, config["n_train_tasks"], config["n_test_tasks"])
+        demos = generate_demonstrations(env, tasks, config["n_demos"], seed=TEST_DEMO_SEED)
+    else:
+        tasks = env.unwrapped.sample_tasks(config["n_test_tasks"], rng=np.random.default_rng(VALIDATION_SEED))  # type: ignore[attr-defined]
+        demos = generate_demonstrations(env, tasks, config["n_demos"], seed=VALIDATION_DEMO_SEED)
+    model = PERIL.load(model_path, env=env, device="cpu")
+    start = time.perf_counter()
+    adaptive = model.evaluate_tasks(tasks, demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials)
+    frozen = model.evaluate_tasks(tasks, demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials, frozen=True)
+    out = dict(record, eval_wall_s=time.perf_counter() - start)
+    out["adaptive"], out["frozen"] = _strip(adaptive, len(tasks), n_trials), _strip(frozen, len(tasks), n_trials)
+    out["evaluated"] = {
+        "command": "python " + " ".join(sys.argv),
+        "commit": _commit(),
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+    }
+    return out
 
 
 def _tag(overrides: dict[str, Any]) -> str:
@@ -247,12 +274,24 @@ def main() -> None:
     parser.add_argument("--force", action="store_true", help="rerun runs whose JSON exists")
     parser.add_argument("--set", nargs="*", default=[], help="PERIL option overrides, name=value (YAML values)")
     parser.add_argument("--summary", action="store_true", help="only aggregate the JSONs into results/learning.md")
+    parser.add_argument(
+        "--reevaluate", action="store_true", help="measure the protocol again on every run's saved model (no training)"
+    )
     args = parser.parse_args()
     if args.out_dir is None:
         args.out_dir = RESULTS / ("learning" if args.split == "test" else "learning_validation")
     th.set_num_threads(args.threads)
     overrides = {k: yaml.safe_load(v) for k, v in (pair.split("=", 1) for pair in args.set)}
-    if not args.summary:
+    if args.reevaluate:
+        for path in sorted(args.out_dir.glob(f"*_{args.budget}.json")):
+            record = json.loads(path.read_text())
+            model_path = args.out_dir / "models" / path.with_suffix(".zip").name
+            if record["variant"] == "noisy_bc" or not model_path.is_file():
+                print(f"{path.name}: {'Noisy-BC' if record['variant'] == 'noisy_bc' else 'no saved model'}, kept", flush=True)
+                continue
+            path.write_text(json.dumps(reevaluate(record, model_path), indent=1))
+            print(f"{path.name}: evaluated again", flush=True)
+    elif not args.summary:
         args.out_dir.mkdir(parents=True, exist_ok=True)
         for env_id in args.env:
             for variant in args.variant:

@@ -18,6 +18,7 @@ import numpy as np
 import torch as th
 
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
+from sb3_peril.peril.collection import action_dist_params
 from sb3_peril.peril.presets import LATENT_SCHEDULES, check_choice
 from sb3_peril.task_interface import DEFAULT_EPISODE_LIMIT, is_success, set_task, sparse_reward
 
@@ -125,7 +126,7 @@ def adapt(
             else:
                 context = policy.cap_context(demo_rows, explore_rows)
                 z = _episode_latent(policy, context, schedule, r > 0 and not solved, generator)
-        rows, total, success = _rollout(model, env, z, seed, deterministic)
+        rows, total, success = _rollout(model, env, z, seed, deterministic, r)
         if not frozen:  # context update c <- c U tau (Algorithm 3, line 5)
             explore_rows = th.cat([explore_rows, policy.as_context(rows)])
         latent_of_success = z if success else latent_of_success
@@ -174,17 +175,28 @@ def _demonstration_context(
 
 
 def _rollout(
-    model: AdaptableModel, env: gym.Env, z: th.Tensor, seed: int | None, deterministic: bool
+    model: AdaptableModel, env: gym.Env, z: th.Tensor, seed: int | None, deterministic: bool, rollout: int
 ) -> tuple[np.ndarray, float, bool]:
     """One episode of ``pi(a|o, z)`` from the trial's start (``reset(seed=seed)``): its transitions as context rows
-    ``[T, 2|o| + |a| + 1]`` with their true sparse rewards, its dense return and whether it succeeded."""
+    ``[T, 2|o| + |a| + 1]`` with their true sparse rewards, its dense return and whether it succeeded.
+
+    The action noise of rollout ``r`` of a seeded trial comes from its own generator, seeded by ``(seed, r)``: the
+    same trial run adapting and frozen then draws the same noise, so that the two are compared pair by pair."""
     policy = model.policy
+    noise = th.Generator(device=policy.device)
+    if seed is None:
+        noise.seed()
+    else:
+        noise.manual_seed(int(np.random.SeedSequence([int(seed), rollout]).generate_state(1)[0]))
     obs, _ = env.reset(seed=None if seed is None else int(seed))
     rows, total, success = [], 0.0, False
     for _ in range(int(model.max_episode_steps or DEFAULT_EPISODE_LIMIT)):
         with th.no_grad():
             obs_t = th.as_tensor(np.asarray(obs, dtype=np.float32), device=policy.device).unsqueeze(0)
-            action = policy.actor(policy.actor_input(obs_t, z.unsqueeze(0)), deterministic=deterministic)
+            mean, log_std = action_dist_params(policy.actor, policy.actor_input(obs_t, z.unsqueeze(0)))
+            if not deterministic:  # a draw of the squashed Gaussian, as SB3's actor makes it
+                mean = mean + log_std.exp() * th.randn(mean.shape, generator=noise, device=policy.device)
+            action = th.tanh(mean)
         scaled = action.cpu().numpy()[0]
         next_obs, reward, terminated, truncated, info = env.step(policy.unscale_action(scaled))
         success = success or is_success(info)

@@ -26,8 +26,9 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   (|a| near 1) expert actions; the squared error is the same maximum-likelihood fit at a fixed std.
 - ``w_bc`` 4 (paper 0.5): chosen on validation tasks (``benchmarks/bench_learning.py --split validation``, never the
   test split) of the two families that fell short with 1: Key2D (one seed, before the 2D env fixes) 42% zero-shot /
-  78% within 3 rollouts against 34% / 70% (8 gave 40% / 80%), Reach3D 95% zero-shot against 3% in ad-hoc runs. Imitation carries the cloned policy
-  through the RL phase, where the critic's early targets would otherwise pull it away.
+  78% within 3 rollouts against 34% / 70% (8 gave 40% / 80%), Reach3D 95% zero-shot against 3% in ad-hoc runs.
+  Imitation carries the cloned policy through the RL phase, where the critic's early targets would otherwise pull it
+  away.
 - ``w_kl`` 0.0001 (paper 0.1): the KL of a product of ~200 factors to the prior is large against a BC loss of ~0.1;
   at 0.1 it squeezes the posterior means of all tasks together.
 - ``pretraining_steps`` 4000 at ``pretraining_learning_rate`` 1e-3 (paper 1000 at 3e-4): pre-training is where the
