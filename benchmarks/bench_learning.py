@@ -209,6 +209,15 @@ def _fmt(scores: np.ndarray) -> str:
     return f"{100 * mean:.0f}% [{100 * low:.0f}, {100 * high:.0f}]"
 
 
+def _rollout_drop(runs: list[dict[str, Any]]) -> str:
+    """The mean success rate of the later rollouts against the first (paired per task), with its interval; ``-`` for
+    runs measured before per-rollout rates were stored."""
+    if not all("per_task_success_per_rollout" in r["adaptive"] for r in runs):
+        return "-"
+    rates = np.array([r["adaptive"]["per_task_success_per_rollout"] for r in runs])  # [runs, tasks, rollouts]
+    return _fmt(rates[:, :, 1:].mean(axis=2) - rates[:, :, 0])
+
+
 def summarize(out_dir: Path, budget: str, split: str = "test") -> str:
     records = [json.loads(p.read_text()) for p in sorted(out_dir.glob(f"*_{budget}.json"))]
     if not records:
@@ -221,7 +230,10 @@ def summarize(out_dir: Path, budget: str, split: str = "test") -> str:
         "rollouts (same demonstrations and start poses for every variant and seed). Intervals: 95% stratified "
         "bootstrap (rliable) over the [seeds x tasks] matrix of per-task rates. K-mean (capped) counts a trial never "
         "solved within the rollouts as n_rollouts; 'unsolved' is the fraction of such trials. 'frozen' repeats the "
-        "trials with the posterior kept at the demonstrations.",
+        "trials with the posterior kept at the demonstrations, with the same action noise rollout by rollout (runs "
+        "with per-rollout rates; older ones drew it from torch's global generator); 'within 3 - frozen' is their "
+        "paired difference. 'later rollouts - first' "
+        "is the mean success rate of rollouts 2 to n_rollouts against the first, paired per task.",
         "",
     ]
     by_env: dict[str, dict[str, list[dict[str, Any]]]] = {}
@@ -231,9 +243,9 @@ def summarize(out_dir: Path, budget: str, split: str = "test") -> str:
         lines += [
             f"## {env_id}",
             "",
-            "| variant | seeds | zero-shot | within 3 | frozen within 3 | K-mean (capped) | unsolved | "
-            "success per rollout | train s/run |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+            "| variant | seeds | zero-shot | within 3 | frozen within 3 | within 3 - frozen | K-mean (capped) | unsolved | "
+            "success per rollout | later rollouts - first | train s/run |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
         ]
         for variant in [*[v for v in VARIANTS if v in variants], *sorted(set(variants) - set(VARIANTS))]:
             runs = variants.get(variant)
@@ -248,8 +260,9 @@ def summarize(out_dir: Path, budget: str, split: str = "test") -> str:
             seeds = ",".join(str(r["seed"]) for r in runs)
             train_s = np.mean([r["train_wall_s"] for r in runs])
             lines.append(
-                f"| {variant} | {seeds} | {_fmt(zs)} | {_fmt(s3)} | {_fmt(f3)} | "
-                f"{k_capped:.2f} | {100 * unsolved:.0f}% | {' '.join(f'{x:.2f}' for x in per_rollout)} | {train_s:.0f} |"
+                f"| {variant} | {seeds} | {_fmt(zs)} | {_fmt(s3)} | {_fmt(f3)} | {_fmt(s3 - f3)} | "
+                f"{k_capped:.2f} | {100 * unsolved:.0f}% | {' '.join(f'{x:.2f}' for x in per_rollout)} | "
+                f"{_rollout_drop(runs)} | {train_s:.0f} |"
             )
         lines.append("")
     machines = sorted({r["machine"] for r in records})
