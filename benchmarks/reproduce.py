@@ -1,0 +1,160 @@
+"""The paper's reproduction sweep: families x methods x seeds at a named budget, on Ray Tune, one JSON per run.
+
+Each run meta-trains a method (PERIL, PERIL-A, MetaIL, PEARL, or fits Noisy-BC) on a family with the budget's
+hyperparameters, evaluates on the held-out test tasks with the evaluation protocol of ``bench_learning.py`` every
+``--eval-freq`` environment steps (the curve of the paper's Figure 4) and at the end (adapting and frozen), and
+writes ``<out-dir>/<env>_<method>_s<seed>_<budget>.json``: the config, the git commit, the machine, the wall-clock
+split into collection, updates and evaluation, the curve, and the per-trial K-shots.
+
+Runs are Ray Tune trials, one CPU each with torch at 1 thread (on a 2-core machine two 1-thread runs side by side
+give 1.3x the throughput of one 2-thread run): a local Ray by default, ``--address`` for a running cluster. The sweep
+resumes: a run whose JSON exists is skipped, and a JSON is written whole (to a temporary name, then renamed), so a
+sweep killed or started again later loses nothing already written. ``--dry-run`` lists what would run and an
+estimate of its wall-clock.
+
+    pip install -e ".[sweep]"
+    python benchmarks/reproduce.py --dry-run
+    python benchmarks/reproduce.py --families Reach2D-v0 Peg2D-v0 --methods peril metail --seeds 0 1 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+BENCHMARKS = Path(__file__).resolve().parent
+RESULTS = BENCHMARKS / "results" / "reproduce"
+FAMILIES = ("Reach2D-v0", "Peg2D-v0", "Stick2D-v0", "Key2D-v0", "Reach3D-v0")
+METHODS = ("peril", "peril_a", "metail", "pearl", "noisy_bc")
+#: rough training seconds of one cpu-budget run at 1 thread (measured: benchmarks/results/learning_cpu.md), for
+#: --dry-run when no run of the method has finished yet
+DEFAULT_RUN_SECONDS = {"noisy_bc": 60.0}
+DEFAULT_TRAIN_SECONDS = 480.0
+
+
+def run_name(env_id: str, method: str, seed: int, budget: str, tag: str = "") -> str:
+    return f"{env_id}_{method}{tag}_s{seed}_{budget}"
+
+
+def planned_runs(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """Every run of the sweep, as the config its trial receives."""
+    overrides = {k: yaml.safe_load(v) for k, v in (pair.split("=", 1) for pair in args.set)}
+    tag = "".join(f"+{k}={v}" for k, v in sorted(overrides.items()))
+    return [
+        {
+            "env_id": env_id,
+            "method": method,
+            "seed": seed,
+            "budget": args.budget,
+            "eval_freq": args.eval_freq,
+            "n_trials": args.n_trials,
+            "n_rollouts": args.n_rollouts,
+            "n_timesteps": args.n_timesteps,
+            "overrides": overrides,
+            "path": str(args.out_dir / f"{run_name(env_id, method, seed, args.budget, tag)}.json"),
+            "command": "python " + " ".join(sys.argv),
+        }
+        for env_id in args.families
+        for method in args.methods
+        for seed in args.seeds
+    ]
+
+
+def estimate_seconds(runs: Sequence[dict[str, Any]], out_dir: Path, slots: int) -> float:
+    """Wall-clock estimate of ``runs`` on ``slots`` parallel trials, from the finished runs of the same method."""
+    done: dict[str, list[float]] = {}
+    for path in out_dir.glob("*.json"):
+        record = json.loads(path.read_text())
+        done.setdefault(record["method"], []).append(float(record["wall_s"]["total"]))
+    total = 0.0
+    for run in runs:
+        seconds = done.get(run["method"])
+        total += sum(seconds) / len(seconds) if seconds else DEFAULT_RUN_SECONDS.get(run["method"], DEFAULT_TRAIN_SECONDS)
+    return total / max(slots, 1)
+
+
+def run_trial(trial_config: dict[str, Any]) -> dict[str, Any]:
+    """One run (``trial_config["run"]``, from :func:`planned_runs`): meta-train (or fit Noisy-BC), evaluate along
+    the way and at the end, write the JSON."""
+    import torch as th
+
+    config = trial_config["run"]
+    th.set_num_threads(1)
+    sys.path.insert(0, str(BENCHMARKS))
+    from sweep_run import measure_run  # imported in the trial's process
+
+    record = measure_run(config)
+    path = Path(config["path"])
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(record, indent=1))
+    tmp.replace(path)
+    return {"total_s": record["wall_s"]["total"]}
+
+
+def sweep(runs: list[dict[str, Any]], address: str | None, max_concurrent: int, storage: Path) -> None:
+    """Run ``runs`` as Ray Tune trials, one CPU each."""
+    import ray
+    from ray import tune
+
+    ray.init(address=address, include_dashboard=False, configure_logging=False, log_to_driver=False)
+    try:
+        trainable = tune.with_resources(run_trial, {"cpu": 1})
+        tuner = tune.Tuner(
+            trainable,
+            param_space={"run": tune.grid_search(runs)},
+            tune_config=tune.TuneConfig(max_concurrent_trials=max_concurrent or None),
+            run_config=tune.RunConfig(name="reproduce", storage_path=str(storage.resolve()), verbose=0),
+        )
+        results = tuner.fit()
+        errors = [r.error for r in results if r.error is not None]
+        if errors:
+            raise SystemExit(f"{len(errors)} run(s) failed; the first error: {errors[0]}")
+    finally:
+        ray.shutdown()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--families", nargs="+", default=list(FAMILIES))
+    parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--budget", default="cpu", choices=("cpu", "paper"))
+    parser.add_argument("--eval-freq", type=int, default=10_000, help="environment steps between evaluations")
+    parser.add_argument("--n-trials", type=int, default=5)
+    parser.add_argument("--n-rollouts", type=int, default=10)
+    parser.add_argument("--n-timesteps", type=int, default=None, help="override the budget's n_timesteps (smoke runs)")
+    parser.add_argument("--set", nargs="*", default=[], help="PERIL option or budget overrides, name=value (YAML values)")
+    parser.add_argument("--out-dir", type=Path, default=RESULTS)
+    parser.add_argument("--address", default=None, help="a running Ray cluster (default: a local Ray)")
+    parser.add_argument("--max-concurrent", type=int, default=0, help="most trials at once (0: one per CPU)")
+    parser.add_argument("--dry-run", action="store_true", help="list what would run and the estimated wall-clock")
+    args = parser.parse_args()
+    if args.eval_freq < 1:
+        raise SystemExit(f"--eval-freq must be a positive number of environment steps, got {args.eval_freq}")
+    runs = planned_runs(args)
+    todo = [run for run in runs if not Path(run["path"]).exists()]
+    slots = args.max_concurrent or os.cpu_count() or 1
+    hours = estimate_seconds(todo, args.out_dir, slots) / 3600
+    print(f"{len(runs)} runs, {len(runs) - len(todo)} done, {len(todo)} to run (about {hours:.1f} h on {slots} slots)")
+    if args.dry_run:
+        for run in todo:
+            print(f"  {Path(run['path']).stem}")
+        return
+    if todo:
+        start = time.perf_counter()
+        sweep(todo, args.address, args.max_concurrent, args.out_dir / "ray")
+        print(f"ran {len(todo)} runs in {math.ceil(time.perf_counter() - start)} s")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,140 @@
+"""One run of the reproduction sweep (``benchmarks/reproduce.py``): meta-train a method on a family, evaluate on the
+test tasks with the evaluation protocol every ``eval_freq`` environment steps and at the end, and return the record."""
+
+from __future__ import annotations
+
+import datetime
+import os
+import platform
+import time
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from bench_learning import EVAL_SEED, TEST_DEMO_SEED, _commit, _strip, budget_config
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import KVWriter, Logger
+
+import peril_envs
+from sb3_peril import PERIL, NoisyBC
+from sb3_peril.demonstrations import generate_demonstrations
+
+
+class MetaTestCurve(BaseCallback):
+    """Evaluates with ``evaluate`` after the first collection that reaches each multiple of ``every`` steps, short of
+    ``total`` (the final evaluation follows the last update). ``seconds`` / ``epoch_seconds``: time spent evaluating
+    in all / in the timed collection epochs (not in the initial collection)."""
+
+    def __init__(self, every: int, total: int, evaluate: Callable[[], dict[str, Any]]) -> None:
+        super().__init__()
+        self.every, self.total, self.evaluate = every, total, evaluate
+        self.next_at, self.seconds, self.epoch_seconds = every, 0.0, 0.0
+        self.points: list[dict[str, float]] = []
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        if self.num_timesteps < self.next_at or self.num_timesteps >= self.total:
+            return
+        start = time.perf_counter()
+        summary = self.evaluate()
+        self.seconds += time.perf_counter() - start
+        if getattr(self.model, "_initial_collection_done", False):
+            self.epoch_seconds += time.perf_counter() - start
+        self.points.append(
+            {
+                "timesteps": float(self.num_timesteps),
+                "zero_shot_rate": summary["zero_shot_rate"],
+                "success_after_3": summary["success_after_3"],
+                "k_mean_capped": summary["k_mean_capped"],
+            }
+        )
+        while self.next_at <= self.num_timesteps:
+            self.next_at += self.every
+
+
+class EpochTimes(KVWriter):
+    """Sums the collection and update seconds PERIL logs each epoch."""
+
+    def __init__(self) -> None:
+        self.totals = {"time/collection_s": 0.0, "time/update_s": 0.0}
+
+    def write(self, key_values: dict[str, Any], key_excluded: dict[str, Any], step: int = 0) -> None:
+        for key in self.totals:
+            self.totals[key] += float(key_values.get(key, 0.0))
+
+    def close(self) -> None:
+        pass
+
+
+def measure_run(config: dict[str, Any]) -> dict[str, Any]:
+    """The record of one run (see ``reproduce.py``) for ``config``: ``env_id``, ``method``, ``seed``, ``budget``,
+    ``eval_freq``, ``n_trials``, ``n_rollouts``, ``n_timesteps`` (``None``: the budget's), ``overrides``, ``command``."""
+    env_id, method, seed = config["env_id"], config["method"], int(config["seed"])
+    settings = budget_config(env_id, method if method != "noisy_bc" else "peril", config["budget"])
+    settings.update(config["overrides"])
+    total = int(settings.pop("n_timesteps") if config["n_timesteps"] is None else config["n_timesteps"])
+    settings.pop("n_timesteps", None)
+    env = gym.make(env_id)
+    _, test_tasks = peril_envs.task_split(env_id, settings["n_train_tasks"], settings["n_test_tasks"])
+    test_demos = generate_demonstrations(env, test_tasks, settings["n_demos"], seed=TEST_DEMO_SEED)
+    n_trials, n_rollouts = int(config["n_trials"]), int(config["n_rollouts"])
+    record: dict[str, Any] = {
+        "env": env_id,
+        "method": method,
+        "seed": seed,
+        "budget": config["budget"],
+        "n_trials": n_trials,
+        "n_rollouts": n_rollouts,
+        "command": config["command"],
+        "commit": _commit(),
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "machine": f"{platform.node()}, {os.cpu_count()} cpus, torch {th.__version__} with {th.get_num_threads()} threads",
+    }
+    start = time.perf_counter()
+    model: Any
+    if method == "noisy_bc":
+        model = NoisyBC(env, n_demos=settings["n_demos"], seed=seed)
+        record["config"] = {"n_demos": settings["n_demos"], "noise_fraction": model.noise_fraction}
+        record["curve"], train_s, times = [], 0.0, {"time/collection_s": 0.0, "time/update_s": 0.0}
+        curve_s = curve_epoch_s = 0.0
+    else:
+        model = PERIL(env_id, variant=method, seed=seed, device="cpu", **settings)
+        record["config"] = {**settings, "n_timesteps": total}
+        epoch_times = EpochTimes()
+        model.set_logger(Logger(None, [epoch_times]))
+        curve = MetaTestCurve(
+            int(config["eval_freq"]),
+            total,
+            lambda: model.evaluate_tasks(test_tasks, test_demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials),
+        )
+        model.learn(total_timesteps=total, callback=curve)
+        train_s, times = time.perf_counter() - start, epoch_times.totals
+        curve_s, curve_epoch_s = curve.seconds, curve.epoch_seconds
+        record["curve"] = curve.points
+        record["num_timesteps"] = int(model.num_timesteps)
+    evaluated = time.perf_counter()
+    adaptive = model.evaluate_tasks(test_tasks, test_demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials)
+    frozen = (
+        adaptive
+        if method == "noisy_bc"
+        else model.evaluate_tasks(test_tasks, test_demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials, frozen=True)
+    )
+    final_s = time.perf_counter() - evaluated
+    record["adaptive"] = _strip(adaptive, len(test_tasks), n_trials)
+    record["frozen"] = _strip(frozen, len(test_tasks), n_trials)
+    final_point = {key: record["adaptive"][key] for key in ("zero_shot_rate", "success_after_3", "k_mean_capped")}
+    record["curve"].append({"timesteps": float(record.get("num_timesteps", 0)), **final_point})
+    record["wall_s"] = {
+        "total": time.perf_counter() - start,
+        "collection": times["time/collection_s"] - curve_epoch_s,  # the curve's evaluations ran inside epochs
+        "updates": times["time/update_s"],
+        "evaluation": curve_s + final_s,
+        # demonstrations, the initial collection and pre-training
+        "other": train_s - times["time/collection_s"] - times["time/update_s"] - (curve_s - curve_epoch_s),
+    }
+    record["final_eval_mean_return"] = float(np.mean(adaptive["mean_return_per_rollout"]))
+    return record

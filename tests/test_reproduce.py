@@ -1,0 +1,75 @@
+"""``benchmarks/reproduce.py``: the sweep runs its runs on a local Ray, and a sweep killed after its first run, then
+started again, runs only the missing one."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("ray.tune")
+
+REPO = Path(__file__).resolve().parent.parent
+TINY = ["n_train_tasks=6", "n_test_tasks=2", "meta_batch_size=2", "tasks_per_epoch=2", "pretraining_steps=2"]
+TINY += ["gradient_steps=2", "steps_prior=20", "steps_posterior=20", "initial_steps=20"]
+
+
+def _sweep(out_dir: Path) -> list[str]:
+    return [
+        sys.executable,
+        str(REPO / "benchmarks" / "reproduce.py"),
+        "--families",
+        "Reach2D-v0",
+        "--methods",
+        "peril",
+        "--seeds",
+        "0",
+        "1",
+        "--n-timesteps",
+        "200",
+        "--eval-freq",
+        "100",
+        "--n-trials",
+        "1",
+        "--n-rollouts",
+        "1",
+        "--max-concurrent",
+        "1",
+        "--out-dir",
+        str(out_dir),
+        "--set",
+        *TINY,
+    ]
+
+
+@pytest.mark.timeout(300)
+def test_a_killed_sweep_resumes_with_only_the_missing_run(tmp_path: Path) -> None:
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "RAY_DISABLE_DOCKER_CPU_WARNING": "1"}
+    first = subprocess.Popen(
+        _sweep(tmp_path), env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    deadline = time.monotonic() + 240
+    while not list(tmp_path.glob("*.json")) and time.monotonic() < deadline and first.poll() is None:
+        time.sleep(0.2)
+    os.killpg(first.pid, signal.SIGKILL)  # the driver, its local Ray and the trial: all of it
+    first.wait()
+    done = sorted(tmp_path.glob("*.json"))
+    assert len(done) == 1, [p.name for p in done]
+    written = done[0].read_bytes()
+    again = subprocess.run(_sweep(tmp_path), env=env, capture_output=True, text=True, timeout=240)
+    assert again.returncode == 0, again.stdout[-2000:] + again.stderr[-2000:]
+    assert "2 runs, 1 done, 1 to run" in again.stdout
+    assert sorted(p.name for p in tmp_path.glob("*.json")) == sorted(
+        [
+            done[0].name,
+            done[0].name.replace("_s0_", "_s1_") if "_s0_" in done[0].name else done[0].name.replace("_s1_", "_s0_"),
+        ]
+    )
+    assert done[0].read_bytes() == written  # the finished run was not run again
+    finished = subprocess.run(_sweep(tmp_path), env=env, capture_output=True, text=True, timeout=240)
+    assert "2 runs, 2 done, 0 to run" in finished.stdout
