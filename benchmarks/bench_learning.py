@@ -60,6 +60,18 @@ def budget_config(env_id: str, variant: str, budget: str) -> dict[str, Any]:
     return config
 
 
+def meta_test_tasks(
+    env: gym.Env, env_id: str, n_train: int, n_test: int, k: int, split: str = "test"
+) -> tuple[list[Any], list[Any]]:
+    """The tasks a run is evaluated on and their ``k`` demonstrations: the test split of ``task_split``, or as many
+    validation tasks drawn with their own seed (``split="validation"``)."""
+    if split == "test":
+        _, tasks = peril_envs.task_split(env_id, n_train, n_test)
+        return tasks, generate_demonstrations(env, tasks, k, seed=TEST_DEMO_SEED)
+    tasks = env.unwrapped.sample_tasks(n_test, rng=np.random.default_rng(VALIDATION_SEED))  # type: ignore[attr-defined]
+    return tasks, generate_demonstrations(env, tasks, k, seed=VALIDATION_DEMO_SEED)
+
+
 def _commit() -> str:
     try:
         out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=RESULTS.parent, check=True)
@@ -107,12 +119,7 @@ def run_one(
     config.pop("n_timesteps", None)
     n_train, n_test, k = config["n_train_tasks"], config["n_test_tasks"], config["n_demos"]
     env = gym.make(env_id)
-    if split == "test":
-        _, test_tasks = peril_envs.task_split(env_id, n_train, n_test)
-        test_demos = generate_demonstrations(env, test_tasks, k, seed=TEST_DEMO_SEED)
-    else:  # as many validation tasks as test tasks, drawn with their own seed
-        test_tasks = env.unwrapped.sample_tasks(n_test, rng=np.random.default_rng(VALIDATION_SEED))  # type: ignore[attr-defined]
-        test_demos = generate_demonstrations(env, test_tasks, k, seed=VALIDATION_DEMO_SEED)
+    test_tasks, test_demos = meta_test_tasks(env, env_id, n_train, n_test, k, split)
     record: dict[str, Any] = {
         "env": env_id,
         "variant": variant + _tag(overrides or {}),
@@ -156,12 +163,8 @@ def reevaluate(record: dict[str, Any], model_path: Path) -> dict[str, Any]:
     env_id, n_trials, n_rollouts = record["env"], record["n_trials"], record["n_rollouts"]
     config = record["config"]
     env = gym.make(env_id)
-    if record.get("split", "test") == "test":
-        _, tasks = peril_envs.task_split(env_id, config["n_train_tasks"], config["n_test_tasks"])
-        demos = generate_demonstrations(env, tasks, config["n_demos"], seed=TEST_DEMO_SEED)
-    else:
-        tasks = env.unwrapped.sample_tasks(config["n_test_tasks"], rng=np.random.default_rng(VALIDATION_SEED))  # type: ignore[attr-defined]
-        demos = generate_demonstrations(env, tasks, config["n_demos"], seed=VALIDATION_DEMO_SEED)
+    split = record.get("split", "test")
+    tasks, demos = meta_test_tasks(env, env_id, config["n_train_tasks"], config["n_test_tasks"], config["n_demos"], split)
     model = PERIL.load(model_path, env=env, device="cpu")
     start = time.perf_counter()
     adaptive = model.evaluate_tasks(tasks, demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials)

@@ -13,13 +13,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch as th
-from bench_learning import EVAL_SEED, TEST_DEMO_SEED, _commit, _strip, budget_config
+from bench_learning import EVAL_SEED, _commit, _strip, budget_config, meta_test_tasks
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import KVWriter, Logger
 
-import peril_envs
 from sb3_peril import PERIL, NoisyBC
-from sb3_peril.demonstrations import generate_demonstrations
 
 
 class MetaTestCurve(BaseCallback):
@@ -79,8 +77,9 @@ def measure_run(config: dict[str, Any]) -> dict[str, Any]:
     total = int(settings.pop("n_timesteps") if config["n_timesteps"] is None else config["n_timesteps"])
     settings.pop("n_timesteps", None)
     env = gym.make(env_id)
-    _, test_tasks = peril_envs.task_split(env_id, settings["n_train_tasks"], settings["n_test_tasks"])
-    test_demos = generate_demonstrations(env, test_tasks, settings["n_demos"], seed=TEST_DEMO_SEED)
+    test_tasks, test_demos = meta_test_tasks(
+        env, env_id, settings["n_train_tasks"], settings["n_test_tasks"], settings["n_demos"]
+    )
     n_trials, n_rollouts = int(config["n_trials"]), int(config["n_rollouts"])
     record: dict[str, Any] = {
         "env": env_id,
