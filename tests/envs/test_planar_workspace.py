@@ -22,7 +22,7 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from test_planar_physics import _key_reach, _steer
 
@@ -258,6 +258,7 @@ def _wrist_within_limits(x: float, y: float, angle: float, tool: float) -> bool:
     angle=st.floats(-10.0, 10.0),
     tool=st.sampled_from([30.0, 150.0, 180.0, 230.0]),
 )
+@example(x=0.0, y=190.875, angle=0.0, tool=230.0)  # the nearest arc ends 2e-5 rad away: inside the probe margin
 def test_turn_room_is_the_arc_of_reachable_orientations(x: float, y: float, angle: float, tool: float) -> None:
     """Sampled orientations agree with the closed form: inside the arc the wrist is within its limits, just past
     its ends it is not; an unreachable orientation gets the nearest arc (both offsets of one sign)."""
@@ -278,5 +279,6 @@ def test_turn_room_is_the_arc_of_reachable_orientations(x: float, y: float, angl
         assert not _wrist_within_limits(x, y, angle + high + 1e-4, tool)
     if not low <= 0.0 <= high:  # the nearest arc: no reachable orientation is closer to angle than its near end
         near = min(abs(low), abs(high))
-        for a in np.linspace(angle - near + 1e-4, angle + near - 1e-4, 49):
+        # probe strictly inside (angle - near, angle + near): with near under the 1e-4 margin there is nothing to probe
+        for a in np.linspace(angle - near + 1e-4, angle + near - 1e-4, 49) if near > 1e-4 else []:
             assert not _wrist_within_limits(x, y, float(a), tool)
