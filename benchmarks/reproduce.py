@@ -15,6 +15,8 @@ estimate of its wall-clock.
     pip install -e ".[sweep]"
     python benchmarks/reproduce.py --dry-run
     python benchmarks/reproduce.py --families Reach2D-v0 Peg2D-v0 --methods peril metail --seeds 0 1 2
+    python benchmarks/reproduce.py --families Multi2D-v0 --methods peril --held-out Stick2D   # out-of-family
+    python benchmarks/reproduce.py --families Peg2D-v0 --methods peril --set n_demos=1        # the k study
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ BENCHMARKS = Path(__file__).resolve().parent
 RESULTS = BENCHMARKS / "results" / "reproduce"
 FAMILIES = ("Reach2D-v0", "Peg2D-v0", "Stick2D-v0", "Key2D-v0", "Reach3D-v0")
 METHODS = ("peril", "peril_a", "metail", "pearl", "noisy_bc")
+HELD_OUT_FAMILIES = ("Reach2D", "Peg2D", "Stick2D", "Key2D")
 #: rough training seconds of one cpu-budget run at 1 thread (measured: benchmarks/results/learning_cpu.md), for
 #: --dry-run when no run of the method has finished yet
 DEFAULT_RUN_SECONDS = {"noisy_bc": 60.0}
@@ -49,6 +52,7 @@ def planned_runs(args: argparse.Namespace) -> list[dict[str, Any]]:
     """Every run of the sweep, as the config its trial receives."""
     overrides = {k: yaml.safe_load(v) for k, v in (pair.split("=", 1) for pair in args.set)}
     tag = "".join(f"+{k}={v}" for k, v in sorted(overrides.items()))
+    tag += f"+held_out={args.held_out}" if args.held_out else ""
     return [
         {
             "env_id": env_id,
@@ -60,6 +64,7 @@ def planned_runs(args: argparse.Namespace) -> list[dict[str, Any]]:
             "n_rollouts": args.n_rollouts,
             "n_timesteps": args.n_timesteps,
             "overrides": overrides,
+            "held_out": args.held_out,
             "path": str(args.out_dir / f"{run_name(env_id, method, seed, args.budget, tag)}.json"),
             "command": "python " + " ".join(sys.argv),
         }
@@ -134,6 +139,12 @@ def main() -> None:
     parser.add_argument("--n-rollouts", type=int, default=10)
     parser.add_argument("--n-timesteps", type=int, default=None, help="override the budget's n_timesteps (smoke runs)")
     parser.add_argument("--set", nargs="*", default=[], help="PERIL option or budget overrides, name=value (YAML values)")
+    parser.add_argument(
+        "--held-out",
+        default=None,
+        choices=HELD_OUT_FAMILIES,
+        help="out-of-family study (with --families Multi2D-v0): meta-train without this family, evaluate on its test tasks",
+    )
     parser.add_argument("--out-dir", type=Path, default=RESULTS)
     parser.add_argument("--address", default=None, help="a running Ray cluster (default: a local Ray)")
     parser.add_argument("--max-concurrent", type=int, default=0, help="most trials at once (0: one per CPU)")
@@ -141,6 +152,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.eval_freq < 1:
         raise SystemExit(f"--eval-freq must be a positive number of environment steps, got {args.eval_freq}")
+    if args.held_out and args.families != ["Multi2D-v0"]:
+        raise SystemExit(f"--held-out needs --families Multi2D-v0, got --families {' '.join(args.families)}")
     runs = planned_runs(args)
     todo = [run for run in runs if not Path(run["path"]).exists()]
     slots = args.max_concurrent or os.cpu_count() or 1

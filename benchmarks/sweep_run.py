@@ -17,6 +17,7 @@ from bench_learning import EVAL_SEED, _commit, _strip, budget_config, meta_test_
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import KVWriter, Logger
 
+import peril_envs
 from sb3_peril import PERIL, NoisyBC
 
 
@@ -70,16 +71,25 @@ class EpochTimes(KVWriter):
 
 def measure_run(config: dict[str, Any]) -> dict[str, Any]:
     """The record of one run (see ``reproduce.py``) for ``config``: ``env_id``, ``method``, ``seed``, ``budget``,
-    ``eval_freq``, ``n_trials``, ``n_rollouts``, ``n_timesteps`` (``None``: the budget's), ``overrides``, ``command``."""
+    ``eval_freq``, ``n_trials``, ``n_rollouts``, ``n_timesteps`` (``None``: the budget's), ``overrides``, ``command``,
+    and ``held_out`` (``None``, or a 2D family left out of Multi2D's meta-training and evaluated on: its own family's
+    test tasks, the same as its in-family runs')."""
     env_id, method, seed = config["env_id"], config["method"], int(config["seed"])
-    settings = budget_config(env_id, method if method != "noisy_bc" else "peril", config["budget"])
+    variant = method if method != "noisy_bc" else "peril"
+    settings = budget_config(env_id, variant, config["budget"])
     settings.update(config["overrides"])
     total = int(settings.pop("n_timesteps") if config["n_timesteps"] is None else config["n_timesteps"])
     settings.pop("n_timesteps", None)
-    env = gym.make(env_id)
-    test_tasks, test_demos = meta_test_tasks(
-        env, env_id, settings["n_train_tasks"], settings["n_test_tasks"], settings["n_demos"]
-    )
+    held_out = config.get("held_out")
+    if held_out is None:
+        env = gym.make(env_id)
+        test_env_id, n_split = env_id, (settings["n_train_tasks"], settings["n_test_tasks"])
+    else:
+        env = gym.make(env_id, families=[family for family in peril_envs.FAMILIES_2D if family != held_out])
+        test_env_id = f"{held_out}-v0"
+        own = budget_config(test_env_id, variant, config["budget"])
+        n_split = (own["n_train_tasks"], int(config["overrides"].get("n_test_tasks", own["n_test_tasks"])))
+    test_tasks, test_demos = meta_test_tasks(env, test_env_id, *n_split, settings["n_demos"])
     n_trials, n_rollouts = int(config["n_trials"]), int(config["n_rollouts"])
     record: dict[str, Any] = {
         "env": env_id,
@@ -95,13 +105,15 @@ def measure_run(config: dict[str, Any]) -> dict[str, Any]:
     }
     start = time.perf_counter()
     model: Any
+    if held_out is not None:
+        record["held_out"] = held_out
     if method == "noisy_bc":
         model = NoisyBC(env, n_demos=settings["n_demos"], seed=seed)
         record["config"] = {"n_demos": settings["n_demos"], "noise_fraction": model.noise_fraction}
         record["curve"], train_s, times = [], 0.0, {"time/collection_s": 0.0, "time/update_s": 0.0}
         curve_s = curve_epoch_s = 0.0
     else:
-        model = PERIL(env_id, variant=method, seed=seed, device="cpu", **settings)
+        model = PERIL(env_id if held_out is None else env, variant=method, seed=seed, device="cpu", **settings)
         record["config"] = {**settings, "n_timesteps": total}
         epoch_times = EpochTimes()
         model.set_logger(Logger(None, [epoch_times]))
@@ -136,4 +148,16 @@ def measure_run(config: dict[str, Any]) -> dict[str, Any]:
         "other": train_s - times["time/collection_s"] - times["time/update_s"] - (curve_s - curve_epoch_s),
     }
     record["final_eval_mean_return"] = float(np.mean(adaptive["mean_return_per_rollout"]))
+    if env_id == "Multi2D-v0" and method != "noisy_bc":
+        record["latents"] = adaptation_latents(adaptive, n_trials)
     return record
+
+
+def adaptation_latents(summary: dict[str, Any], n_trials: int) -> dict[str, Any]:
+    """The latents ``z`` of every rollout of each test task's first trial (``z`` ``[n_tasks][n_rollouts][|z|]``,
+    4 decimals) and the task's family, for the t-SNE figures of the paper's Figures 5 and 6."""
+    firsts = summary["results"][::n_trials]  # task-major: the trials of a task are consecutive
+    return {
+        "families": [result.task.family for result in firsts],
+        "z": [np.round(np.asarray(result.latents, dtype=np.float64), 4).tolist() for result in firsts],
+    }

@@ -73,3 +73,17 @@ def test_a_killed_sweep_resumes_with_only_the_missing_run(tmp_path: Path) -> Non
     assert done[0].read_bytes() == written  # the finished run was not run again
     finished = subprocess.run(_sweep(tmp_path), env=env, capture_output=True, text=True, timeout=240)
     assert "2 runs, 2 done, 0 to run" in finished.stdout
+
+
+def test_dry_run_names_the_out_of_family_and_k_study_runs(tmp_path: Path) -> None:
+    """``--held-out`` and ``--set`` tag the run names (so that they never overwrite the in-family runs), and
+    ``--held-out`` is refused without Multi2D."""
+    base = [sys.executable, str(REPO / "benchmarks" / "reproduce.py"), "--methods", "peril", "--seeds", "0", "--dry-run"]
+    base += ["--out-dir", str(tmp_path)]
+    listed = subprocess.run([*base, "--families", "Multi2D-v0", "--held-out", "Stick2D"], capture_output=True, text=True)
+    assert listed.returncode == 0, listed.stderr
+    assert "Multi2D-v0_peril+held_out=Stick2D_s0_cpu" in listed.stdout
+    k_study = subprocess.run([*base, "--families", "Peg2D-v0", "--set", "n_demos=1"], capture_output=True, text=True)
+    assert "Peg2D-v0_peril+n_demos=1_s0_cpu" in k_study.stdout
+    refused = subprocess.run([*base, "--families", "Peg2D-v0", "--held-out", "Stick2D"], capture_output=True, text=True)
+    assert refused.returncode != 0 and "--held-out needs --families Multi2D-v0" in refused.stderr

@@ -10,6 +10,7 @@ import subprocess
 import sys
 import warnings
 from collections.abc import Callable, Iterator
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -379,6 +380,35 @@ def test_multi2d_sample_tasks_cycles_families() -> None:
     tasks = env.sample_tasks(40, rng=np.random.default_rng(2))
     assert [t.family for t in tasks[:4]] == list(FAMILIES_2D)
     assert all(sum(t.family == f for t in tasks) == 10 for f in FAMILIES_2D)
+
+
+def test_multi2d_families_restricts_the_draw_not_set_task() -> None:
+    """``families=`` (out-of-family study): only those families are drawn, by sample_tasks and by a reset without a
+    task, while a held-out family's task is still accepted and run."""
+    env = gym.make("Multi2D-v0", families=["Reach2D", "Peg2D", "Key2D"])
+    tasks = env.unwrapped.sample_tasks(30, rng=np.random.default_rng(2))  # type: ignore[attr-defined]
+    assert [t.family for t in tasks[:3]] == ["Reach2D", "Peg2D", "Key2D"]
+    assert all(sum(t.family == f for t in tasks) == 10 for f in ("Reach2D", "Peg2D", "Key2D"))
+    drawn = set()
+    for seed in range(12):
+        env.reset(seed=seed)
+        drawn.add(env.unwrapped.get_task().family)  # type: ignore[attr-defined]
+    assert drawn <= {"Reach2D", "Peg2D", "Key2D"} and len(drawn) > 1
+    obs, _ = env.reset(seed=0, options={"task": TASKS["Stick2D"]})
+    assert env.unwrapped.family_of(TASKS["Stick2D"]).name == "Stick2D"  # type: ignore[attr-defined]
+    assert env.observation_space.contains(obs)
+    env.step(env.action_space.sample())
+    env.close()
+    # the default draws as before: every family, in FAMILIES_2D order
+    assert Multi2DEnv(families=FAMILIES_2D).sample_tasks(8, rng=np.random.default_rng(5)) == Multi2DEnv().sample_tasks(
+        8, rng=np.random.default_rng(5)
+    )
+
+
+@pytest.mark.parametrize("families", [[], ["Reach3D"], ["Peg2D", "Peg2D"], "Peg2D", ["peg2d"]])
+def test_multi2d_rejects_bad_families(families: Any) -> None:
+    with pytest.raises(ValueError, match="families must be distinct names among Reach2D, Peg2D, Stick2D, Key2D"):
+        Multi2DEnv(families=families)
 
 
 def test_sample_tasks_rng_and_np_random(env_id: str) -> None:
