@@ -137,7 +137,31 @@ def update_report(peril: PERIL, sac: SAC, steps: int, rounds: int) -> list[str]:
         lines.append(f"  {label:58s} {1000 * totals[label] / per_round:7.1f}")
     rest = cpu - sum(totals.values()) / per_round
     lines.append(f"  {'the rest (actor pass, replay/context sampling, logging)':58s} {1000 * rest:7.1f}")
-    return lines
+    return lines + matmul_report(peril, sac, per_round)
+
+
+def matmul_share(train: Callable[[], Any], steps: int) -> tuple[float, float]:
+    """Self CPU milliseconds per step of the matrix products (``aten::mm`` / ``addmm`` / ``bmm``) and of every op, under
+    ``torch.profiler``, over ``steps`` steps of ``train()``."""
+    from torch.profiler import ProfilerActivity, profile
+
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        train()
+    events = prof.key_averages()
+    total = sum(event.self_cpu_time_total for event in events)
+    matmul = sum(event.self_cpu_time_total for event in events if event.key in ("aten::mm", "aten::addmm", "aten::bmm"))
+    return matmul / 1000 / steps, total / 1000 / steps
+
+
+def matmul_report(peril: PERIL, sac: SAC, steps: int) -> list[str]:
+    """How much of each step is matrix products, which only fewer rows or narrower networks make cheaper."""
+    p_mm, p_all = matmul_share(lambda: peril.train(steps, 256), steps)
+    s_mm, s_all = matmul_share(lambda: sac.train(steps, 4096), steps)
+    return [
+        f"matrix products (torch.profiler self CPU, {steps} steps): PERIL {p_mm:.1f} of {p_all:.1f} ms per step "
+        f"({p_mm / p_all:.0%}), SAC {s_mm:.1f} of {s_all:.1f} ms ({s_mm / s_all:.0%}); PERIL / SAC "
+        f"{p_mm / s_mm:.2f}x in matrix products, {(p_all - p_mm) / (s_all - s_mm):.2f}x in everything else"
+    ]
 
 
 def collection_report(env_id: str, demos: list, train: list, test: list, steps: int, device: str) -> list[str]:
