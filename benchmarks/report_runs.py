@@ -1,0 +1,197 @@
+"""The reproduction sweep's runs for ``benchmarks/report.py``: its JSONs loaded and grouped, the runs the report
+expects (and which of them are missing), and ``[seeds x tasks]`` score matrices with their rliable intervals.
+
+A run's group is ``(env, method, tag)``: the tag is what its file name carries between the method and the seed
+(``""`` for the main runs, ``+n_demos=1`` for the k study, ``+held_out=Stick2D`` for the out-of-family runs).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from bench_learning import _interval
+from reproduce import FAMILIES, METHODS
+
+#: the seeds of the sweep (reproduce.py's default)
+SEEDS = (0, 1, 2)
+MULTI = "Multi2D-v0"
+MULTI_METHODS = ("peril", "peril_a", "metail")
+#: the paper's out-of-family study (Figure 6): Multi2D meta-trained without Stick2D, evaluated on Stick2D
+HELD_OUT = ("Stick2D",)
+#: the k study (Figure 7): PERIL with k demonstrations per task on these families; k = 3 is the main runs
+K_ENVS = ("Peg2D-v0", "Reach2D-v0")
+K_VALUES = (1, 3, 5)
+DEFAULT_K = 3
+LABELS = {"peril": "PERIL", "peril_a": "PERIL-A", "metail": "MetaIL", "pearl": "PEARL", "noisy_bc": "Noisy-BC"}
+
+Group = tuple[str, str, str]  # (env, method, tag)
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run's JSON (``record``) and its file's stem (``name``)."""
+
+    name: str
+    record: dict[str, Any]
+
+    @property
+    def env(self) -> str:
+        return str(self.record["env"])
+
+    @property
+    def method(self) -> str:
+        return str(self.record["method"])
+
+    @property
+    def seed(self) -> int:
+        return int(self.record["seed"])
+
+    @property
+    def tag(self) -> str:
+        """The name's part between the method and ``_s<seed>_<budget>`` (``""`` for a main run)."""
+        head = f"{self.env}_{self.method}"
+        tail = self.name.rfind(f"_s{self.seed}_")
+        return self.name[len(head) : tail] if self.name.startswith(head) and tail >= len(head) else ""
+
+    @property
+    def group(self) -> Group:
+        return (self.env, self.method, self.tag)
+
+    @property
+    def n_demos(self) -> int:
+        return int(self.record.get("config", {}).get("n_demos", DEFAULT_K))
+
+
+def load_runs(folder: Path, budget: str) -> list[Run]:
+    """The runs of ``budget`` among the JSONs of ``folder``, by file name."""
+    runs = [Run(path.stem, json.loads(path.read_text())) for path in sorted(folder.glob("*.json"))]
+    return [run for run in runs if run.record.get("budget") == budget]
+
+
+def group_runs(runs: Iterable[Run]) -> dict[Group, list[Run]]:
+    """The runs by group, each group's runs by seed."""
+    groups: dict[Group, list[Run]] = {}
+    for run in runs:
+        groups.setdefault(run.group, []).append(run)
+    return {key: sorted(value, key=lambda r: r.seed) for key, value in sorted(groups.items())}
+
+
+def k_tag(k: int) -> str:
+    """The tag of the k study's runs with ``k`` demonstrations (the main runs for the default k)."""
+    return "" if k == DEFAULT_K else f"+n_demos={k}"
+
+
+def held_out_tag(family: str) -> str:
+    return f"+held_out={family}"
+
+
+def expected_groups() -> list[tuple[Group, str]]:
+    """Every group the report expects, with the part of the report that uses it."""
+    groups = [((env, method, ""), "Table 1 / Figure 4") for env in FAMILIES for method in METHODS]
+    groups += [((MULTI, method, ""), "Multi2D (Figure 5)") for method in MULTI_METHODS]
+    groups += [((MULTI, "peril", held_out_tag(f)), "out-of-family (Figure 6)") for f in HELD_OUT]
+    groups += [((env, "peril", k_tag(k)), "k study (Figure 7)") for env in K_ENVS for k in K_VALUES if k != DEFAULT_K]
+    return groups
+
+
+def group_name(group: Group) -> str:
+    env, method, tag = group
+    return f"`{env}` {LABELS.get(method, method)}{f' `{tag}`' if tag else ''}"
+
+
+def missing_lines(groups: dict[Group, list[Run]]) -> list[str]:
+    """One line per expected group short of a seed of :data:`SEEDS`: ``not run yet`` (no seed) or the seeds missing."""
+    lines = []
+    for group, used_by in expected_groups():
+        seeds = {run.seed for run in groups.get(group, [])}
+        missing = [s for s in SEEDS if s not in seeds]
+        if not missing:
+            continue
+        state = "not run yet" if not seeds else "partly run"
+        lines.append(f"- {group_name(group)} ({used_by}): {state}, seeds {', '.join(map(str, missing))} missing")
+    return lines
+
+
+def unused_lines(groups: dict[Group, list[Run]]) -> list[str]:
+    """One line per group of runs that no part of the report uses."""
+    known = {group for group, _ in expected_groups()}
+    return [f"- {group_name(g)}: {len(runs)} run(s), not used here" for g, runs in groups.items() if g not in known]
+
+
+# ------------------------------------------------------------------------------------- scores
+def capped_k(run: Run, part: str = "adaptive") -> np.ndarray:
+    """Each test task's K-shot, mean over its trials, with a trial never solved counted as ``n_rollouts``."""
+    rows = run.record[part]["k_shots"]
+    cap = float(run.record["n_rollouts"])
+    return np.array([[cap if k is None else min(float(k), cap) for k in row] for row in rows]).mean(axis=1)
+
+
+def per_task(run: Run, metric: str, part: str = "adaptive") -> np.ndarray:
+    """One value per test task: ``zero_shot``, ``within_3`` (rates over the task's trials) or ``k_capped``."""
+    if metric == "k_capped":
+        return capped_k(run, part)
+    key = {"zero_shot": "per_task_zero_shot", "within_3": "per_task_success_after_3"}[metric]
+    return np.asarray(run.record[part][key], dtype=np.float64)
+
+
+def matrix(runs: Sequence[Run], metric: str, part: str = "adaptive") -> np.ndarray:
+    """The ``[runs x tasks]`` matrix of :func:`per_task`."""
+    return np.stack([per_task(run, metric, part) for run in runs])
+
+
+def paired(runs_a: Sequence[Run], runs_b: Sequence[Run], metric: str) -> np.ndarray | None:
+    """``a - b`` per task, over the seeds both groups ran (paired by seed and task); ``None`` without a common seed."""
+    seeds = sorted({r.seed for r in runs_a} & {r.seed for r in runs_b})
+    if not seeds:
+        return None
+    a = matrix([r for r in runs_a if r.seed in seeds], metric)
+    b = matrix([r for r in runs_b if r.seed in seeds], metric)
+    return a - b if a.shape == b.shape else None
+
+
+def estimate(scores: np.ndarray) -> tuple[float, float, float]:
+    """Mean and 95% stratified-bootstrap interval (rliable, ``bench_learning``'s helper) of a ``[runs x tasks]``
+    matrix; the interval is ``nan`` with one run (no spread over seeds)."""
+    if len(scores) < 2:
+        return float(scores.mean()), math.nan, math.nan
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)  # arch's notice about RandomState, which rliable passes
+        return _interval(scores)
+
+
+def cell(scores: np.ndarray | None, percent: bool = True, signed: bool = False) -> str:
+    """``mean [low, high]`` of :func:`estimate` (as percentages, or K-shots to 2 decimals); ``-`` without scores."""
+    if scores is None:
+        return "-"
+    mean, low, high = estimate(scores)
+    scale, digits, unit = (100.0, 0, "%") if percent else (1.0, 2, "")
+    sign = "+" if signed else ""
+    text = f"{scale * mean:{sign}.{digits}f}{unit}"
+    if math.isnan(low):
+        return f"{text} (1 seed)"
+    return f"{text} [{scale * low:{sign}.{digits}f}, {scale * high:{sign}.{digits}f}]"
+
+
+def common_seed_matrix(groups: Sequence[Sequence[Run]], metric: str, part: str = "adaptive") -> np.ndarray | None:
+    """The groups' matrices side by side (tasks of every group) over the seeds all of them ran; ``None`` if none."""
+    seeds = set.intersection(*({r.seed for r in runs} for runs in groups)) if groups else set()
+    if not seeds:
+        return None
+    return np.concatenate([matrix([r for r in runs if r.seed in seeds], metric, part) for runs in groups], axis=1)
+
+
+def k_stat(runs: Sequence[Run], key: str) -> float:
+    """Mean over runs of a stored K statistic (``k_min``, ``k_mean``, ``k_max``); ``inf`` if a run's is (``None``)."""
+    values = [run.record["adaptive"][key] for run in runs]
+    return math.inf if any(v is None for v in values) else float(np.mean(values))
+
+
+def k_text(value: float) -> str:
+    return "∞" if math.isinf(value) else f"{value:.2f}"
