@@ -189,7 +189,7 @@ def result_path(out_dir: Path, env_id: str, variant: str, seed: int, budget: str
 
 
 # ------------------------------------------------------------------------------------------------ summary
-def _interval(scores: np.ndarray) -> tuple[float, float, float]:
+def stratified_interval(scores: np.ndarray) -> tuple[float, float, float]:
     """Mean and 95% stratified-bootstrap interval (rliable) of a ``[runs x tasks]`` score matrix."""
     from rliable import library as rly
     from rliable import metrics
@@ -208,7 +208,7 @@ def _fmt(scores: np.ndarray) -> str:
     """Mean and interval of a ``[runs x tasks]`` matrix; one run has no interval over seeds."""
     if len(scores) < 2:
         return f"{100 * scores.mean():.0f}% (1 seed)"
-    mean, low, high = _interval(scores)
+    mean, low, high = stratified_interval(scores)
     return f"{100 * mean:.0f}% [{100 * low:.0f}, {100 * high:.0f}]"
 
 

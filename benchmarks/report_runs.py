@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from bench_learning import _interval
+from bench_learning import stratified_interval
 from reproduce import FAMILIES, METHODS
 
 #: the seeds of the sweep (reproduce.py's default)
@@ -163,7 +163,7 @@ def estimate(scores: np.ndarray) -> tuple[float, float, float]:
         return float(scores.mean()), math.nan, math.nan
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FutureWarning)  # arch's notice about RandomState, which rliable passes
-        return _interval(scores)
+        return stratified_interval(scores)
 
 
 def cell(scores: np.ndarray | None, percent: bool = True, signed: bool = False) -> str:
