@@ -31,6 +31,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 BENCHMARKS = Path(__file__).resolve().parent
@@ -38,10 +39,11 @@ RESULTS = BENCHMARKS / "results" / "reproduce"
 FAMILIES = ("Reach2D-v0", "Peg2D-v0", "Stick2D-v0", "Key2D-v0", "Reach3D-v0")
 METHODS = ("peril", "peril_a", "metail", "pearl", "noisy_bc")
 HELD_OUT_FAMILIES = ("Reach2D", "Peg2D", "Stick2D", "Key2D")
-#: rough training seconds of one cpu-budget run at 1 thread (measured: benchmarks/results/learning_cpu.md), for
-#: --dry-run when no run of the method has finished yet
-DEFAULT_RUN_SECONDS = {"noisy_bc": 60.0}
-DEFAULT_TRAIN_SECONDS = 480.0
+#: rough seconds of one cpu-budget run (30,240 env steps) at 1 thread (measured: benchmarks/results/learning_cpu.md),
+#: and of a Noisy-BC fit, for --dry-run when no run of the method has finished yet; the estimate is linear in the
+#: planned env steps, so it is rough for budgets of other shapes
+DEFAULT_TRAIN_SECONDS_PER_STEP = 480.0 / 30_240
+DEFAULT_NOISY_BC_SECONDS = 60.0
 
 
 def run_name(env_id: str, method: str, seed: int, budget: str, tag: str = "") -> str:
@@ -74,16 +76,34 @@ def planned_runs(args: argparse.Namespace) -> list[dict[str, Any]]:
     ]
 
 
+def planned_timesteps(run: dict[str, Any]) -> int | None:
+    """The environment steps ``run`` collects (``None`` for Noisy-BC, which collects none)."""
+    if run["method"] == "noisy_bc":
+        return None
+    if run["n_timesteps"] is not None:
+        return int(run["n_timesteps"])
+    from bench_learning import budget_config  # imports torch and SB3: only when estimating
+
+    return int({**budget_config(run["env_id"], run["method"], run["budget"]), **run["overrides"]}["n_timesteps"])
+
+
 def estimate_seconds(runs: Sequence[dict[str, Any]], out_dir: Path, slots: int) -> float:
-    """Wall-clock estimate of ``runs`` on ``slots`` parallel trials, from the finished runs of the same method."""
-    done: dict[str, list[float]] = {}
+    """Wall-clock estimate of ``runs`` on ``slots`` parallel trials: the planned environment steps at the seconds per
+    step of the finished runs of the same method (any budget), or, for Noisy-BC, their mean seconds."""
+    per_step: dict[str, list[float]] = {}
     for path in out_dir.glob("*.json"):
         record = json.loads(path.read_text())
-        done.setdefault(record["method"], []).append(float(record["wall_s"]["total"]))
+        steps = record.get("num_timesteps") or 0
+        total = float(record["wall_s"]["total"])
+        per_step.setdefault(record["method"], []).append(total / steps if steps else total)
     total = 0.0
     for run in runs:
-        seconds = done.get(run["method"])
-        total += sum(seconds) / len(seconds) if seconds else DEFAULT_RUN_SECONDS.get(run["method"], DEFAULT_TRAIN_SECONDS)
+        steps = planned_timesteps(run)
+        rates = per_step.get(run["method"])
+        if steps is None:
+            total += float(np.mean(rates)) if rates else DEFAULT_NOISY_BC_SECONDS
+        else:
+            total += steps * (float(np.mean(rates)) if rates else DEFAULT_TRAIN_SECONDS_PER_STEP)
     return total / max(slots, 1)
 
 
