@@ -4,9 +4,11 @@ spends its time, and collection speed against the raw env.
 Both models see the same observation/action sizes (Reach2D-v0) and train from buffers filled with random data, so
 only the update itself is timed, in interleaved rounds (a change of load hits both alike). The breakdown times the
 named parts of one PERIL update (:mod:`sb3_peril.peril.losses`, :mod:`sb3_peril.peril.updates`) by wrapping them.
-Collection is PERIL's ``learn`` with no gradient steps (initial collection plus epochs) with ``n_envs`` sub-envs
-(one batched policy pass serves them all), in env steps per second, next to the raw env's random-action steps per
-second through ``gym.make``. Times are wall-clock and, in brackets, the process's CPU time.
+Collection is PERIL's ``learn`` with no gradient steps with ``n_envs`` sub-envs (one batched policy pass serves them
+all), in env steps per second, next to the raw env's random-action steps per second through ``gym.make``: first a
+run's first collection (the initial collection plus epochs, which also pays the first touch of the freshly allocated
+task buffers, about 90 MB at the default ``buffer_size``, and torch's warm-up), then as many steps again in the
+steady state of every later epoch. Times are wall-clock and, in brackets, the process's CPU time.
 
     python benchmarks/bench_train.py [--steps 30] [--threads 2] [--env Reach2D-v0] [--note "..."]
 
@@ -187,15 +189,20 @@ def collection_report(env_id: str, demos: list, train: list, test: list, steps: 
             initial_steps=60,
         )
         model.set_logger(configure(None, []))
-        wall, cpu = time.perf_counter(), time.process_time()
-        model.learn(total_timesteps=steps, log_interval=0)
-        rate_wall = model.num_timesteps / (time.perf_counter() - wall)
-        rate_cpu = model.num_timesteps / (time.process_time() - cpu)
-        lines.append(
-            f"collection, n_envs={n_envs} (DummyVecEnv, one batched policy pass): {rate_wall:,.0f} env steps/s "
-            f"[{rate_cpu:,.0f} per CPU-s], {rate_wall / raw_wall:.0%} of the raw env [{rate_cpu / raw_cpu:.0%} CPU] "
-            f"(goal >= 50% with n_envs >= 4)"
-        )
+        # cold: a run's first collection, which also zero-fills the pages of the freshly allocated task buffers on
+        # first touch and warms torch up; steady: the same number of steps again, as every later epoch of a run
+        for phase, reset in (("first collection of a run, cold buffers", True), ("steady state, after it", False)):
+            start_steps = 0 if reset else model.num_timesteps
+            wall, cpu = time.perf_counter(), time.process_time()
+            model.learn(total_timesteps=steps, log_interval=0, reset_num_timesteps=reset)
+            collected = model.num_timesteps - start_steps
+            rate_wall = collected / (time.perf_counter() - wall)
+            rate_cpu = collected / (time.process_time() - cpu)
+            lines.append(
+                f"collection, n_envs={n_envs} (DummyVecEnv, one batched policy pass; {phase}): {rate_wall:,.0f} env "
+                f"steps/s [{rate_cpu:,.0f} per CPU-s], {rate_wall / raw_wall:.0%} of the raw env [{rate_cpu / raw_cpu:.0%} "
+                f"CPU] (goal >= 50% with n_envs >= 4)"
+            )
     return lines
 
 

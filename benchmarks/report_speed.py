@@ -20,7 +20,7 @@ TRAIN_LINES = (
 )
 #: lines only newer bench_train outputs print (shown when present)
 MATRIX_PRODUCTS = re.compile(r"^matrix products \(([^)]*)\): (.*)$")
-COLLECTION = re.compile(r"^collection, (n_envs=\d+) \([^)]*\): (.*)$")
+COLLECTION = re.compile(r"^collection, (n_envs=\d+) \(([^)]*)\): (.*)$")
 MEMORY = re.compile(r"^(\S+-v\d+): (\d+) tasks x ([\d,]+) replay rows, (.*), total ([\d,]+) bytes \(([\d.]+) MiB\); (.*)$")
 WALL_PARTS = ("collection", "updates", "evaluation", "other")
 
@@ -63,7 +63,7 @@ def train_section(paths: Sequence[Path]) -> list[str]:
             match = next((m for m in map(pattern.match, lines) if m), None)
             out.append(f"| {name} | {match.group(1) if match else ''} | {match.group(2) if match else 'not found'} |")
         out += [f"| matrix products | {m.group(1)} | {m.group(2)} |" for m in map(MATRIX_PRODUCTS.match, lines) if m]
-        out += [f"| collection | {m.group(1)} | {m.group(2)} |" for m in map(COLLECTION.match, lines) if m]
+        out += [f"| collection | {m.group(1)} ({m.group(2)}) | {m.group(3)} |" for m in map(COLLECTION.match, lines) if m]
         out.append("")
     return out
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -52,25 +52,41 @@ class CollectionSettings:
     demo_augmentation: bool
 
 
-@dataclass
-class Episode:
-    """The steps of one trajectory in the making, and the step at which it started."""
+class GroupSteps:
+    """The steps of a group's sub-envs, step-major: each env step is written for every sub-env at once, and a
+    trajectory is a slice ``[start, end)`` of one sub-env's column.
 
-    start_step: int = 0
-    steps: list[tuple[np.ndarray, np.ndarray, float, float, np.ndarray, float, float]] = field(default_factory=list)
+    :param horizon: steps of the group.
+    :param n_active: sub-envs that collect.
+    :param obs_dim: observation size.
+    :param action_dim: action size.
+    """
 
-    def arrays(self) -> tuple[np.ndarray, ...]:
-        """``obs, actions, rewards, sparse rewards, next obs, dones, log_probs`` as float32 arrays."""
-        obs, actions, rewards, sparse, next_obs, dones, log_probs = zip(*self.steps)
-        return (
-            np.stack(obs),
-            np.stack(actions).astype(np.float32),
-            np.asarray(rewards, dtype=np.float32),
-            np.asarray(sparse, dtype=np.float32),
-            np.stack(next_obs),
-            np.asarray(dones, dtype=np.float32),
-            np.asarray(log_probs, dtype=np.float32),
-        )
+    def __init__(self, horizon: int, n_active: int, obs_dim: int, action_dim: int) -> None:
+        self.obs = np.zeros((horizon, n_active, obs_dim), dtype=np.float32)
+        self.next_obs = np.zeros_like(self.obs)
+        self.actions = np.zeros((horizon, n_active, action_dim), dtype=np.float32)
+        # rewards, sparse rewards, dones (terminal, not truncated), behaviour log-probabilities
+        self.scalars = np.zeros((4, horizon, n_active), dtype=np.float32)
+
+    def record(
+        self,
+        step: int,
+        obs: np.ndarray,
+        actions: np.ndarray,
+        scalars: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+        next_obs: np.ndarray,
+    ) -> None:
+        """Write env step ``step`` of every sub-env (``scalars``: rewards, sparse rewards, dones, log-probs)."""
+        self.obs[step], self.actions[step], self.next_obs[step] = obs, actions, next_obs
+        self.scalars[:, step] = scalars
+
+    def trajectory(self, j: int, start: int, end: int) -> tuple[np.ndarray, ...]:
+        """Steps ``[start, end)`` of sub-env ``j``: ``obs, actions, rewards, sparse rewards, next obs, dones,
+        log_probs`` as float32 arrays."""
+        rewards, sparse, dones, log_probs = self.scalars[:, start:end, j].copy()
+        obs, next_obs = self.obs[start:end, j].copy(), self.next_obs[start:end, j].copy()
+        return obs, self.actions[start:end, j].copy(), rewards, sparse, next_obs, dones, log_probs
 
 
 def sample_latents(policy: PERILPolicy, contexts: list[th.Tensor], width: int) -> th.Tensor:
@@ -180,7 +196,8 @@ class TaskCollector:
         demo_rows = [self._demo_context_rows(t) for t in group]
         explore_rows: list[list[th.Tensor]] = [[] for _ in group]
         latents = sample_latents(policy, demo_rows, self.buffers.width)
-        episodes = [Episode() for _ in group]
+        steps = GroupSteps(horizon, active, obs.shape[-1], self.buffers.actions.shape[-1])
+        starts = [0] * active  # the step at which each sub-env's current trajectory started
         for step in range(horizon):
             with th.no_grad():
                 actions_t, log_prob_t = action_and_log_prob(policy, policy.actor_input(self._tensor(obs[:active]), latents))
@@ -192,72 +209,76 @@ class TaskCollector:
             new_obs = np.asarray(new_obs_raw)
             if not on_step({"new_obs": new_obs, "rewards": rewards, "dones": dones, "infos": infos}, active):
                 return "stop"
-            finished = []
-            for j in range(active):
-                step_j = (obs[j], buffer_actions[j], float(rewards[j]), bool(dones[j]), infos[j], new_obs[j], log_probs[j])
-                if self._record_step(group[j], episodes[j], *step_j) or step == horizon - 1:
-                    finished.append(j)
+            steps.record(
+                step,
+                obs[:active],
+                buffer_actions,
+                self._step_scalars(rewards, dones, infos, log_probs, active),
+                self._next_obs(new_obs, dones, infos, active),
+            )
+            finished = [j for j in range(active) if dones[j]] if step < horizon - 1 else list(range(active))
             for j in finished:
-                prior_phase = episodes[j].start_step < steps_prior
+                self._keep_descriptor(group[j], infos[j])
+                prior_phase = starts[j] < steps_prior
                 # the trajectory joins this task's exploration context (used from the posterior phase on)
-                explore_rows[j].append(self._store(group[j], episodes[j], latents[j], prior_phase))
-                episodes[j] = Episode(start_step=step + 1)
+                trajectory = steps.trajectory(j, starts[j], step + 1)
+                explore_rows[j].append(self._store(group[j], trajectory, latents[j], prior_phase))
+                starts[j] = step + 1
             if finished and step < horizon - 1:
-                new_latents = self._next_latents(demo_rows, explore_rows, episodes, steps_prior)
+                new_latents = self._next_latents(demo_rows, explore_rows, starts, steps_prior)
                 for j in finished:
                     latents[j] = new_latents[j]
             obs = new_obs
             if budget_reached():
                 for j in range(active):
-                    if episodes[j].steps:
-                        self._store(group[j], episodes[j], latents[j], episodes[j].start_step < steps_prior)
+                    if starts[j] <= step:
+                        self._keep_descriptor(group[j], infos[j])
+                        trajectory = steps.trajectory(j, starts[j], step + 1)
+                        self._store(group[j], trajectory, latents[j], starts[j] < steps_prior)
                 return "budget"  # learn() ends after this epoch's update
         return "continue"
 
     def _next_latents(
-        self, demo_rows: list[th.Tensor], explore_rows: list[list[th.Tensor]], episodes: list[Episode], steps_prior: int
+        self, demo_rows: list[th.Tensor], explore_rows: list[list[th.Tensor]], starts: list[int], steps_prior: int
     ) -> th.Tensor:
         """The z schedule: ``z ~ q(z | demos)`` for a trajectory that starts in the prior phase, ``z ~ q(z | demos +
         own trajectories so far)`` (capped as at meta-test) for one in the posterior phase."""
         contexts = []
-        for j, episode in enumerate(episodes):
-            if episode.start_step < steps_prior:
+        for j, start in enumerate(starts):
+            if start < steps_prior:
                 contexts.append(demo_rows[j])
             else:
                 recent = th.cat(explore_rows[j]) if explore_rows[j] else demo_rows[j][:0]
                 contexts.append(self.policy.cap_context(demo_rows[j], recent))
         return sample_latents(self.policy, contexts, self.buffers.width)
 
-    def _record_step(
-        self,
-        task_index: int,
-        episode: Episode,
-        obs: np.ndarray,
-        action: np.ndarray,
-        reward: float,
-        done: bool,
-        info: dict[str, Any],
-        new_obs: np.ndarray,
-        log_prob: float,
-    ) -> bool:
-        """Add one step to ``episode`` (the terminal observation at an episode's end); return whether it ended."""
-        next_obs = info["terminal_observation"] if done and "terminal_observation" in info else new_obs
-        terminal = float(done and not info.get("TimeLimit.truncated", False))
-        episode.steps.append(
-            (
-                np.asarray(obs, dtype=np.float32),
-                action,
-                reward,
-                sparse_reward(info),
-                np.asarray(next_obs, dtype=np.float32),
-                terminal,
-                log_prob,
-            )
+    @staticmethod
+    def _step_scalars(
+        rewards: np.ndarray, dones: np.ndarray, infos: list[dict[str, Any]], log_probs: np.ndarray, active: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Rewards, sparse rewards, terminal flags (done and not a time-limit truncation) and log-probs of one env
+        step's active sub-envs."""
+        sparse = np.array([sparse_reward(info) for info in infos[:active]], dtype=np.float32)
+        terminal = np.array(
+            [bool(dones[j]) and not infos[j].get("TimeLimit.truncated", False) for j in range(active)], dtype=np.float32
         )
+        return np.asarray(rewards[:active], dtype=np.float32), sparse, terminal, log_probs
+
+    @staticmethod
+    def _next_obs(new_obs: np.ndarray, dones: np.ndarray, infos: list[dict[str, Any]], active: int) -> np.ndarray:
+        """The next observations of the active sub-envs: the terminal observation where an episode ended (the
+        VecEnv has already reset those)."""
+        next_obs = np.array(new_obs[:active], dtype=np.float32)
+        for j in np.flatnonzero(dones[:active]):
+            if "terminal_observation" in infos[j]:
+                next_obs[j] = infos[j]["terminal_observation"]
+        return next_obs
+
+    def _keep_descriptor(self, task_index: int, info: dict[str, Any]) -> None:
+        """The task descriptor of ``info`` (privileged, for ``L_aux``) as the task's."""
         if "task_descriptor" in info:
             descriptor = np.asarray(info["task_descriptor"], dtype=np.float32).reshape(-1)
             self.buffers.descriptors[task_index] = descriptor[: self.buffers.descriptor_dim]
-        return done
 
     def _demo_context_rows(self, task_index: int) -> th.Tensor:
         """``n_demos`` demonstrations of ``D_i`` as packed rows (empty without demo context)."""
@@ -267,10 +288,11 @@ class TaskCollector:
         rows, mask = buffers.demo_rows(np.array([task_index]), self.settings.n_demos, self.rng)
         return self._tensor(rows[0][mask[0]])
 
-    def _store(self, task_index: int, episode: Episode, latent: th.Tensor, prior_phase: bool) -> th.Tensor:
-        """Store one trajectory in ``B_i`` (and ``X_i`` in the prior phase), augment ``D_i``; return its context rows."""
+    def _store(self, task_index: int, trajectory: tuple[np.ndarray, ...], latent: th.Tensor, prior_phase: bool) -> th.Tensor:
+        """Store one trajectory (:meth:`GroupSteps.trajectory`) in ``B_i`` (and ``X_i`` in the prior phase), augment
+        ``D_i``; return its context rows."""
         buffers, settings = self.buffers, self.settings
-        obs, actions, rewards, sparse, next_obs, dones, log_probs = episode.arrays()
+        obs, actions, rewards, sparse, next_obs, dones, log_probs = trajectory
         buffers.add_trajectory(
             task_index,
             obs,
