@@ -89,17 +89,26 @@ class GroupSteps:
         return obs, self.actions[start:end, j].copy(), rewards, sparse, next_obs, dones, log_probs
 
 
-def sample_latents(policy: PERILPolicy, contexts: list[th.Tensor], width: int) -> th.Tensor:
-    """``z ~ q(z|c)`` for each context (one forward pass over the padded contexts)."""
-    n = max(max(len(c) for c in contexts), 1)
-    padded = th.zeros((len(contexts), n, width), device=policy.device)
-    mask = th.zeros((len(contexts), n), dtype=th.bool, device=policy.device)
-    for i, c in enumerate(contexts):
-        padded[i, : len(c)] = c
-        mask[i, : len(c)] = True
+def posterior_latents(policy: PERILPolicy, factors: Sequence[tuple[th.Tensor, th.Tensor]]) -> th.Tensor:
+    """``z ~ q(z|c)`` for each context, given as the Gaussian factors ``(mu, var)`` of its transitions (one product of
+    Gaussians over the padded factors: the transitions are encoded once, when they are first used)."""
+    encoder, width = policy.encoder, max(max(len(mu) for mu, _ in factors), 1)
+    shape = (len(factors), width, encoder.latent_dim)
+    mu = th.zeros(shape, device=policy.device)
+    var = th.ones(shape, device=policy.device)
+    mask = th.zeros(shape[:2], dtype=th.bool, device=policy.device)
+    for i, (mu_i, var_i) in enumerate(factors):
+        mu[i, : len(mu_i)], var[i, : len(var_i)], mask[i, : len(mu_i)] = mu_i, var_i, True
     with th.no_grad():
-        mu, var = policy.encoder(padded, mask)
-        return policy.encoder.sample(mu, var)
+        return encoder.sample(*encoder.combine(*encoder.natural_params(mu, var, mask)))
+
+
+def transition_factors(policy: PERILPolicy, contexts: Sequence[th.Tensor]) -> list[tuple[th.Tensor, th.Tensor]]:
+    """The encoder's Gaussian factors of the transitions of each of ``contexts`` (one forward pass over them all)."""
+    with th.no_grad():
+        mu, var = policy.encoder.factors(th.cat(list(contexts)))
+    sizes = [len(c) for c in contexts]
+    return list(zip(mu.split(sizes), var.split(sizes)))
 
 
 def action_dist_params(actor: Actor, actor_input: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
@@ -195,7 +204,9 @@ class TaskCollector:
         obs = np.asarray(self.env.reset())
         demo_rows = [self._demo_context_rows(t) for t in group]
         explore_rows: list[list[th.Tensor]] = [[] for _ in group]
-        latents = sample_latents(policy, demo_rows, self.buffers.width)
+        demo_factors = transition_factors(policy, demo_rows)
+        explore_factors: list[list[tuple[th.Tensor, th.Tensor]]] = [[] for _ in group]  # filled as they are used
+        latents = posterior_latents(policy, demo_factors)
         steps = GroupSteps(horizon, active, obs.shape[-1], self.buffers.actions.shape[-1])
         starts = [0] * active  # the step at which each sub-env's current trajectory started
         for step in range(horizon):
@@ -225,7 +236,7 @@ class TaskCollector:
                 explore_rows[j].append(self._store(group[j], trajectory, latents[j], prior_phase))
                 starts[j] = step + 1
             if finished and step < horizon - 1:
-                new_latents = self._next_latents(demo_rows, explore_rows, starts, steps_prior)
+                new_latents = self._next_latents(demo_factors, explore_rows, explore_factors, starts, steps_prior)
                 for j in finished:
                     latents[j] = new_latents[j]
             obs = new_obs
@@ -239,18 +250,30 @@ class TaskCollector:
         return "continue"
 
     def _next_latents(
-        self, demo_rows: list[th.Tensor], explore_rows: list[list[th.Tensor]], starts: list[int], steps_prior: int
+        self,
+        demo_factors: list[tuple[th.Tensor, th.Tensor]],
+        explore_rows: list[list[th.Tensor]],
+        explore_factors: list[list[tuple[th.Tensor, th.Tensor]]],
+        starts: list[int],
+        steps_prior: int,
     ) -> th.Tensor:
         """The z schedule: ``z ~ q(z | demos)`` for a trajectory that starts in the prior phase, ``z ~ q(z | demos +
-        own trajectories so far)`` (capped as at meta-test) for one in the posterior phase."""
-        contexts = []
-        for j, start in enumerate(starts):
-            if start < steps_prior:
-                contexts.append(demo_rows[j])
-            else:
-                recent = th.cat(explore_rows[j]) if explore_rows[j] else demo_rows[j][:0]
-                contexts.append(self.policy.cap_context(demo_rows[j], recent))
-        return sample_latents(self.policy, contexts, self.buffers.width)
+        own trajectories so far)`` (capped as at meta-test, :meth:`PERILPolicy.cap_context`) for one in the
+        posterior phase. Each trajectory is encoded once, the first time a posterior uses it."""
+        posterior = [j for j, start in enumerate(starts) if start >= steps_prior]
+        new = [(j, rows) for j in posterior for rows in explore_rows[j][len(explore_factors[j]) :]]
+        if new:
+            for (j, _), factors in zip(new, transition_factors(self.policy, [rows for _, rows in new])):
+                explore_factors[j].append(factors)
+        contexts = list(demo_factors)
+        for j in posterior:
+            (demo_mu, demo_var), own = demo_factors[j], explore_factors[j]
+            rows = th.cat(explore_rows[j]) if own else th.zeros((0, self.buffers.width), device=self.device)
+            n_demo, kept = self.policy.capped_rows(len(demo_mu), rows)
+            own_mu = th.cat([mu for mu, _ in own]) if own else demo_mu[:0]
+            own_var = th.cat([var for _, var in own]) if own else demo_var[:0]
+            contexts[j] = (th.cat([demo_mu[:n_demo], own_mu[kept]]), th.cat([demo_var[:n_demo], own_var[kept]]))
+        return posterior_latents(self.policy, contexts)
 
     @staticmethod
     def _step_scalars(

@@ -215,16 +215,23 @@ class PERILPolicy(SACPolicy):
     def cap_context(self, demo_rows: th.Tensor, explore_rows: th.Tensor) -> th.Tensor:
         """The context kept, at most ``max_context_size`` transitions: the demonstration rows first, then the
         exploration rows with sparse reward (a success is never dropped for a failure), then the most recent others."""
-        demo_rows = demo_rows[: self.max_context_size]
-        room = self.max_context_size - len(demo_rows)
+        n_demo, kept = self.capped_rows(len(demo_rows), explore_rows)
+        return th.cat([demo_rows[:n_demo], explore_rows[kept]], dim=0)
+
+    def capped_rows(self, n_demo: int, explore_rows: th.Tensor) -> tuple[int, th.Tensor]:
+        """Which rows :meth:`cap_context` keeps: the number of leading demonstration rows, and the indices of the
+        exploration rows in the order they are kept."""
+        n_kept = min(n_demo, self.max_context_size)
+        room = self.max_context_size - n_kept
+        index = th.arange(len(explore_rows), device=explore_rows.device)
         if room <= 0:
-            return demo_rows
+            return n_kept, index[:0]
         rewarded = explore_rows[:, self.obs_dim + self.action_dim] > 0
-        successes, others = explore_rows[rewarded], explore_rows[~rewarded]
+        successes, others = index[rewarded], index[~rewarded]
         successes = successes[max(len(successes) - room, 0) :]
         room -= len(successes)
         recent = others[len(others) - room :] if room > 0 else others[:0]
-        return th.cat([demo_rows, successes, recent], dim=0)
+        return n_kept, th.cat([successes, recent])
 
     def posterior(self, context: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """Posterior mean and variance ``[|z|]`` of one context ``[n, width]`` (the prior when ``n == 0``)."""
