@@ -210,7 +210,7 @@ class TaskCollector:
         steps = GroupSteps(horizon, active, obs.shape[-1], self.buffers.actions.shape[-1])
         starts = [0] * active  # the step at which each sub-env's current trajectory started
         for step in range(horizon):
-            with th.no_grad():
+            with th.inference_mode():  # cheaper than no_grad; nothing here is kept for autograd
                 actions_t, log_prob_t = action_and_log_prob(policy, policy.actor_input(self._tensor(obs[:active]), latents))
             buffer_actions, log_probs = actions_t.cpu().numpy(), log_prob_t.reshape(-1).cpu().numpy()
             env_actions = policy.unscale_action(buffer_actions)
