@@ -173,10 +173,14 @@ def cell(scores: np.ndarray | None, percent: bool = True, signed: bool = False) 
     mean, low, high = estimate(scores)
     scale, digits, unit = (100.0, 0, "%") if percent else (1.0, 2, "")
     sign = "+" if signed else ""
-    text = f"{scale * mean:{sign}.{digits}f}{unit}"
+
+    def number(value: float) -> str:  # a value that rounds to zero is written 0 (never -0)
+        return f"{round(scale * value, digits) + 0.0:{sign}.{digits}f}"
+
+    text = f"{number(mean)}{unit}"
     if math.isnan(low):
         return f"{text} (1 seed)"
-    return f"{text} [{scale * low:{sign}.{digits}f}, {scale * high:{sign}.{digits}f}]"
+    return f"{text} [{number(low)}, {number(high)}]"
 
 
 def common_seed_matrix(groups: Sequence[Sequence[Run]], metric: str, part: str = "adaptive") -> np.ndarray | None:
