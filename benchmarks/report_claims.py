@@ -215,11 +215,20 @@ def multi_claims(groups: dict[Group, list[Run]]) -> list[str]:
     if d is None:
         out.append(f"{head}: cannot be checked yet (Multi2D PERIL and PERIL-A runs not run yet).")
     else:
-        low = estimate(d)[1]
+        _, low, high = estimate(d)
         single = diffs(groups, "peril_a", "peril", FAMILIES)
         avg = float(np.mean([estimate(x)[0] for _, x in single])) if single else float("nan")
-        # it adds little when the interval of its difference is not above 0 (one seed has no interval)
-        state = "cannot be told from one seed" if np.isnan(low) else "holds" if low <= 0 else "does not hold"
+        # it adds little when the interval of its difference is not above 0 (one seed has no interval); an interval
+        # below 0 means it does harm, which is more than the paper says
+        state = (
+            "cannot be told from one seed"
+            if np.isnan(low)
+            else "does not hold"
+            if low > 0
+            else "holds, and more: PERIL-A is worse than PERIL there"
+            if high < 0
+            else "holds"
+        )
         out.append(
             f"{head}: {state}. PERIL-A - PERIL on Multi2D, success within 3: {cell(d, signed=True)}"
             + (f" (against {100 * avg:+.0f} points on average over the single families)." if single else ".")
