@@ -150,7 +150,21 @@ def measure_run(config: dict[str, Any]) -> dict[str, Any]:
     record["final_eval_mean_return"] = float(np.mean(adaptive["mean_return_per_rollout"]))
     if env_id == "Multi2D-v0" and method != "noisy_bc":
         record["latents"] = adaptation_latents(adaptive, n_trials)
+        if held_out is not None:  # beside them, the latents of the meta-trained families' tasks (Figure 6)
+            record["latents"] = trained_family_latents(model, env, settings, held_out, record["latents"], n_rollouts)
     return record
+
+
+def trained_family_latents(
+    model: PERIL, env: gym.Env, settings: dict[str, Any], held_out: str, latents: dict[str, Any], n_rollouts: int
+) -> dict[str, Any]:
+    """``latents`` (the held-out family's) followed by those of one trial on each Multi2D test task of the families
+    the model was meta-trained on."""
+    tasks, demos = meta_test_tasks(env, "Multi2D-v0", settings["n_train_tasks"], settings["n_test_tasks"], settings["n_demos"])
+    kept = [i for i, task in enumerate(tasks) if task.family != held_out]
+    summary = model.evaluate_tasks([tasks[i] for i in kept], [demos[i] for i in kept], n_rollouts, seed=EVAL_SEED)
+    trained = adaptation_latents(summary, 1)
+    return {key: latents[key] + trained[key] for key in ("families", "z")}
 
 
 def adaptation_latents(summary: dict[str, Any], n_trials: int) -> dict[str, Any]:
