@@ -26,6 +26,7 @@ from report_runs import (
     held_out_tag,
     k_tag,
     paired,
+    rounded,
 )
 from report_tables import PAPER_TABLE1
 
@@ -120,8 +121,8 @@ def auxiliary_claim(groups: dict[Group, list[Run]]) -> str:
     complete = len(explore) == len(EXPLORATION) and len(contact) == len(CONTACT)
     state = ("holds" if complete else "holds so far") if holds else "does not hold"
     return (
-        f"{head}: {state}. PERIL-A - PERIL, success within 3: {100 * e:+.0f} points on average on the exploration "
-        f"families ({diff_list(explore)}) against {100 * c:+.0f} on the contact-rich ones ({diff_list(contact)})."
+        f"{head}: {state}. PERIL-A - PERIL, success within 3: {rounded(100 * e)} points on average on the exploration "
+        f"families ({diff_list(explore)}) against {rounded(100 * c)} on the contact-rich ones ({diff_list(contact)})."
     )
 
 
@@ -231,7 +232,7 @@ def multi_claims(groups: dict[Group, list[Run]]) -> list[str]:
         )
         out.append(
             f"{head}: {state}. PERIL-A - PERIL on Multi2D, success within 3: {cell(d, signed=True)}"
-            + (f" (against {100 * avg:+.0f} points on average over the single families)." if single else ".")
+            + (f" (against {rounded(100 * avg)} points on average over the single families)." if single else ".")
         )
     return out
 
@@ -283,7 +284,7 @@ def k_claims(groups: dict[Group, list[Run]]) -> list[str]:
         faster.append(along_curve(high) - along_curve(low))
         parts.append(
             f"{env}: final within 3, k={hi_k} - k={lo_k} {cell(d, signed=True)}; "
-            f"along the curve {100 * faster[-1]:+.0f} points"
+            f"along the curve {rounded(100 * faster[-1])} points"
         )
     if not parts:
         missing = f"k = {lo_k} and k = {hi_k} runs not run yet; k = {DEFAULT_K} are the main runs"

@@ -166,6 +166,11 @@ def estimate(scores: np.ndarray) -> tuple[float, float, float]:
         return stratified_interval(scores)
 
 
+def rounded(value: float, digits: int = 0, sign: str = "+") -> str:
+    """``value`` to ``digits`` decimals (with ``sign="+"``, signed); one that rounds to zero is written 0, never -0."""
+    return f"{round(value, digits) + 0.0:{sign}.{digits}f}"
+
+
 def cell(scores: np.ndarray | None, percent: bool = True, signed: bool = False) -> str:
     """``mean [low, high]`` of :func:`estimate` (as percentages, or K-shots to 2 decimals); ``-`` without scores."""
     if scores is None:
@@ -174,8 +179,8 @@ def cell(scores: np.ndarray | None, percent: bool = True, signed: bool = False) 
     scale, digits, unit = (100.0, 0, "%") if percent else (1.0, 2, "")
     sign = "+" if signed else ""
 
-    def number(value: float) -> str:  # a value that rounds to zero is written 0 (never -0)
-        return f"{round(scale * value, digits) + 0.0:{sign}.{digits}f}"
+    def number(value: float) -> str:
+        return rounded(scale * value, digits, sign)
 
     text = f"{number(mean)}{unit}"
     if math.isnan(low):
