@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -222,25 +223,19 @@ def generate_demonstrations(
         ``set_task`` (default ``peril_envs.experts.expert_for``).
     :param seed: base seed.
     :param max_steps: episode cap (default: the env's ``max_episode_steps``, else 60).
-    :param cache_dir: if given, results are also cached there as ``.npz`` (keyed by env id, tasks, k and seed).
+    :param cache_dir: if given, results are also cached there as ``.npz``, keyed by what they are made from (env id
+        and kwargs, tasks, k, seed, episode cap, package version) and checked on load: a file made from other settings,
+        or whose first and last demonstrations the expert no longer rolls, is made again.
     """
     if int(n_demos) != n_demos or n_demos < 1:
         raise ValueError(f"n_demos must be a positive integer, got {n_demos!r}")
+    spec = getattr(env, "spec", None)
     if max_steps is None:
-        spec = getattr(env, "spec", None)
         max_steps = episode_limit(spec)
-    env_id = getattr(getattr(env, "spec", None), "id", None)
+    env_id = getattr(spec, "id", None)
     key = (env_id, tuple(tasks), int(n_demos), int(seed), int(max_steps)) if env_id is not None and expert is None else None
     if key is not None and key in _MEMORY_CACHE:
         return list(_MEMORY_CACHE[key])
-    path = None
-    if cache_dir is not None and key is not None:
-        digest = hashlib.sha256(repr(key).encode()).hexdigest()[:16]
-        path = os.path.join(cache_dir, f"demos_{env_id}_{digest}.npz")
-        if os.path.exists(path):
-            result = load_demonstrations_npz(path, tasks)
-            _MEMORY_CACHE[key] = result
-            return list(result)
     factory: Callable[[gym.Env], Any]
     if expert is None:
         factory = default_expert_factory
@@ -248,23 +243,95 @@ def generate_demonstrations(
         factory = expert
     else:
         factory = lambda _env: expert  # noqa: E731
-    result = []
-    for i, task in enumerate(tasks):
-        set_task(env, task)
-        episodes = []
-        for j in range(int(n_demos)):
-            env.reset(seed=seed + 1000 * i + j)
-            episodes.append(rollout_expert(env, factory(env), seed + 1000 * i + j, max_steps))
-        result.append(_stack(episodes, task, max_steps))
+
+    def roll(i: int, j: int) -> dict[str, np.ndarray]:
+        set_task(env, tasks[i])
+        env.reset(seed=seed + 1000 * i + j)
+        return rollout_expert(env, factory(env), seed + 1000 * i + j, max_steps)
+
+    path = description = None
+    if cache_dir is not None and key is not None:
+        description = _cache_description(key, getattr(spec, "kwargs", None))
+        digest = hashlib.sha256(description.encode()).hexdigest()[:16]
+        path = os.path.join(cache_dir, f"demos_{env_id}_{digest}.npz")
+        cached = _checked_cache(path, description, tasks, roll)
+        if cached is not None:
+            _MEMORY_CACHE[key] = cached
+            return list(cached)
+    result = [_stack([roll(i, j) for j in range(int(n_demos))], task, max_steps) for i, task in enumerate(tasks)]
     if key is not None:
         _MEMORY_CACHE[key] = result
-    if path is not None:
-        save_demonstrations_npz(path, result)
+    if path is not None and description is not None:
+        save_demonstrations_npz(path, result, description)
     return list(result)
 
 
-def save_demonstrations_npz(path: str, demos: Sequence[Demonstrations]) -> None:
-    """Save a list of demonstrations (arrays only; tasks are given back to :func:`load_demonstrations_npz`)."""
+def _cache_description(key: tuple[Any, ...], env_kwargs: Any) -> str:
+    """What a cached file is made from: env id and kwargs, the tasks, ``k``, seed, episode cap and the package version
+    (the expert is the env's default one)."""
+    env_id, tasks, n_demos, seed, max_steps = key
+    return repr(
+        {
+            "env_id": env_id,
+            "env_kwargs": sorted((env_kwargs or {}).items()),
+            "tasks": list(tasks),
+            "n_demos": n_demos,
+            "seed": seed,
+            "max_steps": max_steps,
+            "expert": "peril_envs.experts.expert_for",
+            "sb3_peril": _package_version(),
+        }
+    )
+
+
+def _package_version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("sb3-peril")
+    except Exception:  # pragma: no cover  (not installed)
+        return "unknown"
+
+
+def _checked_cache(
+    path: str, description: str, tasks: Sequence[Any], roll: Callable[[int, int], dict[str, np.ndarray]]
+) -> list[Demonstrations] | None:
+    """The demonstrations cached in ``path`` when it was made from ``description`` and its first and last
+    demonstrations are what the expert rolls today (so that a change of the env or the expert is caught); ``None``
+    (with a warning when the file exists) otherwise, to generate them afresh."""
+    if not os.path.exists(path):
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            stored = str(data["description"]) if "description" in data else None
+        demos = load_demonstrations_npz(path, tasks) if stored == description else None
+    except (OSError, ValueError, KeyError) as error:
+        warnings.warn(f"demonstration cache {path} is unreadable ({error}); generating the demonstrations again", stacklevel=3)
+        return None
+    if demos is None:
+        warnings.warn(f"demonstration cache {path} was made from other settings; generating them again", stacklevel=3)
+        return None
+    last = len(tasks) - 1
+    for i, j in ((0, 0), (last, demos[last].n_demos - 1)):
+        fresh, cached = roll(i, j), demos[i]
+        assert cached.lengths is not None
+        n = int(cached.lengths[j])
+        same = len(fresh["observations"]) == n and all(
+            np.array_equal(fresh[name], getattr(cached, name)[j, :n]) for name in ("observations", "actions", "sparse_rewards")
+        )
+        if not same:
+            warnings.warn(
+                f"demonstration cache {path}: demonstration {j} of task {i} differs from the expert's today (the env or "
+                "the expert changed); generating the demonstrations again",
+                stacklevel=3,
+            )
+            return None
+    return demos
+
+
+def save_demonstrations_npz(path: str, demos: Sequence[Demonstrations], description: str | None = None) -> None:
+    """Save a list of demonstrations (arrays only; tasks are given back to :func:`load_demonstrations_npz`), with
+    ``description``, what they were made from, when given. The file is written whole or not at all."""
     os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
     arrays: dict[str, np.ndarray] = {}
     for i, d in enumerate(demos):
@@ -273,7 +340,11 @@ def save_demonstrations_npz(path: str, demos: Sequence[Demonstrations]) -> None:
             if value is not None:
                 arrays[f"{i}/{name}"] = value
     arrays["n"] = np.array(len(demos))
-    np.savez(path, **arrays)  # type: ignore[arg-type]
+    if description is not None:
+        arrays["description"] = np.array(description)
+    partial = f"{path}.{os.getpid()}.partial.npz"
+    np.savez(partial, **arrays)  # type: ignore[arg-type]
+    os.replace(partial, path)
 
 
 def load_demonstrations_npz(path: str, tasks: Sequence[Any]) -> list[Demonstrations]:

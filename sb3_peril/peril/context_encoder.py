@@ -8,10 +8,17 @@ MLP to the mean and variance of a Gaussian factor ``psi_phi(z|c_n)``. The poster
 
 An empty context gives the prior N(0, I). Contexts are padded tensors ``[tasks, n, transition_dim]`` with a boolean
 mask ``[tasks, n]`` so that many tasks are encoded in one forward pass.
+
+The per-transition MLPs are most of a PERIL step's arithmetic (every context row of every task goes through them).
+With ``precision="bfloat16"`` their matrix products run in bfloat16 under ``torch.autocast`` (inputs standardised in
+float32 first, the factors' mean and variance and the product of Gaussians in float32); ``"auto"`` picks it where
+the hardware multiplies bfloat16 natively (CPUs with AMX or AVX512-BF16, CUDA GPUs with bfloat16 support) and float32
+elsewhere, where bfloat16 would be slower.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -22,6 +29,36 @@ from torch.nn import functional as F
 
 #: lower bound of each factor's variance (softplus output clamped, as in PEARL)
 MIN_VARIANCE = 1e-7
+
+#: accepted values of ``precision``
+PRECISIONS = ("auto", "float32", "bfloat16")
+
+
+@functools.cache
+def native_bfloat16(device_type: str) -> bool:
+    """Whether the hardware of ``device_type`` ("cpu", "cuda") multiplies bfloat16 matrices natively."""
+    if device_type == "cuda":
+        return bool(th.cuda.is_available() and th.cuda.is_bf16_supported())
+    if device_type == "cpu":
+        checks = ("_is_amx_tile_supported", "_is_avx512_bf16_supported")
+        return any(bool(getattr(th.cpu, name, lambda: False)()) for name in checks)
+    return False
+
+
+def check_precision(precision: Any, name: str = "precision") -> str:
+    """``precision`` if it is one of :data:`PRECISIONS`, else a ``ValueError`` naming ``name`` and the accepted values."""
+    if not isinstance(precision, str) or precision not in PRECISIONS:
+        raise ValueError(f"{name} must be one of {', '.join(repr(p) for p in PRECISIONS)}, got {precision!r}")
+    return precision
+
+
+def autocast_dtype(precision: str, device: th.device) -> th.dtype | None:
+    """The autocast dtype of the encoder's MLPs on ``device`` (``None``: float32, no autocast)."""
+    if precision == "float32" or device.type not in ("cpu", "cuda"):
+        return None
+    if precision == "auto" and not native_bfloat16(device.type):
+        return None
+    return th.bfloat16
 
 
 class ContextEncoder(nn.Module):
@@ -34,6 +71,8 @@ class ContextEncoder(nn.Module):
     :param transition_arch: hidden layers of the per-transition MLP ``[|o,a,r,o'|, *arch, d]``.
     :param factor_arch: hidden layers of the factor MLP ``[d, *arch, 2|z|]``.
     :param activation_fn: activation between layers.
+    :param precision: ``"float32"``, ``"bfloat16"`` (the MLPs' matrix products under autocast) or ``"auto"``
+        (bfloat16 where the hardware has it natively, see the module docstring).
     """
 
     def __init__(
@@ -45,8 +84,10 @@ class ContextEncoder(nn.Module):
         transition_arch: list[int] | None = None,
         factor_arch: list[int] | None = None,
         activation_fn: type[nn.Module] = nn.ReLU,
+        precision: str = "float32",
     ) -> None:
         super().__init__()
+        self.precision = check_precision(precision)
         for name, value in (("obs_dim", obs_dim), ("action_dim", action_dim), ("latent_dim", latent_dim)):
             if int(value) != value or value < 1:
                 raise ValueError(f"ContextEncoder: {name} must be a positive integer, got {value!r}")
@@ -101,7 +142,14 @@ class ContextEncoder(nn.Module):
     def factors(self, context: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """Mean and variance of the Gaussian factor of every transition of ``context`` (``[..., transition_dim]``)."""
         self.check_context(context)
-        params = self.factor_net(self.transition_net((context - self.input_shift) / self.input_scale))
+        inputs = (context - self.input_shift) / self.input_scale
+        dtype = autocast_dtype(self.precision, inputs.device)
+        if dtype is None:
+            params = self.factor_net(self.transition_net(inputs))
+        else:
+            with th.autocast(inputs.device.type, dtype=dtype):
+                params = self.factor_net(self.transition_net(inputs))
+            params = params.float()
         mu, var_raw = params.split(self.latent_dim, dim=-1)
         return mu, F.softplus(var_raw).clamp_min(MIN_VARIANCE)
 

@@ -179,6 +179,25 @@ def pretraining_losses(
     return {"bc": bc, "kl": kl, "aux": aux}
 
 
+def pretraining_validation_loss(
+    policy: PERILPolicy, buffers: TaskBuffers, tasks: np.ndarray, settings: LossSettings, seed: int, n_draws: int = 4
+) -> float:
+    """The ``L_bc`` of pre-training (Eq. 15) on ``tasks`` that pre-training does not train on, each context drawn as
+    in pre-training and ``z`` its posterior mean, without gradients: the same ``n_draws`` contexts and cloned rows at
+    every call (drawn from ``seed``), so that it follows the model alone."""
+    rng = np.random.default_rng(seed)
+    values = []
+    with th.no_grad():
+        for _ in range(n_draws):
+            ctx = training_context(buffers, tasks, settings.n_demos, 0, settings, rng)
+            mu, _ = policy.encoder(ctx.context, ctx.mask)
+            obs_d, act_d, valid = sample_bc_rows(policy, ctx.clone_rows, ctx.clone_mask, settings.bc_batch_size, rng)
+            inputs = policy.actor_input(obs_d, mu.unsqueeze(1)).flatten(0, 1)
+            mean, log_std, _ = policy.actor.get_action_dist_params(inputs)
+            values.append(float(bc_loss(mean, log_std, act_d.flatten(0, 1), valid, settings.bc_loss, _action_dist(policy))))
+    return float(np.mean(values))
+
+
 @dataclass
 class EntropyTemperature:
     """SAC's entropy temperature: learnt (``log_ent_coef`` set, ``ent_coef="auto"``) or fixed (``fixed``)."""

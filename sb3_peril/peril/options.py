@@ -52,7 +52,11 @@ def resolve_options(variant: str, given: Mapping[str, Any]) -> dict[str, Any]:
         name: bool(merged[name]) for name in ("use_demo_context", "demo_augmentation", "bc_to_encoder", "normalize_context")
     }
     options.update({name: float(merged[name]) for name in ("w_kl", "w_bc", "w_mi", "w_aux")})
-    options.update({name: int(merged[name]) for name in ("pretraining_steps", "n_heldout_demos")})
+    for name in ("pretraining_steps", "n_heldout_demos", "pretraining_patience"):
+        value = merged[name]
+        if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 0:
+            raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
+        options[name] = int(value)
     options["bc_loss"] = check_choice("bc_loss", merged["bc_loss"], BC_LOSSES)
     options["training_context"] = check_choice("training_context", merged["training_context"], TRAINING_CONTEXTS)
     options["latent_schedule"] = check_choice("latent_schedule", merged["latent_schedule"], LATENT_SCHEDULES)
@@ -98,6 +102,7 @@ class PERILSettings:
     w_mi: float
     w_aux: float
     pretraining_steps: int
+    pretraining_patience: int
     n_heldout_demos: int
     bc_loss: str
     training_context: str
@@ -132,6 +137,7 @@ class PERILSettings:
     max_episode_steps: int | None
     descriptor_dim: int
     n_epochs_done: int
+    pretraining_steps_done: int
     _initial_collection_done: bool
 
     def _configure(self, variant: str, arguments: dict[str, Any], options: dict[str, Any]) -> None:
@@ -163,4 +169,5 @@ class PERILSettings:
         self.descriptor_dim = 1
         self.task_buffers = None
         self.n_epochs_done = 0
+        self.pretraining_steps_done = 0
         self._initial_collection_done = False

@@ -32,6 +32,7 @@ import peril_envs  # noqa: F401  (registers the environment ids)
 from sb3_peril.demonstrations import Demonstrations
 from sb3_peril.peril.adaptation import AdaptationResult, adapt, evaluate_tasks
 from sb3_peril.peril.collection import CollectionSettings, TaskCollector, collect_with_callback
+from sb3_peril.peril.context_encoder import check_precision
 from sb3_peril.peril.losses import EntropyTemperature, LossSettings, training_losses
 from sb3_peril.peril.options import SAC_ARGUMENTS, PERILSettings
 from sb3_peril.peril.policies import MlpPolicy, PERILPolicy
@@ -100,6 +101,8 @@ class PERIL(SAC, PERILSettings):
     :param bc_batch_size: demonstration transitions per task in ``L_bc``.
     :param max_context_size: most transitions in a context.
     :param latent_dim: ``|z|``.
+    :param encoder_precision: arithmetic of the context encoder's MLPs: ``"auto"`` (bfloat16 where the hardware
+        multiplies it natively, else float32), ``"float32"`` or ``"bfloat16"`` (:mod:`sb3_peril.peril.context_encoder`).
     :param reward_scale: factor on the dense reward the critic learns from.
     :param max_episode_steps: ``H`` (default: the env's ``max_episode_steps``, else 60).
     :param stats_window_size: window of the rollout statistics.
@@ -152,6 +155,7 @@ class PERIL(SAC, PERILSettings):
         bc_batch_size: int = 64,
         max_context_size: int = 256,
         latent_dim: int = 8,
+        encoder_precision: str = "auto",
         reward_scale: float = 1.0,
         max_episode_steps: int | None = None,
         stats_window_size: int = 100,
@@ -166,6 +170,8 @@ class PERIL(SAC, PERILSettings):
         env, policy = _env_and_policy(env, policy, self.policy_aliases)
         arguments = locals()
         self._configure(variant, arguments, options)
+        # a loaded model takes its precision from its saved policy_kwargs; one saved before the option existed: float32
+        self.encoder_precision = check_precision(encoder_precision, "encoder_precision") if _init_setup_model else "float32"
         if env is not None:
             env, self.env_id = make_task_env(env, n_envs)
         sac_kwargs = {name: arguments[name] for name in SAC_ARGUMENTS}
@@ -182,6 +188,7 @@ class PERIL(SAC, PERILSettings):
             "latent_dim": self.latent_dim,
             "descriptor_dim": self.descriptor_dim,
             "max_context_size": self.max_context_size,
+            "encoder_precision": self.encoder_precision,
         }
         self.policy_kwargs = {**sizes, **self.policy_kwargs}
         # SB3 would allocate a ReplayBuffer of buffer_size: PERIL uses TaskBuffers (allocated lazily in learn)
@@ -303,8 +310,10 @@ class PERIL(SAC, PERILSettings):
         return LossSettings(**{f.name: getattr(self, f.name) for f in dataclasses.fields(LossSettings)})
 
     def pretrain(self, steps: int) -> None:
-        """Pre-training on the demonstrations: ``steps`` steps of ``L_bc`` (actor, and the encoder with
-        ``bc_to_encoder``) and ``L_KL (+ L_aux)`` (encoder) (see :func:`sb3_peril.peril.losses.pretraining_losses`)."""
+        """Pre-training on the demonstrations: at most ``steps`` steps of ``L_bc`` (actor, and the encoder with
+        ``bc_to_encoder``) and ``L_KL (+ L_aux)`` (encoder) (see :func:`sb3_peril.peril.losses.pretraining_losses`),
+        stopped early by ``pretraining_patience`` (:func:`sb3_peril.peril.updates.run_pretraining`); the steps it
+        took are ``pretraining_steps_done``."""
         assert self.task_buffers is not None
         self.policy.set_training_mode(True)
         optimizers = [self.actor.optimizer, self.policy.encoder_optimizer]
@@ -312,15 +321,28 @@ class PERIL(SAC, PERILSettings):
         for optimizer in optimizers:
             update_learning_rate_of(optimizer, self.pretraining_learning_rate or lr)
         settings = self._loss_settings()
-        means = run_pretraining(
-            self.policy, self.task_buffers, steps, self.meta_batch_size, settings, self._rng, self._n_updates
+        result = run_pretraining(
+            self.policy,
+            self.task_buffers,
+            steps,
+            self.meta_batch_size,
+            settings,
+            self._rng,
+            self._n_updates,
+            self.pretraining_patience,
         )
         for optimizer in optimizers:
             update_learning_rate_of(optimizer, lr)
-        if steps > 0:
-            for name, value in zip(("bc", "kl", "aux"), means):
+        self.pretraining_steps_done = result.steps
+        if result.steps > 0:
+            for name, value in zip(("bc", "kl", "aux"), result.means):
                 if name != "aux" or self.w_aux > 0:
                     self.logger.record(f"train/pretrain_{name}_loss", float(value))
+            self.logger.record("train/pretrain_steps", result.steps)
+        if result.validation:
+            self.logger.record("train/pretrain_validation_bc_loss", result.validation[-1][1])
+        if self.verbose >= 1 and result.validation:
+            print(f"pre-training: {result.steps} steps, validation L_bc {result.validation[-1][1]:.4f}")
 
     def train(self, gradient_steps: int, batch_size: int = 256) -> None:
         """``gradient_steps`` PERIL updates, each over ``meta_batch_size`` tasks x ``batch_size`` transitions."""

@@ -27,7 +27,7 @@ from stable_baselines3.sac.policies import SACPolicy
 from torch import nn
 
 from sb3_peril.peril.belief import BeliefModule
-from sb3_peril.peril.context_encoder import ContextEncoder
+from sb3_peril.peril.context_encoder import ContextEncoder, check_precision
 
 
 def _checked_spaces(
@@ -60,6 +60,8 @@ class PERILPolicy(SACPolicy):
     :param descriptor_dim: size ``|b|`` of the task descriptor the belief module predicts.
     :param belief_arch: hidden layers of the belief module.
     :param max_context_size: most transitions kept in a context (demonstrations first, then the most recent).
+    :param encoder_precision: arithmetic of the encoder's MLPs, ``"float32"``, ``"bfloat16"`` or ``"auto"`` (see
+        :mod:`sb3_peril.peril.context_encoder`).
     :param use_sde: must be False (not supported).
     :param log_std_init: initial log std of the actor.
     :param use_expln: see SAC.
@@ -87,6 +89,7 @@ class PERILPolicy(SACPolicy):
         descriptor_dim: int = 2,
         belief_arch: list[int] | None = None,
         max_context_size: int = 256,
+        encoder_precision: str = "float32",
         use_sde: bool = False,
         log_std_init: float = -3,
         use_expln: bool = False,
@@ -107,6 +110,7 @@ class PERILPolicy(SACPolicy):
         self.descriptor_dim = int(descriptor_dim)
         self.belief_arch = belief_arch
         self.max_context_size = int(max_context_size)
+        self.encoder_precision = check_precision(encoder_precision, "encoder_precision")
         self.obs_dim = int(observation_space.shape[0])
         self.action_dim = int(action_space.shape[0])
         low = np.concatenate([observation_space.low, np.full(self.latent_dim, -np.inf)]).astype(np.float32)
@@ -149,6 +153,7 @@ class PERILPolicy(SACPolicy):
             transition_arch=self.encoder_arch,
             factor_arch=self.factor_arch,
             activation_fn=self.activation_fn,
+            precision=self.encoder_precision,
         ).to(self.device)
         self.belief = BeliefModule(self.latent_dim, self.descriptor_dim, self.belief_arch, self.activation_fn).to(self.device)
         # encoder step: L_critic + w_kl L_KL + w_mi L_info + w_aux L_aux reaches phi (and lambda through L_aux)
@@ -169,6 +174,7 @@ class PERILPolicy(SACPolicy):
                 "descriptor_dim": self.descriptor_dim,
                 "belief_arch": self.belief_arch,
                 "max_context_size": self.max_context_size,
+                "encoder_precision": self.encoder_precision,
                 "share_features_extractor": self.share_features_extractor,
             }
         )
