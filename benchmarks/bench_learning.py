@@ -11,10 +11,17 @@ that what exploring adds is measured. ``noisy_bc`` fits Noisy-BC on the same dem
     python benchmarks/bench_learning.py --summary   # aggregate the JSONs into benchmarks/results/learning_<budget>.md
 
 Each run writes ``benchmarks/results/learning/<env>_<variant>_s<seed>_<budget>.json`` (config, commit, machine, date,
-wall-clock, the protocol's numbers and every trial's K-shot), and its model to ``learning/models/`` (not committed);
+wall-clock, the protocol's numbers and every trial's K-shot, and the run's curve), and its model to
+``learning/models/`` (not committed);
 an existing JSON is skipped unless ``--force``. The
 summary gives, per family and variant over seeds, 95% stratified-bootstrap intervals from ``rliable`` over a
 ``[seeds x tasks]`` score matrix (each task's mean over its trials).
+
+The curve (``"curve"`` in the JSON; ``--curve-trials 0`` turns it off): zero-shot and success within 3 rollouts on the
+run's evaluation tasks after pre-training and after every epoch's update, against env steps and the training
+wall-clock so far (without the curve's own evaluations, which ``curve_wall_s`` sums), each point from
+``--curve-trials`` trials of 3 rollouts per task (cheaper than the final protocol, from the same demonstrations and
+start poses).
 """
 
 from __future__ import annotations
@@ -34,10 +41,12 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 import yaml
+from stable_baselines3.common.callbacks import BaseCallback
 
 import peril_envs
 from sb3_peril import PERIL, PRESETS, NoisyBC
 from sb3_peril.demonstrations import generate_demonstrations
+from sb3_peril.meta_test_conditions import CONDITIONS
 from sb3_peril.zoo import default_config
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -70,6 +79,39 @@ def meta_test_tasks(
         return tasks, generate_demonstrations(env, tasks, k, seed=TEST_DEMO_SEED)
     tasks = env.unwrapped.sample_tasks(n_test, rng=np.random.default_rng(VALIDATION_SEED))  # type: ignore[attr-defined]
     return tasks, generate_demonstrations(env, tasks, k, seed=VALIDATION_DEMO_SEED)
+
+
+class EpochCurve(BaseCallback):
+    """The curve of a run: ``evaluate()`` after pre-training (at the first epoch's collection, before its update) and
+    after every epoch's update (at the next collection; :meth:`add_point` after the last), each point with its
+    epoch, env steps and the training wall-clock since ``start`` without the curve's own evaluations (``seconds``)."""
+
+    def __init__(self, evaluate: Any, start: float) -> None:
+        super().__init__()
+        self.evaluate, self.start, self.seconds = evaluate, start, 0.0
+        self.points: list[dict[str, float]] = []
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        if getattr(self.model, "_initial_collection_done", False):  # not the initial collection, before pre-training
+            self.add_point()
+
+    def add_point(self) -> None:
+        began = time.perf_counter()
+        summary = self.evaluate()
+        model: Any = self.model
+        self.points.append(
+            {
+                "epoch": int(model.n_epochs_done),
+                "timesteps": int(model.num_timesteps),
+                "train_wall_s": round(began - self.start - self.seconds, 2),
+                "zero_shot_rate": float(summary["zero_shot_rate"]),
+                "success_after_3": float(summary["success_after_3"]),
+            }
+        )
+        self.seconds += time.perf_counter() - began
 
 
 def _commit() -> str:
@@ -112,6 +154,8 @@ def run_one(
     save_dir: Path | None = None,
     overrides: dict[str, Any] | None = None,
     split: str = "test",
+    curve_trials: int = 2,
+    condition: str = "exact",
 ) -> dict[str, Any]:
     config = budget_config(env_id, variant if variant != "noisy_bc" else "peril", budget)
     config.update(overrides or {})
@@ -138,28 +182,71 @@ def run_one(
         model: Any = NoisyBC(env, n_demos=k, seed=seed)
         record["config"] = {"n_demos": k, "noise_fraction": model.noise_fraction, "n_steps": model.n_steps}
         record["train_wall_s"] = 0.0
-        adaptive = model.evaluate_tasks(test_tasks, test_demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials)
-        frozen = adaptive  # Noisy-BC never adapts: its frozen posterior is itself
     else:
         model = PERIL(env_id, variant=variant, seed=seed, device="cpu", **config)
         record["config"] = {**config, "n_timesteps": total}
-        model.learn(total_timesteps=total)
-        record["train_wall_s"] = time.perf_counter() - start
+        curve = EpochCurve(
+            lambda: model.evaluate_tasks(test_tasks, test_demos, 3, seed=EVAL_SEED, n_trials=curve_trials), start
+        )
+        model.learn(total_timesteps=total, callback=curve if curve_trials > 0 else None)
+        if curve_trials > 0:
+            curve.add_point()
+        record["train_wall_s"] = time.perf_counter() - start - curve.seconds
+        record["curve_wall_s"], record["curve"] = curve.seconds, curve.points
+        record["curve_trials"] = curve_trials
+        record["pretraining_steps_done"] = int(model.pretraining_steps_done)
         if save_dir is not None:
             save_dir.mkdir(parents=True, exist_ok=True)
             model.save(save_dir / f"{env_id}_{variant}{_tag(overrides or {})}_s{seed}_{budget}.zip")
         record["num_timesteps"] = int(model.num_timesteps)
         start = time.perf_counter()
-        adaptive = model.evaluate_tasks(test_tasks, test_demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials)
-        frozen = model.evaluate_tasks(test_tasks, test_demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials, frozen=True)
+    record["condition"] = condition
+    record.update(protocol(model, test_tasks, test_demos, n_rollouts, n_trials, condition)[0])
     record["eval_wall_s"] = time.perf_counter() - start
-    record["adaptive"] = _strip(adaptive, len(test_tasks), n_trials)
-    record["frozen"] = _strip(frozen, len(test_tasks), n_trials)
     return record
 
 
-def reevaluate(record: dict[str, Any], model_path: Path) -> dict[str, Any]:
-    """``record`` with its protocol numbers measured again on the run's saved model (training fields kept)."""
+#: the factor on the posterior's std of the "frozen, std x10" row of the altered and truncated conditions
+WIDE_STD = 10.0
+
+
+def protocol(
+    model: Any, tasks: list[Any], demos: list[Any], n_rollouts: int, n_trials: int, condition: str
+) -> tuple[dict[str, dict[str, Any]], dict[str, Any]]:
+    """The rows of the evaluation protocol under ``condition`` (``demos``: the tasks' own demonstrations):
+    ``adaptive`` and ``frozen`` (Noisy-BC's frozen is itself); under ``altered`` and ``truncated`` also
+    ``frozen_wide`` (frozen, the posterior's std times ``WIDE_STD``: inference against jitter) and ``oracle``
+    (demonstrations of the true task, judged by the same rule); each as the JSON stores it, and ``adaptive``'s
+    summary as :meth:`~sb3_peril.PERIL.evaluate_tasks` returns it."""
+    given = None if condition == "altered" else demos
+    rows = {"adaptive": model.evaluate_tasks(tasks, given, n_rollouts, seed=EVAL_SEED, n_trials=n_trials, condition=condition)}
+    bc = isinstance(model, NoisyBC)
+    rows["frozen"] = (
+        rows["adaptive"]
+        if bc
+        else model.evaluate_tasks(
+            tasks, given, n_rollouts, seed=EVAL_SEED, n_trials=n_trials, frozen=True, condition=condition
+        )
+    )
+    if condition in ("altered", "truncated"):
+        if not bc:
+            rows["frozen_wide"] = model.evaluate_tasks(
+                tasks,
+                given,
+                n_rollouts,
+                seed=EVAL_SEED,
+                n_trials=n_trials,
+                frozen=True,
+                condition=condition,
+                std_scale=WIDE_STD,
+            )
+        rows["oracle"] = model.evaluate_tasks(tasks, demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials, condition="oracle")
+    return {name: _strip(summary, len(tasks), n_trials) for name, summary in rows.items()}, rows["adaptive"]
+
+
+def reevaluate(record: dict[str, Any], model_path: Path, condition: str = "exact") -> dict[str, Any]:
+    """``record`` with its protocol numbers measured again on the run's saved model under ``condition`` (training
+    fields kept)."""
     env_id, n_trials, n_rollouts = record["env"], record["n_trials"], record["n_rollouts"]
     config = record["config"]
     env = gym.make(env_id)
@@ -167,10 +254,9 @@ def reevaluate(record: dict[str, Any], model_path: Path) -> dict[str, Any]:
     tasks, demos = meta_test_tasks(env, env_id, config["n_train_tasks"], config["n_test_tasks"], config["n_demos"], split)
     model = PERIL.load(model_path, env=env, device="cpu")
     start = time.perf_counter()
-    adaptive = model.evaluate_tasks(tasks, demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials)
-    frozen = model.evaluate_tasks(tasks, demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials, frozen=True)
-    out = dict(record, eval_wall_s=time.perf_counter() - start)
-    out["adaptive"], out["frozen"] = _strip(adaptive, len(tasks), n_trials), _strip(frozen, len(tasks), n_trials)
+    rows = protocol(model, tasks, demos, n_rollouts, n_trials, condition)[0]
+    kept = {k: v for k, v in record.items() if k not in ("adaptive", "frozen", "frozen_wide", "oracle")}
+    out = dict(kept, **rows, condition=condition, eval_wall_s=time.perf_counter() - start)
     out["evaluated"] = {
         "command": "python " + " ".join(sys.argv),
         "commit": _commit(),
@@ -184,8 +270,14 @@ def _tag(overrides: dict[str, Any]) -> str:
     return "".join(f"+{k}={v}" for k, v in sorted(overrides.items()))
 
 
-def result_path(out_dir: Path, env_id: str, variant: str, seed: int, budget: str) -> Path:
-    return out_dir / f"{env_id}_{variant}_s{seed}_{budget}.json"
+def result_path(out_dir: Path, env_id: str, variant: str, seed: int, budget: str, condition: str = "exact") -> Path:
+    """``<env>_<variant>_s<seed>_<budget>.json``, with ``_<condition>`` before the suffix for a condition other than
+    ``exact``."""
+    return out_dir / f"{env_id}_{variant}_s{seed}_{budget}{_condition_suffix(condition)}.json"
+
+
+def _condition_suffix(condition: str) -> str:
+    return "" if condition == "exact" else f"_{condition}"
 
 
 # ------------------------------------------------------------------------------------------------ summary
@@ -221,12 +313,26 @@ def _rollout_drop(runs: list[dict[str, Any]]) -> str:
     return _fmt(rates[:, :, 1:].mean(axis=2) - rates[:, :, 0])
 
 
-def summarize(out_dir: Path, budget: str, split: str = "test") -> str:
-    records = [json.loads(p.read_text()) for p in sorted(out_dir.glob(f"*_{budget}.json"))]
+def _condition_columns(runs: list[dict[str, Any]]) -> list[str]:
+    """Success within 3 rollouts of the ``frozen_wide`` and ``oracle`` rows, and within 10 adapting and frozen."""
+
+    def within(row: str, n: int) -> str:
+        if not all(row in r for r in runs):
+            return "-"
+        k = np.array([[[np.inf if x is None else x for x in trials] for trials in r[row]["k_shots"]] for r in runs])
+        return _fmt((k < n).mean(axis=2))
+
+    return [within("frozen_wide", 3), within("oracle", 3), within("adaptive", 10), within("frozen", 10)]
+
+
+def summarize(out_dir: Path, budget: str, split: str = "test", condition: str = "exact") -> str:
+    suffix = _condition_suffix(condition)
+    records = [json.loads(p.read_text()) for p in sorted(out_dir.glob(f"*_{budget}{suffix}.json"))]
     if not records:
-        return f"no results in {out_dir} for budget {budget}"
+        return f"no results in {out_dir} for budget {budget}, condition {condition}"
+    title = "" if condition == "exact" else f", condition `{condition}`"
     lines = [
-        f"# Learning results, budget `{budget}` (generated by `python benchmarks/bench_learning.py --summary`)",
+        f"# Learning results, budget `{budget}`{title} (generated by `python benchmarks/bench_learning.py --summary`)",
         "",
         ("Held-out test tasks" if split == "test" else f"Validation tasks (seed {VALIDATION_SEED}, not the test split)")
         + " of each family; per run, every test task gets n_trials adaptation trials of n_rollouts "
@@ -236,7 +342,14 @@ def summarize(out_dir: Path, budget: str, split: str = "test") -> str:
         "trials with the posterior kept at the demonstrations, with the same action noise rollout by rollout (runs "
         "with per-rollout rates; older ones drew it from torch's global generator); 'within 3 - frozen' is their "
         "paired difference. 'later rollouts - first' "
-        "is the mean success rate of rollouts 2 to n_rollouts against the first, paired per task.",
+        "is the mean success rate of rollouts 2 to n_rollouts against the first, paired per task."
+        + (
+            ""
+            if condition == "exact"
+            else f" Condition `{condition}` (sb3_peril/meta_test_conditions.py): a rollout is solved when its success "
+            f"holds for 5 consecutive steps; 'frozen, std x{WIDE_STD:.0f}' draws the frozen posterior's latents with its "
+            "std widened; 'oracle' has demonstrations of the true task, judged by the same rule."
+        ),
         "",
     ]
     by_env: dict[str, dict[str, list[dict[str, Any]]]] = {}
@@ -246,9 +359,16 @@ def summarize(out_dir: Path, budget: str, split: str = "test") -> str:
         lines += [
             f"## {env_id}",
             "",
-            "| variant | seeds | zero-shot | within 3 | frozen within 3 | within 3 - frozen | K-mean (capped) | unsolved | "
-            "success per rollout | later rollouts - first | train s/run |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+            "| variant | seeds | zero-shot | within 3 | frozen within 3 | within 3 - frozen | "
+            + (
+                ""
+                if condition == "exact"
+                else f"frozen, std x{WIDE_STD:.0f}, within 3 | oracle within 3 | within 10 | frozen within 10 | "
+            )
+            + "K-mean (capped) | unsolved | success per rollout | later rollouts - first | train s/run |",
+            "| --- | --- | --- | --- | --- | --- | "
+            + ("" if condition == "exact" else "--- | --- | --- | --- | ")
+            + "--- | --- | --- | --- | --- |",
         ]
         for variant in [*[v for v in VARIANTS if v in variants], *sorted(set(variants) - set(VARIANTS))]:
             runs = variants.get(variant)
@@ -262,8 +382,9 @@ def summarize(out_dir: Path, budget: str, split: str = "test") -> str:
             per_rollout = np.mean([r["adaptive"]["success_rate_per_rollout"] for r in runs], axis=0)
             seeds = ",".join(str(r["seed"]) for r in runs)
             train_s = np.mean([r["train_wall_s"] for r in runs])
+            extra = "" if condition == "exact" else " | ".join(_condition_columns(runs)) + " | "
             lines.append(
-                f"| {variant} | {seeds} | {_fmt(zs)} | {_fmt(s3)} | {_fmt(f3)} | {_fmt(s3 - f3)} | "
+                f"| {variant} | {seeds} | {_fmt(zs)} | {_fmt(s3)} | {_fmt(f3)} | {_fmt(s3 - f3)} | {extra}"
                 f"{k_capped:.2f} | {100 * unsolved:.0f}% | {' '.join(f'{x:.2f}' for x in per_rollout)} | "
                 f"{_rollout_drop(runs)} | {train_s:.0f} |"
             )
@@ -285,7 +406,16 @@ def main() -> None:
     parser.add_argument("--n-rollouts", type=int, default=10)
     parser.add_argument("--n-timesteps", type=int, default=None, help="override the budget's n_timesteps (smoke runs)")
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument(
+        "--curve-trials", type=int, default=2, help="trials per task of each curve point (3 rollouts each); 0: no curve"
+    )
     parser.add_argument("--split", default="test", choices=SPLITS, help="meta-test tasks: the test split, or validation tasks")
+    parser.add_argument(
+        "--condition",
+        default="exact",
+        choices=[c for c in CONDITIONS if c != "oracle"],
+        help="what the demonstrations show at meta-test (sb3_peril/meta_test_conditions.py); recorded in the JSON",
+    )
     parser.add_argument("--out-dir", type=Path, default=None, help="default: results/learning[_validation]")
     parser.add_argument("--force", action="store_true", help="rerun runs whose JSON exists")
     parser.add_argument("--set", nargs="*", default=[], help="PERIL option overrides, name=value (YAML values)")
@@ -305,14 +435,15 @@ def main() -> None:
             if record["variant"] == "noisy_bc" or not model_path.is_file():
                 print(f"{path.name}: {'Noisy-BC' if record['variant'] == 'noisy_bc' else 'no saved model'}, kept", flush=True)
                 continue
-            path.write_text(json.dumps(reevaluate(record, model_path), indent=1))
-            print(f"{path.name}: evaluated again", flush=True)
+            out = path.with_name(path.stem + _condition_suffix(args.condition) + ".json")
+            out.write_text(json.dumps(reevaluate(record, model_path, args.condition), indent=1))
+            print(f"{out.name}: evaluated {'again' if out == path else 'under ' + args.condition}", flush=True)
     elif not args.summary:
         args.out_dir.mkdir(parents=True, exist_ok=True)
         for env_id in args.env:
             for variant in args.variant:
                 for seed in args.seed:
-                    path = result_path(args.out_dir, env_id, variant + _tag(overrides), seed, args.budget)
+                    path = result_path(args.out_dir, env_id, variant + _tag(overrides), seed, args.budget, args.condition)
                     if path.exists() and not args.force:
                         print(f"{path.name}: exists, skipped", flush=True)
                         continue
@@ -327,6 +458,8 @@ def main() -> None:
                         args.out_dir / "models",
                         overrides,
                         args.split,
+                        args.curve_trials,
+                        args.condition,
                     )
                     tmp = path.with_suffix(".tmp")
                     tmp.write_text(json.dumps(record, indent=1))
@@ -339,10 +472,10 @@ def main() -> None:
                         f"{[round(x, 2) for x in a['success_rate_per_rollout']]}",
                         flush=True,
                     )
-    report = summarize(args.out_dir, args.budget, args.split)
+    report = summarize(args.out_dir, args.budget, args.split, args.condition)
     print(report)
     name = "learning" if args.split == "test" else "learning_validation"
-    (args.out_dir.parent / f"{name}_{args.budget}.md").write_text(report)
+    (args.out_dir.parent / f"{name}_{args.budget}{_condition_suffix(args.condition)}.md").write_text(report)
 
 
 if __name__ == "__main__":

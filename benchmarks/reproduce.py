@@ -17,6 +17,10 @@ estimate of its wall-clock.
     python benchmarks/reproduce.py --families Reach2D-v0 Peg2D-v0 --methods peril metail --seeds 0 1 2
     python benchmarks/reproduce.py --families Multi2D-v0 --methods peril --held-out Stick2D   # out-of-family
     python benchmarks/reproduce.py --families Peg2D-v0 --methods peril --set n_demos=1        # the k study
+    python benchmarks/reproduce.py --families Reach2D-v0 --methods peril --condition altered  # meta-test condition
+
+``--condition`` (``exact``, ``altered``, ``truncated``: ``sb3_peril/meta_test_conditions.py``) sets what the test
+tasks' demonstrations show, along the curve and at the end; it is recorded in the JSON and tags the file name.
 """
 
 from __future__ import annotations
@@ -55,6 +59,7 @@ def planned_runs(args: argparse.Namespace) -> list[dict[str, Any]]:
     overrides = {k: yaml.safe_load(v) for k, v in (pair.split("=", 1) for pair in args.set)}
     tag = "".join(f"+{k}={v}" for k, v in sorted(overrides.items()))
     tag += f"+held_out={args.held_out}" if args.held_out else ""
+    tag += "" if args.condition == "exact" else f"+condition={args.condition}"
     return [
         {
             "env_id": env_id,
@@ -67,6 +72,7 @@ def planned_runs(args: argparse.Namespace) -> list[dict[str, Any]]:
             "n_timesteps": args.n_timesteps,
             "overrides": overrides,
             "held_out": args.held_out,
+            "condition": args.condition,
             "path": str(args.out_dir / f"{run_name(env_id, method, seed, args.budget, tag)}.json"),
             "command": "python " + " ".join(sys.argv),
         }
@@ -164,6 +170,12 @@ def main() -> None:
         default=None,
         choices=HELD_OUT_FAMILIES,
         help="out-of-family study (with --families Multi2D-v0): meta-train without this family, evaluate on its test tasks",
+    )
+    parser.add_argument(
+        "--condition",
+        default="exact",
+        choices=("exact", "altered", "truncated"),
+        help="what the test tasks' demonstrations show (sb3_peril/meta_test_conditions.py)",
     )
     parser.add_argument("--out-dir", type=Path, default=RESULTS)
     parser.add_argument("--address", default=None, help="a running Ray cluster (default: a local Ray)")

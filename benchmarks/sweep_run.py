@@ -13,7 +13,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch as th
-from bench_learning import EVAL_SEED, _commit, _strip, budget_config, meta_test_tasks
+from bench_learning import EVAL_SEED, _commit, budget_config, meta_test_tasks, protocol
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import KVWriter, Logger
 
@@ -91,11 +91,14 @@ def measure_run(config: dict[str, Any]) -> dict[str, Any]:
         n_split = (own["n_train_tasks"], int(config["overrides"].get("n_test_tasks", own["n_test_tasks"])))
     test_tasks, test_demos = meta_test_tasks(env, test_env_id, *n_split, settings["n_demos"])
     n_trials, n_rollouts = int(config["n_trials"]), int(config["n_rollouts"])
+    condition = config.get("condition", "exact")
+    curve_demos = None if condition == "altered" else test_demos
     record: dict[str, Any] = {
         "env": env_id,
         "method": method,
         "seed": seed,
         "budget": config["budget"],
+        "condition": condition,
         "n_trials": n_trials,
         "n_rollouts": n_rollouts,
         "command": config["command"],
@@ -120,7 +123,9 @@ def measure_run(config: dict[str, Any]) -> dict[str, Any]:
         curve = MetaTestCurve(
             int(config["eval_freq"]),
             total,
-            lambda: model.evaluate_tasks(test_tasks, test_demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials),
+            lambda: model.evaluate_tasks(
+                test_tasks, curve_demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials, condition=condition
+            ),
         )
         model.learn(total_timesteps=total, callback=curve)
         train_s, times = time.perf_counter() - start, epoch_times.totals
@@ -128,15 +133,9 @@ def measure_run(config: dict[str, Any]) -> dict[str, Any]:
         record["curve"] = curve.points
         record["num_timesteps"] = int(model.num_timesteps)
     evaluated = time.perf_counter()
-    adaptive = model.evaluate_tasks(test_tasks, test_demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials)
-    frozen = (
-        adaptive
-        if method == "noisy_bc"
-        else model.evaluate_tasks(test_tasks, test_demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials, frozen=True)
-    )
+    rows, adaptive = protocol(model, test_tasks, test_demos, n_rollouts, n_trials, condition)
+    record.update(rows)
     final_s = time.perf_counter() - evaluated
-    record["adaptive"] = _strip(adaptive, len(test_tasks), n_trials)
-    record["frozen"] = _strip(frozen, len(test_tasks), n_trials)
     final_point = {key: record["adaptive"][key] for key in ("zero_shot_rate", "success_after_3", "k_mean_capped")}
     record["curve"].append({"timesteps": float(record.get("num_timesteps", 0)), **final_point})
     record["wall_s"] = {

@@ -64,6 +64,10 @@ class Key2D(PlanarFamily):
     tool_length = KEY_LENGTH
     effector_friction = 0.2
 
+    entry_region = ENTRY_REGION
+    #: the ``altered`` condition redraws the handle's goal angle alpha at least this far from the task's (radians)
+    alteration_angle = 0.3
+
     def sample_task(self, rng: np.random.Generator) -> Task:
         (x0, x1), (y0, y1) = ENTRY_REGION
         entry_x, y = float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1))
@@ -72,6 +76,19 @@ class Key2D(PlanarFamily):
 
     def entry_point(self, task: Task) -> tuple[float, float]:
         return task.goal[0] - HANDLE_RADIUS, task.goal[1]
+
+    def in_distribution(self, task: Task) -> bool:
+        low, high = ALPHA_RANGE
+        return super().in_distribution(task) and low <= abs(task.alpha) <= high
+
+    def moved_task(self, task: Task, rng: np.random.Generator) -> Task:
+        """``task`` with its goal angle alpha redrawn from the family's angles, at least :attr:`alteration_angle` away
+        from it (the slot stays where it is; the angle range is too narrow for a fixed turn both ways)."""
+        for _ in range(100):
+            alpha = float(rng.choice([-1.0, 1.0]) * rng.uniform(*ALPHA_RANGE))
+            if abs(alpha - task.alpha) >= self.alteration_angle:
+                break
+        return Task(task.family, task.goal, alpha=alpha)
 
     def effector_shapes(self, body: pymunk.Body) -> Sequence[pymunk.Shape]:
         return [box(body, -KEY_LENGTH, -KEY_WIDTH / 2, 0.0, KEY_WIDTH / 2)]

@@ -28,6 +28,10 @@ class Peg2D(PlanarFamily):
     name = "Peg2D"
     tool_length = PEG_LENGTH
 
+    entry_region = MOUTH_REGION
+    alteration_distance = 40.0
+    alteration_along_wall = True
+
     def sample_task(self, rng: np.random.Generator) -> Task:
         (x0, x1), (y0, y1) = MOUTH_REGION
         mouth_x, mouth_y = float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1))

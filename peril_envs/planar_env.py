@@ -113,6 +113,11 @@ class PlanarTaskEnv(TaskEnv):
     def _draw_task(self, rng: np.random.Generator, index: int | None = None) -> Task:
         return self._default_family.sample_task(rng)
 
+    def altered_task(self, task: Task, rng: np.random.Generator) -> Task:
+        """A valid task of ``task``'s family moved from it by the family's alteration (the ``altered`` meta-test
+        condition: demonstrations of this task, the agent in ``task``), drawn from ``rng``."""
+        return self.family_of(self._check_task(task)).altered_task(task, rng)
+
     def task_descriptor(self, task: Task | None = None) -> np.ndarray:
         goal = (task or self.get_task()).goal
         return np.array([(goal[0] - BASE[0]) / DOMAIN[0], (goal[1] - BASE[1]) / DOMAIN[1]], dtype=np.float32)

@@ -78,6 +78,12 @@ class PlanarFamily(ABC):
     start_angle: float = math.pi / 4
     #: friction coefficient of the effector's shapes
     effector_friction: float = 0.2
+    #: region of the entry point ``E`` that :meth:`sample_task` draws from, ``(x_min, x_max), (y_min, y_max)`` (pixels)
+    entry_region: tuple[tuple[float, float], tuple[float, float]] = ((0.0, 0.0), (0.0, 0.0))
+    #: the move of the ``altered`` meta-test condition (:meth:`altered_task`): the goal's displacement (pixels), along
+    #: the wall (``y``, either way) or in any direction
+    alteration_distance: float = 0.0
+    alteration_along_wall: bool = True
 
     @abstractmethod
     def sample_task(self, rng: np.random.Generator) -> Task:
@@ -90,6 +96,33 @@ class PlanarFamily(ABC):
     @abstractmethod
     def effector_shapes(self, body: pymunk.Body) -> Sequence[pymunk.Shape]:
         """The effector's shapes in body coordinates: tip at the origin, tool pointing along +x."""
+
+    def in_distribution(self, task: Task) -> bool:
+        """Whether ``task`` lies in the family's task distribution (its entry point in :attr:`entry_region`)."""
+        (x0, x1), (y0, y1) = self.entry_region
+        x, y = self.entry_point(task)
+        return x0 <= x <= x1 and y0 <= y <= y1
+
+    def moved_task(self, task: Task, rng: np.random.Generator) -> Task:
+        """``task`` with its goal moved by :attr:`alteration_distance`, along the wall or in a random direction."""
+        if self.alteration_along_wall:
+            dx, dy = 0.0, float(rng.choice([-1.0, 1.0])) * self.alteration_distance
+        else:
+            angle = float(rng.uniform(-math.pi, math.pi))
+            dx, dy = self.alteration_distance * math.cos(angle), self.alteration_distance * math.sin(angle)
+        return Task(task.family, (task.goal[0] + dx, task.goal[1] + dy), alpha=task.alpha)
+
+    def altered_task(self, task: Task, rng: np.random.Generator, tries: int = 100) -> Task:
+        """A task of the family moved from ``task`` (:meth:`moved_task`), drawn from ``rng`` until it lies in the
+        family's distribution.
+
+        :raises ValueError: when ``tries`` draws all leave it.
+        """
+        for _ in range(tries):
+            moved = self.moved_task(task, rng)
+            if self.in_distribution(moved):
+                return moved
+        raise ValueError(f"{self.name}: no move of {task} stays in the family's task distribution in {tries} draws")
 
     def build_obstacles(self, space: pymunk.Space, task: Task) -> Obstacles:
         """Add the task's geometry to ``space``; none by default."""

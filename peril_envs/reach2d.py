@@ -25,6 +25,10 @@ class Reach2D(PlanarFamily):
     start_cone = math.pi
     start_angle = math.pi
 
+    entry_region = GOAL_REGION
+    alteration_distance = 60.0
+    alteration_along_wall = False
+
     def sample_task(self, rng: np.random.Generator) -> Task:
         (x0, x1), (y0, y1) = GOAL_REGION
         return Task(self.name, (float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1))))

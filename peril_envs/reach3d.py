@@ -70,6 +70,8 @@ FRAME_SKIP = 5
 CONTROL_DT = 0.1
 #: success when the effector is closer to the goal than this, metres
 SUCCESS_RADIUS = 0.01
+#: the goal's move in the ``altered`` meta-test condition (metres)
+ALTERATION_DISTANCE = 0.05
 #: the dense reward is minus the distance to the goal in units of this, metres
 REWARD_SCALE = 0.05
 #: lengths of the drawn arm's links, metres (cosmetic)
@@ -189,6 +191,21 @@ class Reach3DEnv(TaskEnv):
         """
         goal = BASE + rng.uniform(GOAL_LOW, GOAL_HIGH)
         return Task("Reach3D", tuple(float(g) for g in goal))
+
+    def altered_task(self, task: Task, rng: np.random.Generator, tries: int = 100) -> Task:
+        """``task`` with its goal moved by ``ALTERATION_DISTANCE`` in a random direction, drawn from ``rng`` until it
+        stays in the goal region (the ``altered`` meta-test condition: demonstrations of this task, the agent in
+        ``task``).
+
+        :raises ValueError: when ``tries`` draws all leave the goal region.
+        """
+        goal = np.asarray(self._check_task(task).goal, dtype=np.float64)
+        for _ in range(tries):
+            direction = rng.normal(size=3)
+            moved = goal + ALTERATION_DISTANCE * direction / np.linalg.norm(direction)
+            if np.all(moved - BASE >= GOAL_LOW) and np.all(moved - BASE <= GOAL_HIGH):
+                return Task("Reach3D", tuple(float(g) for g in moved))
+        raise ValueError(f"Reach3D: no move of {task} stays in the goal region in {tries} draws")
 
     def task_descriptor(self, task: Task | None = None) -> np.ndarray:
         """The normalised goal ``(G - BASE) / WORKSPACE_SCALE`` of ``task``.

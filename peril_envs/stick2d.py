@@ -29,6 +29,10 @@ class Stick2D(PlanarFamily):
     name = "Stick2D"
     tool_length = SOCKET_DEPTH + SOCKET_WALL
 
+    entry_region = TIP_REGION
+    alteration_distance = 40.0
+    alteration_along_wall = True
+
     def sample_task(self, rng: np.random.Generator) -> Task:
         (x0, x1), (y0, y1) = TIP_REGION
         tip_x, tip_y = float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1))

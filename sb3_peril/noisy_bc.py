@@ -19,8 +19,9 @@ from stable_baselines3.common.torch_layers import create_mlp
 from torch import nn
 
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
+from sb3_peril.meta_test_conditions import SuccessTracker, check_condition, hold_steps, trial_demonstrations
 from sb3_peril.peril.adaptation import AdaptationResult, k_shot_of, summarize
-from sb3_peril.task_interface import episode_limit, is_success, set_task
+from sb3_peril.task_interface import episode_limit, set_task
 
 
 class NoisyBC:
@@ -117,12 +118,19 @@ class NoisyBC:
         deterministic: bool = True,
         env: gym.Env | None = None,
         seed: int | None = 0,
+        condition: str = "exact",
     ) -> AdaptationResult:
-        """Fit on the task's demonstrations, then roll out ``n_rollouts`` times (no adaptation between rollouts)."""
+        """Fit on the task's demonstrations, then roll out ``n_rollouts`` times (no adaptation between rollouts);
+        ``condition`` as :func:`sb3_peril.peril.adaptation.adapt` (what the demonstrations show, what solves a
+        rollout)."""
         if int(n_rollouts) != n_rollouts or n_rollouts < 1:
             raise ValueError(f"n_rollouts must be a positive integer, got {n_rollouts!r}")
         env = self.env if env is None else env
         base = 0 if seed is None else int(seed)
+        hold = hold_steps(condition)
+        demos, shown = trial_demonstrations(
+            env, task, demos, condition, self.n_demos, self.expert, self.demo_seed + 7919 + base, base
+        )
         if demos is None:
             demos = generate_demonstrations(env, [task], self.n_demos, expert=self.expert, seed=self.demo_seed + 7919 + base)[
                 0
@@ -134,7 +142,7 @@ class NoisyBC:
         returns, successes, lengths = [], [], []
         for _r in range(int(n_rollouts)):
             obs, _ = env.reset(seed=None if seed is None else base)  # every rollout of a trial from the same start
-            total, success, steps = 0.0, False, 0
+            total, tracker, steps = 0.0, SuccessTracker(hold), 0
             for _ in range(self.max_episode_steps):
                 with th.no_grad():
                     action = net(th.as_tensor(np.asarray(obs, dtype=np.float32), device=self.device)).cpu().numpy()
@@ -142,12 +150,12 @@ class NoisyBC:
                     action = np.clip(action + rng.normal(0.0, self.noise_fraction, size=action.shape), -1.0, 1.0)
                 obs, reward, terminated, truncated, info = env.step(low + (action + 1.0) * 0.5 * (high - low))
                 total += float(reward)
-                success = success or is_success(info)
+                tracker.update(info)
                 steps += 1
                 if terminated or truncated:
                     break
             returns.append(total)
-            successes.append(success)
+            successes.append(tracker.solved)
             lengths.append(steps)
         return AdaptationResult(
             task=task,
@@ -156,6 +164,7 @@ class NoisyBC:
             latents=np.zeros((int(n_rollouts), 0), dtype=np.float32),
             k_shot=k_shot_of(successes),
             lengths=np.asarray(lengths, dtype=np.int64),
+            demonstrated_task=shown,
         )
 
     def evaluate_tasks(
@@ -166,19 +175,34 @@ class NoisyBC:
         deterministic: bool = False,
         seed: int = 0,
         n_trials: int = 1,
+        condition: str = "exact",
     ) -> dict[str, Any]:
         """K-shot metrics over ``n_trials`` trials per task, seeded as :func:`sb3_peril.peril.adaptation.evaluate_tasks`
-        (see :func:`sb3_peril.peril.adaptation.summarize`)."""
+        (see :func:`sb3_peril.peril.adaptation.summarize`), under ``condition`` (recorded in the summary; ``demos`` must be
+        ``None`` with ``"altered"``)."""
         tasks = list(tasks)
+        if check_condition(condition) == "altered" and demos is not None:
+            raise ValueError(
+                "condition='altered' records each trial's demonstrations on the moved task itself: pass demos=None "
+                "(the given demonstrations show the true tasks)"
+            )
         if demos is not None and len(demos) != len(tasks):
             raise ValueError(f"demos: expected one Demonstrations per task ({len(tasks)}), got {len(demos)}")
         if int(n_trials) != n_trials or n_trials < 1:
             raise ValueError(f"n_trials must be a positive integer, got {n_trials!r}")
         results = [
-            self.adapt(task, None if demos is None else demos[i], n_rollouts, deterministic, seed=seed + 100 * i + trial)
+            self.adapt(
+                task,
+                None if demos is None else demos[i],
+                n_rollouts,
+                deterministic,
+                seed=seed + 100 * i + trial,
+                condition=condition,
+            )
             for i, task in enumerate(tasks)
             for trial in range(int(n_trials))
         ]
         summary = summarize(results)
         summary["n_tasks"] = len(tasks)
+        summary["condition"] = condition
         return summary

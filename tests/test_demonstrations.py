@@ -71,3 +71,48 @@ def test_noisy_bc_clones_the_expert(env: gym.Env) -> None:
     metrics = bc.evaluate_tasks(tasks, n_rollouts=2, deterministic=True)
     assert metrics["n_tasks"] == 2 and len(metrics["success_rate_per_rollout"]) == 2
     assert metrics["success_after_3"] >= 0.5  # cloning a straight-line expert on its own task works
+
+
+def test_disk_cache_is_used_and_checked_against_what_it_was_made_from(
+    tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import peril_envs
+    from sb3_peril import demonstrations as module
+
+    env = gym.make("Reach2D-v0")
+    tasks = peril_envs.task_split("Reach2D-v0", 3, 1)[0]
+    rollouts = []
+    real_rollout = module.rollout_expert
+    monkeypatch.setattr(module, "rollout_expert", lambda *args: rollouts.append(1) or real_rollout(*args))
+    monkeypatch.setattr(module, "_MEMORY_CACHE", {})
+
+    def generate() -> list[Demonstrations]:
+        module._MEMORY_CACHE.clear()  # a new process: only the file is left
+        return generate_demonstrations(env, tasks, 2, seed=3, cache_dir=str(tmp_path))
+
+    first = generate()
+    (path,) = tmp_path.glob("demos_Reach2D-v0_*.npz")
+    assert len(rollouts) == 6
+    second = generate()
+    assert len(rollouts) == 6 + 2  # loaded: only its first and last demonstrations rolled again, as a check
+    for a, b in zip(first, second):
+        assert b.task == a.task
+        np.testing.assert_array_equal(a.actions, b.actions)
+
+    def rewrite(change) -> None:  # type: ignore[no-untyped-def]
+        with np.load(path) as data:
+            arrays = dict(data)
+        change(arrays)
+        np.savez(path, **arrays)
+
+    rewrite(lambda arrays: arrays["2/actions"].__setitem__((1, 5, 0), 0.123))  # the last demonstration tampered with
+    with pytest.warns(UserWarning, match="demonstration 1 of task 2 differs"):
+        third = generate()
+    assert len(rollouts) == 8 + 2 + 6
+    np.testing.assert_array_equal(third[2].actions, first[2].actions)
+    rewrite(lambda arrays: arrays.__setitem__("description", np.array("other settings")))
+    with pytest.warns(UserWarning, match="made from other settings"):
+        generate()
+    assert len(rollouts) == 16 + 6
+    generate()  # rewritten whole by the regeneration: trusted again after its check
+    assert len(rollouts) == 22 + 2

@@ -4,7 +4,9 @@ For a test task: the context starts as its ``k`` demonstrations; for ``r = 1..R`
 out the policy ``pi(a|o, z)`` for one episode, add the trajectory to the context (true sparse rewards). The K-shot
 of the task is the (0-based) index of its first successful rollout, ``inf`` if none; ``K = 0`` is zero-shot.
 
-A rollout succeeds when ``info["is_success"]`` (or ``info["sparse_reward"] > 0``) holds at any step.
+A rollout succeeds when ``info["is_success"]`` (or ``info["sparse_reward"] > 0``) holds at any step; under the
+``altered`` and ``truncated`` meta-test conditions (:mod:`sb3_peril.meta_test_conditions`), when it holds for 5
+consecutive steps.
 """
 
 from __future__ import annotations
@@ -18,9 +20,10 @@ import numpy as np
 import torch as th
 
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
+from sb3_peril.meta_test_conditions import SuccessTracker, check_condition, hold_steps, trial_demonstrations
 from sb3_peril.peril.collection import action_dist_params
 from sb3_peril.peril.presets import LATENT_SCHEDULES, check_choice
-from sb3_peril.task_interface import DEFAULT_EPISODE_LIMIT, is_success, set_task, sparse_reward
+from sb3_peril.task_interface import DEFAULT_EPISODE_LIMIT, set_task, sparse_reward
 
 
 class AdaptableModel(Protocol):
@@ -49,6 +52,8 @@ class AdaptationResult:
     :param successes: whether each rollout succeeded ``[R]``.
     :param latents: the ``z`` of each rollout ``[R, |z|]``.
     :param k_shot: index of the first successful rollout (``inf`` if none).
+    :param lengths: steps of each rollout ``[R]``.
+    :param demonstrated_task: the task the demonstrations showed (``task`` but under ``condition="altered"``).
     """
 
     task: Any
@@ -57,6 +62,7 @@ class AdaptationResult:
     latents: np.ndarray
     k_shot: float
     lengths: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    demonstrated_task: Any = None
 
 
 def k_shot_of(successes: Sequence[bool]) -> float:
@@ -71,12 +77,14 @@ def _demos_for(model: AdaptableModel, env: gym.Env, tasks: Sequence[Any], seed: 
     )
 
 
-def _episode_latent(policy: Any, context: th.Tensor, schedule: str, exploring: bool, generator: th.Generator) -> th.Tensor:
-    """``z`` for one rollout: the posterior mean, or a draw from the posterior (``"sample"``, or ``"explore"``
-    while ``exploring``)."""
+def _episode_latent(
+    policy: Any, context: th.Tensor, schedule: str, exploring: bool, generator: th.Generator, std_scale: float
+) -> th.Tensor:
+    """``z`` for one rollout: the posterior mean, or a draw from the posterior with its std times ``std_scale``
+    (``"sample"``, or ``"explore"`` while ``exploring``)."""
     mu, var = policy.posterior(context)
     if schedule == "sample" or (schedule in ("explore", "explore_keep") and exploring):
-        return mu + var.sqrt() * th.randn(mu.shape, generator=generator, device=policy.device)
+        return mu + std_scale * var.sqrt() * th.randn(mu.shape, generator=generator, device=policy.device)
     return mu
 
 
@@ -90,6 +98,8 @@ def adapt(
     env: gym.Env | None = None,
     seed: int | None = 0,
     frozen: bool = False,
+    condition: str = "exact",
+    std_scale: float = 1.0,
 ) -> AdaptationResult:
     """Adapt ``model`` to ``task`` (Algorithm 3): one trial of ``n_rollouts`` rollouts, all from the same start.
 
@@ -107,14 +117,21 @@ def adapt(
     :param seed: seeds the start pose (every rollout of the trial resets with it) and the latent draws; ``None`` for
         unseeded.
     :param frozen: keep the context at the demonstrations (the ablation that measures what exploring adds).
+    :param condition: what the demonstrations show, ``"exact"``, ``"altered"`` (``demos`` must be ``None``: they are
+        recorded on the moved task) or ``"truncated"``, and what solves a rollout (:mod:`sb3_peril.meta_test_conditions`).
+    :param std_scale: factor on the posterior's std in the latent draws (10 with ``frozen``: the ablation that tells
+        inference from jitter).
     """
     if int(n_rollouts) != n_rollouts or n_rollouts < 1:
         raise ValueError(f"n_rollouts must be a positive integer, got {n_rollouts!r}")
+    if not (isinstance(std_scale, (int, float)) and 0 < std_scale < np.inf):
+        raise ValueError(f"std_scale must be a positive number, got {std_scale!r}")
+    hold = hold_steps(condition)
     schedule = check_choice(
         "latent_schedule", model.latent_schedule if latent_schedule is None else latent_schedule, LATENT_SCHEDULES
     )
     env, policy = model.make_single_env() if env is None else env, model.policy
-    demo_rows, generator = _start_trial(model, env, task, demos, seed)
+    demo_rows, generator, shown = _start_trial(model, env, task, demos, seed, condition)
     explore_rows = demo_rows[:0]
     latent_of_success = th.zeros(policy.latent_dim, device=policy.device)
     rollouts: list[tuple[float, bool, np.ndarray, int]] = []  # return, success, z, length
@@ -125,8 +142,8 @@ def adapt(
                 z = latent_of_success  # act again on the belief that last succeeded
             else:
                 context = policy.cap_context(demo_rows, explore_rows)
-                z = _episode_latent(policy, context, schedule, r > 0 and not solved, generator)
-        rows, total, success = _rollout(model, env, z, seed, deterministic, r)
+                z = _episode_latent(policy, context, schedule, r > 0 and not solved, generator, float(std_scale))
+        rows, total, success = _rollout(model, env, z, seed, deterministic, r, hold)
         if not frozen:  # context update c <- c U tau (Algorithm 3, line 5)
             explore_rows = th.cat([explore_rows, policy.as_context(rows)])
         latent_of_success = z if success else latent_of_success
@@ -139,22 +156,30 @@ def adapt(
         latents=np.stack(latents),
         k_shot=k_shot_of(successes),
         lengths=np.asarray(lengths, dtype=np.int64),
+        demonstrated_task=shown,
     )
 
 
 def _start_trial(
-    model: AdaptableModel, env: gym.Env, task: Any, demos: Demonstrations | None, seed: int | None
-) -> tuple[th.Tensor, th.Generator]:
-    """Set ``env`` to ``task`` and the policy to evaluation; return the trial's prior context (``demos``, checked,
-    generated when ``None``; empty without demo context) and its generator of latent draws (seeded with ``seed``)."""
+    model: AdaptableModel, env: gym.Env, task: Any, demos: Demonstrations | None, seed: int | None, condition: str
+) -> tuple[th.Tensor, th.Generator, Any]:
+    """Set ``env`` to ``task`` and the policy to evaluation; return the trial's prior context (``demos`` under
+    ``condition``, checked, generated when ``None``; empty without demo context), its generator of latent draws
+    (seeded with ``seed``) and the task the demonstrations show."""
     policy = model.policy
     policy.set_training_mode(False)
+    shown = task
+    if model.use_demo_context:
+        base = 0 if seed is None else int(seed)
+        demos, shown = trial_demonstrations(
+            env, task, demos, condition, model.n_demos, model.expert, model.demo_seed + 7919 + base, base
+        )
     demo_rows = _demonstration_context(model, env, task, demos, seed)
     generator = th.Generator(device=policy.device)
     if seed is not None:
         generator.manual_seed(int(seed))
     set_task(env, task)
-    return demo_rows, generator
+    return demo_rows, generator, shown
 
 
 def _demonstration_context(
@@ -175,10 +200,11 @@ def _demonstration_context(
 
 
 def _rollout(
-    model: AdaptableModel, env: gym.Env, z: th.Tensor, seed: int | None, deterministic: bool, rollout: int
+    model: AdaptableModel, env: gym.Env, z: th.Tensor, seed: int | None, deterministic: bool, rollout: int, hold: int
 ) -> tuple[np.ndarray, float, bool]:
     """One episode of ``pi(a|o, z)`` from the trial's start (``reset(seed=seed)``): its transitions as context rows
-    ``[T, 2|o| + |a| + 1]`` with their true sparse rewards, its dense return and whether it succeeded.
+    ``[T, 2|o| + |a| + 1]`` with their true sparse rewards, its dense return and whether it succeeded (its success held
+    for ``hold`` consecutive steps).
 
     The action noise of rollout ``r`` of a seeded trial comes from its own generator, seeded by ``(seed, r)``: the
     same trial run adapting and frozen then draws the same noise, so that the two are compared pair by pair."""
@@ -189,7 +215,7 @@ def _rollout(
     else:
         noise.manual_seed(int(np.random.SeedSequence([int(seed), rollout]).generate_state(1)[0]))
     obs, _ = env.reset(seed=None if seed is None else int(seed))
-    rows, total, success = [], 0.0, False
+    rows, total, tracker = [], 0.0, SuccessTracker(hold)
     for _ in range(int(model.max_episode_steps or DEFAULT_EPISODE_LIMIT)):
         with th.no_grad():
             obs_t = th.as_tensor(np.asarray(obs, dtype=np.float32), device=policy.device).unsqueeze(0)
@@ -199,7 +225,7 @@ def _rollout(
             action = th.tanh(mean)
         scaled = action.cpu().numpy()[0]
         next_obs, reward, terminated, truncated, info = env.step(policy.unscale_action(scaled))
-        success = success or is_success(info)
+        tracker.update(info)
         rows.append(
             np.concatenate(
                 [np.asarray(obs, dtype=np.float32), scaled, [sparse_reward(info)], np.asarray(next_obs, dtype=np.float32)]
@@ -209,7 +235,7 @@ def _rollout(
         obs = next_obs
         if terminated or truncated:
             break
-    return np.stack(rows), total, success
+    return np.stack(rows), total, tracker.solved
 
 
 def summarize(results: Sequence[AdaptationResult]) -> dict[str, Any]:
@@ -271,6 +297,8 @@ def evaluate_tasks(
     seed: int = 0,
     n_trials: int = 1,
     frozen: bool = False,
+    condition: str = "exact",
+    std_scale: float = 1.0,
 ) -> dict[str, Any]:
     """``n_trials`` independent adaptation trials per task, aggregated (see :func:`summarize`).
 
@@ -280,6 +308,9 @@ def evaluate_tasks(
     :param demos: one ``Demonstrations`` per task (list in order, or dict by task); ``None`` generates them.
     :param n_trials: trials per task.
     :param frozen: keep every trial's context at the demonstrations (see :func:`adapt`).
+    :param condition: ``"exact"``, ``"altered"`` (``demos`` must be ``None``) or ``"truncated"`` (see :func:`adapt`);
+        the summary records it.
+    :param std_scale: factor on the posterior's std in the latent draws (see :func:`adapt`).
     """
     tasks = list(model.test_tasks if tasks is None else tasks)
     if not tasks:
@@ -287,12 +318,31 @@ def evaluate_tasks(
     if int(n_trials) != n_trials or n_trials < 1:
         raise ValueError(f"n_trials must be a positive integer, got {n_trials!r}")
     env = model.make_single_env() if env is None else env
-    demo_list = _demo_list(model, env, tasks, demos, seed)
+    condition = check_condition(condition)
+    if condition == "altered" and demos is not None:
+        raise ValueError(
+            "condition='altered' records each trial's demonstrations on the moved task itself: pass demos=None "
+            "(the given demonstrations show the true tasks)"
+        )
+    demo_list = [None] * len(tasks) if condition == "altered" else _demo_list(model, env, tasks, demos, seed)
     results = [
-        adapt(model, task, d, n_rollouts, deterministic, latent_schedule, env, seed + 100 * i + trial, frozen)
+        adapt(
+            model,
+            task,
+            d,
+            n_rollouts,
+            deterministic,
+            latent_schedule,
+            env,
+            seed + 100 * i + trial,
+            frozen,
+            condition,
+            std_scale,
+        )
         for i, (task, d) in enumerate(zip(tasks, demo_list))
         for trial in range(int(n_trials))
     ]
     summary = summarize(results)
     summary["n_tasks"] = len(tasks)
+    summary["condition"] = condition
     return summary

@@ -33,11 +33,12 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   at 0.1 it squeezes the posterior means of all tasks together.
 - ``pretraining_steps`` 4000 at ``pretraining_learning_rate`` 1e-3 (paper 1000 at 3e-4): pre-training is where the
   encoder learns to read demonstrations, and it is cheap (no env steps).
-- ``pretraining_patience`` 4 (paper: none, a fixed number of steps): ``pretraining_steps`` is a cap, and
-  pre-training stops once its ``L_bc`` on a tenth of the training tasks, held out of pre-training, has not improved
-  for 4 checks of 200 steps (:func:`sb3_peril.peril.updates.run_pretraining`). The held-out tasks' loss stops falling
-  long before the cap on some families, where more steps only fit the training tasks' demonstrations (Key2D, one
-  seed: best at 1400 steps, higher from 2600 on, while the training tasks' kept falling).
+- ``pretraining_patience`` 0 (as the paper: all ``pretraining_steps`` steps): with ``n`` > 0 pre-training stops once
+  its ``L_bc`` on a tenth of the training tasks, held out of pre-training, has not improved for ``n`` checks of 200
+  steps (:func:`sb3_peril.peril.updates.run_pretraining`). It is off because it costs results: on Key2D validation
+  tasks (one seed) patience 4 stopped at 2800 steps and gave 30% zero-shot / 58% within 3 rollouts against 40% / 90%
+  with the 4000 steps (``benchmarks/results/speed_recipe/``): the held-out tasks' ``L_bc`` flattens long before what
+  RL builds on is learnt.
 - ``n_heldout_demos`` (paper 0): ``L_bc`` clones demonstrations of the task that are not in the context ``z`` was
   inferred from (3 more are generated per training task). Cloning the context's own demonstrations lets ``z``
   memorise those trajectories instead of the task, and the encoder then fails on new demonstrations.
@@ -92,7 +93,7 @@ _FIXED_INFERENCE: dict[str, Any] = {
     "n_heldout_demos": 3,
     "normalize_context": True,
     "pretraining_learning_rate": 1e-3,
-    "pretraining_patience": 4,
+    "pretraining_patience": 0,
     "critic_encoder_weight": 0.1,
     "actor_q_scale": 1.0,
 }

@@ -40,7 +40,9 @@ def test_adapt_and_evaluate_tasks(model: PERIL) -> None:
     result = model.adapt(model.test_tasks[0], n_rollouts=3)
     assert result.returns.shape == (3,) and result.successes.shape == (3,)
     assert result.latents.shape == (3, model.latent_dim)
-    assert result.k_shot == float("inf") or 0 <= result.k_shot < 3
+    # the K-shot is the index of the first solved rollout, infinite when none is
+    solved = np.flatnonzero(result.successes)
+    assert result.k_shot == (float(solved[0]) if len(solved) else float("inf"))
     metrics = model.evaluate_tasks(n_rollouts=2)
     for key in ("k_min", "k_mean", "k_max", "zero_shot_rate", "success_after_3", "success_rate_per_rollout"):
         assert key in metrics

@@ -124,3 +124,31 @@ def test_standardisation_is_fitted_and_old_state_dicts_load_as_identity() -> Non
     loaded.load_state_dict(old)
     assert th.equal(loaded.input_shift, th.zeros(encoder.transition_dim))
     assert th.equal(loaded.input_scale, th.ones(encoder.transition_dim))
+
+
+def test_bfloat16_factors_follow_float32_and_train_the_encoder() -> None:
+    encoder = make_encoder()
+    context = th.randn(3, 40, encoder.transition_dim)
+    mu32, var32 = encoder.factors(context)
+    encoder.precision = "bfloat16"
+    mu16, var16 = encoder.factors(context)
+    # the factors leave the encoder in float32, within bfloat16's rounding of the float32 ones, and not equal to them
+    assert mu16.dtype == var16.dtype == th.float32
+    assert th.allclose(mu16, mu32, atol=0.05) and th.allclose(var16, var32, rtol=0.05, atol=0.01)
+    assert not th.equal(mu16, mu32)
+    mu, var = encoder(context)
+    (mu.sum() + var.sum()).backward()
+    for name, parameter in encoder.named_parameters():
+        assert parameter.grad is not None and parameter.grad.dtype == th.float32, name
+        assert th.isfinite(parameter.grad).all() and parameter.grad.abs().sum() > 0, name
+
+
+def test_precision_is_checked_and_auto_resolves_by_hardware() -> None:
+    from sb3_peril.peril.context_encoder import autocast_dtype, native_bfloat16
+
+    with pytest.raises(ValueError, match="precision must be one of 'auto', 'float32', 'bfloat16', got 'bf16'"):
+        ContextEncoder(obs_dim=2, action_dim=2, precision="bf16")
+    cpu = th.device("cpu")
+    assert autocast_dtype("float32", cpu) is None
+    assert autocast_dtype("bfloat16", cpu) == th.bfloat16
+    assert autocast_dtype("auto", cpu) == (th.bfloat16 if native_bfloat16("cpu") else None)

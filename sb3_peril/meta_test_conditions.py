@@ -1,0 +1,128 @@
+"""Meta-test conditions: what the demonstrations of a test task show, and what counts as solving it.
+
+The evaluation protocol (``PERIL.evaluate_tasks``, ``PERIL.adapt``, ``NoisyBC.evaluate_tasks``) takes
+``condition``:
+
+- ``"exact"`` (the default): demonstrations of the test task itself; a rollout is solved when the task's success
+  holds at any step.
+- ``"altered"``: the demonstrations are recorded on the task moved after the fact (the env's
+  ``altered_task(task, rng)``, a valid task of the family drawn per trial from a seeded generator: Reach2D's goal
+  60 px in a random direction, Peg2D's hole and Stick2D's extrusion 40 px along the wall, Key2D's angle alpha
+  redrawn at least 0.3 rad away, Reach3D's goal 5 cm in a random direction), and the agent must solve the true task. The demonstrations
+  then lead the agent to the wrong place, and only what it infers from its own rollouts can correct that.
+- ``"truncated"``: each demonstration is cut before its first rewarded row: it shows the approach, not where it ends.
+- ``"oracle"``: the reference of the two: demonstrations of the test task itself, as ``exact``, judged as they are.
+
+Under ``altered``, ``truncated`` and ``oracle`` a rollout counts as solved only when the success holds for :data:`HOLD_STEPS`
+consecutive steps, for every method alike: passing through the goal (Key2D's handle sweeping past alpha) is not
+solving it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
+from sb3_peril.task_interface import is_success
+
+#: the accepted values of ``condition``
+CONDITIONS = ("exact", "altered", "truncated", "oracle")
+#: under ``altered``, ``truncated`` and ``oracle``, the consecutive steps of success that solve a rollout
+HOLD_STEPS = 5
+
+
+def check_condition(condition: Any) -> str:
+    """``condition`` if it is one of :data:`CONDITIONS`, else a ``ValueError`` naming the accepted values."""
+    if not isinstance(condition, str) or condition not in CONDITIONS:
+        raise ValueError(f"condition must be one of {', '.join(repr(c) for c in CONDITIONS)}, got {condition!r}")
+    return condition
+
+
+def hold_steps(condition: str) -> int:
+    """The consecutive steps of success that solve a rollout under ``condition`` (1: any step)."""
+    return 1 if check_condition(condition) == "exact" else HOLD_STEPS
+
+
+class SuccessTracker:
+    """Whether a rollout is solved: its success (``info["is_success"]``) held for ``hold`` consecutive steps."""
+
+    def __init__(self, hold: int) -> None:
+        self.hold, self.run, self.solved = int(hold), 0, False
+
+    def update(self, info: dict[str, Any]) -> bool:
+        """Take one step's ``info``; return whether the rollout is solved so far."""
+        self.run = self.run + 1 if is_success(info) else 0
+        self.solved = self.solved or self.run >= self.hold
+        return self.solved
+
+
+def truncated_before_reward(demos: Demonstrations) -> Demonstrations:
+    """``demos`` with each demonstration cut before its first rewarded row (sparse reward > 0); a demonstration never
+    rewarded is kept whole, and one rewarded from its first row keeps that row alone (a demonstration has at least
+    one)."""
+    assert demos.lengths is not None
+    rewarded = demos.sparse_rewards > 0
+    steps = np.arange(demos.horizon)[None, :] < demos.lengths[:, None]
+    first = np.where((rewarded & steps).any(axis=1), np.argmax(rewarded & steps, axis=1), demos.lengths)
+    return Demonstrations(
+        observations=demos.observations,
+        actions=demos.actions,
+        sparse_rewards=demos.sparse_rewards,
+        next_observations=demos.next_observations,
+        task=demos.task,
+        rewards=demos.rewards,
+        lengths=np.maximum(first, 1),
+    )
+
+
+def altered_task(env: gym.Env, task: Any, seed: int) -> Any:
+    """The task the ``altered`` condition's demonstrations are recorded on for the trial seeded ``seed``: the env's
+    ``altered_task(task, rng)`` with a generator of its own for the trial.
+
+    :raises TypeError: for an env without ``altered_task``.
+    """
+    try:
+        alter = env.get_wrapper_attr("altered_task")
+    except AttributeError as error:
+        raise TypeError(
+            f"condition='altered' needs an env with altered_task(task, rng) (the peril_envs families have it); "
+            f"{type(env.unwrapped).__name__} lacks it"
+        ) from error
+    return alter(task, np.random.default_rng(np.random.SeedSequence([int(seed), 0xA17E])))
+
+
+def trial_demonstrations(
+    env: gym.Env,
+    task: Any,
+    demos: Demonstrations | None,
+    condition: str,
+    n_demos: int,
+    expert: Any,
+    demo_seed: int,
+    seed: int,
+) -> tuple[Demonstrations | None, Any]:
+    """The demonstrations a trial under ``condition`` starts from, and the task they show.
+
+    ``exact`` and ``oracle``: ``demos`` (``None``: left to the caller to generate). ``truncated``: ``demos`` cut before their first
+    rewarded row (generated on ``task`` with ``expert`` and ``demo_seed`` when ``None``). ``altered``: ``n_demos``
+    generated on :func:`altered_task` with ``expert`` and ``demo_seed``; a given ``demos`` is refused, since it shows
+    the true task.
+
+    :raises ValueError: for ``demos`` given under ``altered``, or an unknown condition.
+    """
+    if check_condition(condition) in ("exact", "oracle"):
+        return demos, task
+    if condition == "altered":
+        if demos is not None:
+            raise ValueError(
+                "condition='altered' records the trial's demonstrations on the moved task itself: pass demos=None "
+                "(the given demonstrations show the true task)"
+            )
+        shown = altered_task(env, task, seed)
+        return generate_demonstrations(env, [shown], n_demos, expert=expert, seed=demo_seed)[0], shown
+    if demos is None:
+        demos = generate_demonstrations(env, [task], n_demos, expert=expert, seed=demo_seed)[0]
+    return truncated_before_reward(demos), task
