@@ -8,8 +8,9 @@ The evaluation protocol (``PERIL.evaluate_tasks``, ``PERIL.adapt``, ``NoisyBC.ev
 - ``"altered"``: the demonstrations are recorded on the task moved after the fact (the env's
   ``altered_task(task, rng)``, a valid task of the family drawn per trial from a seeded generator: Reach2D's goal
   60 px in a random direction, Peg2D's hole and Stick2D's extrusion 40 px along the wall, Key2D's angle alpha
-  redrawn at least 0.3 rad away, Reach3D's goal 5 cm in a random direction), and the agent must solve the true task. The demonstrations
-  then lead the agent to the wrong place, and only what it infers from its own rollouts can correct that.
+  redrawn at least 0.3 rad away, Reach3D's goal 5 cm in a random direction), and the agent must solve the true
+  task. The demonstrations then lead the agent to the wrong place, and only what it infers from its own rollouts
+  can correct that.
 - ``"truncated"``: each demonstration is cut before its first rewarded row: it shows the approach, not where it ends.
 - ``"oracle"``: the reference of the two: demonstrations of the test task itself, as ``exact``, judged as they are.
 
@@ -106,10 +107,10 @@ def trial_demonstrations(
 ) -> tuple[Demonstrations | None, Any]:
     """The demonstrations a trial under ``condition`` starts from, and the task they show.
 
-    ``exact`` and ``oracle``: ``demos`` (``None``: left to the caller to generate). ``truncated``: ``demos`` cut before their first
-    rewarded row (generated on ``task`` with ``expert`` and ``demo_seed`` when ``None``). ``altered``: ``n_demos``
-    generated on :func:`altered_task` with ``expert`` and ``demo_seed``; a given ``demos`` is refused, since it shows
-    the true task.
+    ``exact`` and ``oracle``: ``demos`` (``None``: left to the caller to generate). ``truncated``: ``demos`` cut
+    before their first rewarded row (generated on ``task`` with ``expert`` and ``demo_seed`` when ``None``).
+    ``altered``: ``n_demos`` generated on :func:`altered_task` with ``expert`` and ``demo_seed``; a given ``demos`` is
+    refused, since it shows the true task.
 
     :raises ValueError: for ``demos`` given under ``altered``, or an unknown condition.
     """

@@ -96,7 +96,7 @@ def test_protocol_under_each_condition() -> None:
     shown, _ = trial_demonstrations(model.make_single_env(), task, demos, "truncated", 3, None, 0, 0)
     assert shown is not None and shown.lengths is not None
     for cut, full, rewards in zip(shown.lengths, demos.lengths, demos.sparse_rewards):
-        assert rewards[:cut].sum() == 0 and (cut < full and rewards[cut] == 1 or cut == full and rewards.sum() == 0)
+        assert rewards[:cut].sum() == 0 and ((cut < full and rewards[cut] == 1) or (cut == full and rewards.sum() == 0))
     for condition in ("exact", "altered", "truncated"):
         summary = model.evaluate_tasks(n_rollouts=2, n_trials=2, condition=condition)
         assert summary["condition"] == condition and summary["n_trials"] == 4
