@@ -39,6 +39,7 @@ from stable_baselines3.common.logger import configure
 import peril_envs
 from sb3_peril import PERIL, Demonstrations
 from sb3_peril.peril import losses
+from sb3_peril.peril.context_encoder import PRECISIONS, autocast_dtype
 from sb3_peril.peril.task_setup import build_task_buffers
 
 #: the parts of one PERIL update the breakdown times (module, function name, label)
@@ -214,6 +215,9 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=5, help="interleaved PERIL/SAC timing rounds")
     parser.add_argument("--collect-steps", type=int, default=4800)
     parser.add_argument("--device", default="cpu")
+    parser.add_argument(
+        "--encoder-precision", default="auto", choices=PRECISIONS, help="PERIL's encoder_precision (auto: PERIL's default)"
+    )
     parser.add_argument("--note", default="", help="a line for the results file, e.g. what else ran")
     parser.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results", "bench_train.txt"))
     args = parser.parse_args()
@@ -232,7 +236,19 @@ def main() -> None:
     obs_dim, action_dim = env.observation_space.shape[0], env.action_space.shape[0]  # type: ignore[index]
     train, test = peril_envs.task_split(args.env, 40, 10)
     demos = synthetic_demos(train, obs_dim, action_dim, 3, 60, rng)
-    peril = PERIL(args.env, demonstrations=demos, train_tasks=train, test_tasks=test, device=args.device, seed=0)
+    peril = PERIL(
+        args.env,
+        demonstrations=demos,
+        train_tasks=train,
+        test_tasks=test,
+        device=args.device,
+        seed=0,
+        encoder_precision=args.encoder_precision,
+    )
+    resolved = autocast_dtype(args.encoder_precision, th.device(args.device))
+    lines.append(
+        f"encoder precision: {args.encoder_precision} ({'float32' if resolved is None else 'bfloat16'} here; SAC float32)"
+    )
     fill_peril(peril, rng, per_task=1200)
     peril.set_logger(configure(None, []))
     sac = SAC("MlpPolicy", env, gamma=0.98, ent_coef=0.1, buffer_size=50_000, device=args.device, seed=0)

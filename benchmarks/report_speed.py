@@ -4,6 +4,7 @@ wall-clock split of the sweep's runs (their JSONs' ``wall_s``)."""
 
 from __future__ import annotations
 
+import json
 import re
 from collections.abc import Sequence
 from pathlib import Path
@@ -20,6 +21,7 @@ TRAIN_LINES = (
 )
 #: lines only newer bench_train outputs print (shown when present)
 MATRIX_PRODUCTS = re.compile(r"^matrix products \(([^)]*)\): (.*)$")
+PRECISION = re.compile(r"^encoder precision: (.*)$")
 COLLECTION = re.compile(r"^collection, (n_envs=\d+) \(([^)]*)\): (.*)$")
 MEMORY = re.compile(r"^(\S+-v\d+): (\d+) tasks x ([\d,]+) replay rows, (.*), total ([\d,]+) bytes \(([\d.]+) MiB\); (.*)$")
 WALL_PARTS = ("collection", "updates", "evaluation", "other")
@@ -59,6 +61,7 @@ def train_section(paths: Sequence[Path]) -> list[str]:
             continue
         out += [f"Gradient step and collection (`{path.name}`: {provenance(lines)}):", ""]
         out += ["| what | setting | measured |", "| --- | --- | --- |"]
+        out += [f"| PERIL's encoder | precision | {m.group(1)} |" for m in map(PRECISION.match, lines) if m]
         for name, pattern in TRAIN_LINES:
             match = next((m for m in map(pattern.match, lines) if m), None)
             out.append(f"| {name} | {match.group(1) if match else ''} | {match.group(2) if match else 'not found'} |")
@@ -107,11 +110,57 @@ def wall_section(groups: dict[Group, list[Run]]) -> list[str]:
     return [*out, ""]
 
 
+def _percent(record: dict, key: str) -> str:
+    return f"{100 * record['adaptive'][key]:.0f}%"
+
+
+def recipe_section(recipe_dir: Path) -> list[str]:
+    """A cpu-budget PERIL run of the recipe before the speed work beside today's, one at a time on a quiet machine
+    (``speed_recipe/before`` and ``after``, bench_learning JSONs on validation tasks): training wall-clock and the
+    protocol's zero-shot and within-3 success."""
+    pairs = []
+    for after_path in sorted((recipe_dir / "after").glob("*_cpu.json")):
+        before_path = recipe_dir / "before" / after_path.name
+        if before_path.is_file():
+            pairs.append((json.loads(before_path.read_text()), json.loads(after_path.read_text())))
+    if not pairs:
+        return ["Wall-clock of a run before and after the speed work: not measured yet.", ""]
+    before_machine, after_machine = pairs[0][0]["machine"], pairs[0][1]["machine"]
+    out = [
+        "Wall-clock of one cpu-budget PERIL run (training, without evaluation), the recipe before the speed work "
+        f"(commit {pairs[0][0]['commit'][:7]}) beside today's, one run at a time on a quiet machine ({before_machine}; "
+        f"{after_machine}), seed 0, evaluated on validation tasks with the protocol "
+        "(`benchmarks/results/speed_recipe/`, `python benchmarks/bench_learning.py --threads 2 --split validation "
+        "--env <id> --variant peril --seed 0 --out-dir benchmarks/results/speed_recipe/<before|after>`):",
+        "",
+        "| family | before s | after s | after / before | before zero-shot | after zero-shot | before within 3 | "
+        "after within 3 |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for before, after in pairs:
+        b, a = float(before["train_wall_s"]), float(after["train_wall_s"])
+        out.append(
+            f"| {after['env']} | {b:.0f} | {a:.0f} | {a / b:.2f} | {_percent(before, 'zero_shot_rate')} | "
+            f"{_percent(after, 'zero_shot_rate')} | {_percent(before, 'success_after_3')} | "
+            f"{_percent(after, 'success_after_3')} |"
+        )
+    b_mean = float(np.mean([float(before["train_wall_s"]) for before, _ in pairs]))
+    a_mean = float(np.mean([float(after["train_wall_s"]) for _, after in pairs]))
+    means = [
+        f"{100 * np.mean([r['adaptive'][key] for r in side]):.0f}%"
+        for key in ("zero_shot_rate", "success_after_3")
+        for side in ([b for b, _ in pairs], [a for _, a in pairs])
+    ]
+    out.append(f"| mean | {b_mean:.0f} | {a_mean:.0f} | {a_mean / b_mean:.2f} | {' | '.join(means)} |")
+    return [*out, ""]
+
+
 def speed_section(bench_dir: Path, groups: dict[Group, list[Run]]) -> list[str]:
     """The whole speed section."""
     out = ["## Speed and memory", ""]
     out += env_section(bench_dir / "bench_envs.txt")
     out += train_section(sorted(bench_dir.glob("bench_train*.txt")) or [bench_dir / "bench_train.txt"])
+    out += recipe_section(bench_dir / "speed_recipe")
     out += wall_section(groups)
     out += memory_section(bench_dir / "bench_memory.txt")
     return out

@@ -29,7 +29,7 @@ class Peg2D(PlanarFamily):
     tool_length = PEG_LENGTH
 
     entry_region = MOUTH_REGION
-    alteration_distance = 40.0
+    alteration_distance = 60.0
     alteration_along_wall = True
 
     def sample_task(self, rng: np.random.Generator) -> Task:

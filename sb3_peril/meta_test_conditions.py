@@ -7,7 +7,7 @@ The evaluation protocol (``PERIL.evaluate_tasks``, ``PERIL.adapt``, ``NoisyBC.ev
   holds at any step.
 - ``"altered"``: the demonstrations are recorded on the task moved after the fact (the env's
   ``altered_task(task, rng)``, a valid task of the family drawn per trial from a seeded generator: Reach2D's goal
-  60 px in a random direction, Peg2D's hole and Stick2D's extrusion 40 px along the wall, Key2D's angle alpha
+  60 px in a random direction, Peg2D's hole 60 px and Stick2D's extrusion 40 px along the wall, Key2D's angle alpha
   redrawn at least 0.3 rad away, Reach3D's goal 5 cm in a random direction), and the agent must solve the true
   task. The demonstrations then lead the agent to the wrong place, and only what it infers from its own rollouts
   can correct that.

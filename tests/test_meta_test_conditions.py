@@ -21,7 +21,7 @@ from sb3_peril.meta_test_conditions import (
 )
 
 #: family -> (how far the goal moves, along the wall only)
-MOVES = {"Reach2D-v0": (60.0, False), "Peg2D-v0": (40.0, True), "Stick2D-v0": (40.0, True), "Reach3D-v0": (0.05, False)}
+MOVES = {"Reach2D-v0": (60.0, False), "Peg2D-v0": (60.0, True), "Stick2D-v0": (40.0, True), "Reach3D-v0": (0.05, False)}
 
 
 @pytest.mark.parametrize("env_id", [*MOVES, "Key2D-v0", "Multi2D-v0"])
