@@ -4,11 +4,15 @@ A :class:`Demonstrations` holds the ``k`` demonstrations of one task as padded a
 
     observations       [k, T, |o|]   float32
     actions            [k, T, |a|]   float32, in the action space (PERIL rescales Box actions to [-1, 1])
-    sparse_rewards     [k, T]        float32, 0/1 (``info["sparse_reward"]``), what the context encoder sees
+    sparse_rewards     [k, T]        float32, 0 or 1 (``info["sparse_reward"]``), what the context encoder sees
     next_observations  [k, T, |o|]   float32
-    task               the task they demonstrate (a ``peril_envs.Task`` or any hashable value)
+    task               the task they demonstrate (a ``peril_envs.Task`` or any hashable value; ``None``: unknown)
     rewards            [k, T]        optional dense rewards (their sum ranks demonstrations for augmentation)
     lengths            [k]           optional true lengths (<= T) of padded demonstrations
+    env_id             the id of the env they were recorded on (``None``: unknown)
+
+Every consumer checks ``task`` and ``env_id`` against the task and the env it uses them for
+(:mod:`sb3_peril.demonstration_checks`).
 
 :func:`generate_demonstrations` rolls an expert (by default ``peril_envs.experts.expert_for(env)``) on each task,
 reproducibly from ``seed``, and caches the result in memory (and on disk with ``cache_dir``).
@@ -45,8 +49,11 @@ class Demonstrations:
     task: Any = None
     rewards: np.ndarray | None = None
     lengths: np.ndarray | None = field(default=None)
+    env_id: str | None = None
 
     def __post_init__(self) -> None:
+        if self.env_id is not None and not isinstance(self.env_id, str):
+            raise ValueError(f"Demonstrations.env_id must be an environment id (a str) or None, got {self.env_id!r}")
         for name in (*_FIELDS_3D, "sparse_rewards"):
             try:
                 array = np.asarray(getattr(self, name), dtype=np.float32)
@@ -88,6 +95,12 @@ class Demonstrations:
         for name in (*_FIELDS_3D, "sparse_rewards"):
             if not np.all(np.isfinite(getattr(self, name))):
                 raise ValueError(f"Demonstrations.{name} contains NaN or infinite values")
+        odd = self.sparse_rewards[(self.sparse_rewards != 0.0) & (self.sparse_rewards != 1.0)]
+        if odd.size:
+            raise ValueError(
+                "Demonstrations.sparse_rewards must be 0 or 1 (info['sparse_reward'], the success signal the context "
+                f"encoder reads), got {odd.size} other values such as {float(odd[0])!r}"
+            )
 
     # ----------------------------------------------------------------- views
     @property
@@ -148,6 +161,7 @@ class Demonstrations:
             task=self.task,
             rewards=None if self.rewards is None else self.rewards[idx],
             lengths=None if self.lengths is None else self.lengths[idx],
+            env_id=self.env_id,
         )
 
 
@@ -191,7 +205,7 @@ def rollout_expert(env: gym.Env, expert: Any, seed: int, max_steps: int) -> dict
     return {k: np.asarray(v, dtype=np.float32) for k, v in out.items()}
 
 
-def _stack(episodes: list[dict[str, np.ndarray]], task: Any, horizon: int) -> Demonstrations:
+def _stack(episodes: list[dict[str, np.ndarray]], task: Any, horizon: int, env_id: str | None) -> Demonstrations:
     k = len(episodes)
     lengths = np.array([len(e["observations"]) for e in episodes], dtype=np.int64)
     arrays: dict[str, np.ndarray] = {}
@@ -200,7 +214,7 @@ def _stack(episodes: list[dict[str, np.ndarray]], task: Any, horizon: int) -> De
         for i, e in enumerate(episodes):
             padded[i, : len(e[key])] = e[key]
         arrays[key] = padded
-    return Demonstrations(task=task, lengths=lengths, **arrays)
+    return Demonstrations(task=task, lengths=lengths, env_id=env_id, **arrays)
 
 
 def generate_demonstrations(
@@ -212,7 +226,8 @@ def generate_demonstrations(
     max_steps: int | None = None,
     cache_dir: str | None = None,
 ) -> list[Demonstrations]:
-    """Roll an expert ``n_demos`` times on each task: one :class:`Demonstrations` per task, in the order of ``tasks``.
+    """Roll an expert ``n_demos`` times on each task: one :class:`Demonstrations` per task, in the order of ``tasks``,
+    each with its task and the env's id (``env.spec.id``, ``None`` without a spec).
 
     Reproducible: demo ``j`` of task ``i`` starts from ``env.reset(seed=seed + 1000 * i + j)``.
 
@@ -254,11 +269,11 @@ def generate_demonstrations(
         description = _cache_description(key, getattr(spec, "kwargs", None))
         digest = hashlib.sha256(description.encode()).hexdigest()[:16]
         path = os.path.join(cache_dir, f"demos_{env_id}_{digest}.npz")
-        cached = _checked_cache(path, description, tasks, roll)
+        cached = _checked_cache(path, description, tasks, roll, env_id)
         if cached is not None:
             _MEMORY_CACHE[key] = cached
             return list(cached)
-    result = [_stack([roll(i, j) for j in range(int(n_demos))], task, max_steps) for i, task in enumerate(tasks)]
+    result = [_stack([roll(i, j) for j in range(int(n_demos))], task, max_steps, env_id) for i, task in enumerate(tasks)]
     if key is not None:
         _MEMORY_CACHE[key] = result
     if path is not None and description is not None:
@@ -294,7 +309,11 @@ def _package_version() -> str:
 
 
 def _checked_cache(
-    path: str, description: str, tasks: Sequence[Any], roll: Callable[[int, int], dict[str, np.ndarray]]
+    path: str,
+    description: str,
+    tasks: Sequence[Any],
+    roll: Callable[[int, int], dict[str, np.ndarray]],
+    env_id: str | None,
 ) -> list[Demonstrations] | None:
     """The demonstrations cached in ``path`` when it was made from ``description`` and its first and last
     demonstrations are what the expert rolls today (so that a change of the env or the expert is caught); ``None``
@@ -304,7 +323,7 @@ def _checked_cache(
     try:
         with np.load(path, allow_pickle=False) as data:
             stored = str(data["description"]) if "description" in data else None
-        demos = load_demonstrations_npz(path, tasks) if stored == description else None
+        demos = load_demonstrations_npz(path, tasks, env_id) if stored == description else None
     except (OSError, ValueError, KeyError) as error:
         warnings.warn(f"demonstration cache {path} is unreadable ({error}); generating the demonstrations again", stacklevel=3)
         return None
@@ -330,8 +349,13 @@ def _checked_cache(
 
 
 def save_demonstrations_npz(path: str, demos: Sequence[Demonstrations], description: str | None = None) -> None:
-    """Save a list of demonstrations (arrays only; tasks are given back to :func:`load_demonstrations_npz`), with
-    ``description``, what they were made from, when given. The file is written whole or not at all."""
+    """Save a list of demonstrations (arrays and env ids; tasks are given back to :func:`load_demonstrations_npz`),
+    with ``description``, what they were made from, when given. The file is written whole or not at all.
+
+    :param path: the ``.npz`` file.
+    :param demos: the demonstrations.
+    :param description: what they were made from (stored as is).
+    """
     os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
     arrays: dict[str, np.ndarray] = {}
     for i, d in enumerate(demos):
@@ -339,6 +363,8 @@ def save_demonstrations_npz(path: str, demos: Sequence[Demonstrations], descript
             value = getattr(d, name)
             if value is not None:
                 arrays[f"{i}/{name}"] = value
+        if d.env_id is not None:
+            arrays[f"{i}/env_id"] = np.array(d.env_id)
     arrays["n"] = np.array(len(demos))
     if description is not None:
         arrays["description"] = np.array(description)
@@ -347,8 +373,13 @@ def save_demonstrations_npz(path: str, demos: Sequence[Demonstrations], descript
     os.replace(partial, path)
 
 
-def load_demonstrations_npz(path: str, tasks: Sequence[Any]) -> list[Demonstrations]:
-    """Load what :func:`save_demonstrations_npz` wrote (no pickles), attaching ``tasks`` in order."""
+def load_demonstrations_npz(path: str, tasks: Sequence[Any], env_id: str | None = None) -> list[Demonstrations]:
+    """Load what :func:`save_demonstrations_npz` wrote (no pickles), attaching ``tasks`` in order.
+
+    :param path: the ``.npz`` file.
+    :param tasks: the task of each saved :class:`Demonstrations`, in order.
+    :param env_id: the env id of demonstrations whose file records none (files written before env ids were saved).
+    """
     with np.load(path, allow_pickle=False) as data:
         n = int(data["n"])
         if n != len(tasks):
@@ -362,6 +393,7 @@ def load_demonstrations_npz(path: str, tasks: Sequence[Any]) -> list[Demonstrati
                 rewards=data.get(f"{i}/rewards", None),
                 lengths=data.get(f"{i}/lengths", None),
                 task=task,
+                env_id=str(data[f"{i}/env_id"]) if f"{i}/env_id" in data else env_id,
             )
             for i, task in enumerate(tasks)
         ]

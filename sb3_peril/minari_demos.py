@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import os
 import pathlib
+import shutil
 import warnings
 from collections.abc import Sequence
 from typing import Any
@@ -59,6 +60,7 @@ def write_demonstrations(
     extra_metadata: dict[str, Any] | None = None,
     description: str | None = None,
     algorithm_name: str = "peril_envs scripted expert",
+    overwrite: bool = False,
 ) -> pathlib.Path:
     """Write demonstrations (one :class:`Demonstrations` per task, each with its ``task``) as a Minari dataset.
 
@@ -72,19 +74,72 @@ def write_demonstrations(
     :param extra_metadata: more JSON-compatible entries for the ``"peril"`` metadata.
     :param description: dataset description.
     :param algorithm_name: what produced the demonstrations (Minari's ``algorithm_name``).
+    :param overwrite: replace a dataset of the same id (it is kept if writing the new one fails).
     :return: the dataset folder (``<root>/<dataset_id>``).
-    :raises ValueError: if ``demos`` is empty, the dataset exists, or demonstrations have different shapes.
+    :raises ValueError: if ``demos`` is empty, the dataset exists (without ``overwrite``), demonstrations have
+        different shapes, or one records another env than ``env_id``.
     """
-    import minari
-
     check_writable(demos, seeds)
+    for i, d in enumerate(demos):
+        if d.env_id is not None and d.env_id.split(":")[-1] != env_id.split(":")[-1]:
+            raise ValueError(f"demos[{i}] were recorded on {d.env_id!r}, not on env_id={env_id!r}")
     k = demos[0].n_demos
     dataset_id = dataset_id or default_dataset_id(env_id, k, split)
     metadata = peril_metadata(demos, env_id, split, extra_metadata)
+    path = dataset_path(dataset_id, root)
+    if path.exists() and not overwrite:
+        raise ValueError(existing_dataset_message(dataset_id, path))
+    kept = path.with_name(f"{path.name}.replaced-{os.getpid()}") if path.exists() else None
+    if kept is not None:
+        path.rename(kept)
+    try:
+        _create_dataset(demos, env_id, dataset_id, root, split, seeds, metadata, description, algorithm_name)
+    except BaseException:
+        if kept is not None:
+            shutil.rmtree(path, ignore_errors=True)
+            kept.rename(path)
+        raise
+    if kept is not None:
+        shutil.rmtree(kept)
+    return path
+
+
+def dataset_path(dataset_id: str, root: str | os.PathLike[str] | None = None) -> pathlib.Path:
+    """Where the dataset ``dataset_id`` lives: ``<root>/<dataset_id>``, Minari's root by default.
+
+    :param dataset_id: a Minari dataset id.
+    :param root: Minari datasets root (default ``$MINARI_DATASETS_PATH`` or ``~/.minari/datasets``).
+    """
     with minari_root(root):
         from minari.storage.datasets_root_dir import get_dataset_path
 
-        path = pathlib.Path(get_dataset_path(dataset_id))
+        return pathlib.Path(get_dataset_path(dataset_id)).resolve()
+
+
+def existing_dataset_message(dataset_id: str, path: pathlib.Path) -> str:
+    """The error of a dataset id that is taken."""
+    return (
+        f"dataset {dataset_id!r} already exists at {path}: pass --overwrite (overwrite=True) to replace it, or choose "
+        "another --dataset-id"
+    )
+
+
+def _create_dataset(
+    demos: Sequence[Demonstrations],
+    env_id: str,
+    dataset_id: str,
+    root: str | os.PathLike[str] | None,
+    split: str,
+    seeds: Sequence[Sequence[int]] | None,
+    metadata: dict[str, Any],
+    description: str | None,
+    algorithm_name: str,
+) -> None:
+    """Minari's ``create_dataset_from_buffers``, with the project's metadata."""
+    import minari
+
+    k = demos[0].n_demos
+    with minari_root(root):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # Minari warns about unset authorship fields
             dataset = minari.create_dataset_from_buffers(
@@ -98,7 +153,6 @@ def write_demonstrations(
             )
         dataset.storage.update_metadata({METADATA_KEY: metadata})
         dataset.storage.update_episode_metadata(episode_metadata(demos))
-    return path
 
 
 def generate_and_write(
@@ -112,6 +166,7 @@ def generate_and_write(
     n_tasks: int | None = None,
     dataset_id: str | None = None,
     root: str | os.PathLike[str] | None = None,
+    overwrite: bool = False,
 ) -> pathlib.Path:
     """Roll the scripted expert ``k`` times on each task of a split of ``peril_envs.task_split`` and write a dataset.
 
@@ -129,15 +184,18 @@ def generate_and_write(
     :param n_tasks: keep only the first ``n_tasks`` tasks (for quick datasets).
     :param dataset_id: Minari dataset id (default :func:`default_dataset_id`).
     :param root: Minari datasets root.
+    :param overwrite: replace a dataset of the same id.
     :return: the dataset folder.
+    :raises ValueError: for an env that is not a ``peril_envs`` task family, another split name, or a dataset id
+        that is taken (without ``overwrite``), before anything is generated.
     """
     import gymnasium as gym
 
     import peril_envs
     from sb3_peril.demonstrations import generate_demonstrations
 
-    if split not in ("train", "test", "all"):
-        raise ValueError(f"split must be one of train, test, all, got {split!r}")
+    target = dataset_id or default_dataset_id(env_id, k, split)
+    check_request(env_id, split, target, root, overwrite)
     train, test = peril_envs.task_split(env_id, n_train, n_test, seed=task_seed)
     tasks = {"train": train, "test": test, "all": train + test}[split]
     if n_tasks is not None:
@@ -156,8 +214,33 @@ def generate_and_write(
         "n_test": int(n_test),
     }
     return write_demonstrations(
-        demos, env_id, dataset_id=dataset_id, root=root, split=split, seeds=seeds, extra_metadata=extra
+        demos, env_id, dataset_id=target, root=root, split=split, seeds=seeds, extra_metadata=extra, overwrite=overwrite
     )
+
+
+def check_request(
+    env_id: str, split: str, dataset_id: str, root: str | os.PathLike[str] | None = None, overwrite: bool = False
+) -> None:
+    """Check what :func:`generate_and_write` is asked for before anything is generated.
+
+    :param env_id: the env: a ``peril_envs`` task family.
+    :param split: ``train``, ``test`` or ``all``.
+    :param dataset_id: the dataset id to write.
+    :param root: Minari datasets root.
+    :param overwrite: whether a dataset of that id may be replaced.
+    :raises ValueError: for another env or split, or a dataset id that is taken (without ``overwrite``).
+    """
+    import peril_envs
+
+    if env_id.split(":")[-1] not in peril_envs.ENV_IDS:
+        raise ValueError(
+            f"env: {env_id!r} is not a task family of peril_envs with a scripted expert; the families are "
+            f"{', '.join(peril_envs.ENV_IDS)} (for an env of your own, write its demonstrations with write_demonstrations)"
+        )
+    if split not in ("train", "test", "all"):
+        raise ValueError(f"split must be one of train, test, all, got {split!r}")
+    if not overwrite and dataset_path(dataset_id, root).exists():
+        raise ValueError(existing_dataset_message(dataset_id, dataset_path(dataset_id, root)))
 
 
 # ---------------------------------------------------------------------------------- loading
@@ -196,17 +279,22 @@ def dataset_metadata(name_or_path: str | os.PathLike[str], root: str | os.PathLi
 
 
 def load_demonstrations(
-    name_or_path: str | os.PathLike[str], root: str | os.PathLike[str] | None = None
+    name_or_path: str | os.PathLike[str], root: str | os.PathLike[str] | None = None, env_id: str | None = None
 ) -> list[Demonstrations]:
-    """Load a dataset written by :func:`write_demonstrations`: one :class:`Demonstrations` per task, in order.
+    """Load a dataset written by :func:`write_demonstrations`: one :class:`Demonstrations` per task, in order, each
+    with its task and the dataset's env id.
 
     :param name_or_path: dataset id or folder.
     :param root: Minari datasets root for ids (default Minari's).
+    :param env_id: the env the demonstrations are for: a dataset recorded on another env is refused.
     :raises FileNotFoundError: when there is no such dataset.
-    :raises ValueError: if the dataset is not a sb3-peril demonstrations dataset or is inconsistent, or one of its
-        files is truncated or corrupt (named).
+    :raises ValueError: if the dataset is not a sb3-peril demonstrations dataset or is inconsistent, was recorded on
+        another env than ``env_id``, or one of its files is truncated or corrupt (named).
     """
     peril = dataset_metadata(name_or_path, root)
+    recorded = str(peril["env_id"])
+    if env_id is not None and recorded.split(":")[-1] != env_id.split(":")[-1]:
+        raise ValueError(f"{name_or_path}: demonstrations recorded on {recorded!r}, used on the environment {env_id!r}")
     dataset = load_dataset(name_or_path, root)
     tasks = [task_from_dict(fields) for fields in peril["tasks"]]
     counts = [int(n) for n in peril["n_demos"]]
@@ -225,7 +313,8 @@ def load_demonstrations(
         if len(episodes) != counts[i]:
             raise ValueError(f"{name_or_path}: task {i} has {len(episodes)} episodes, the metadata announces {counts[i]}")
     dense = bool(peril.get("has_dense_rewards", True))
-    return [task_demonstrations(task, episodes, int(peril["horizon"]), dense) for task, episodes in zip(tasks, per_task)]
+    horizon = int(peril["horizon"])
+    return [task_demonstrations(task, episodes, horizon, dense, recorded) for task, episodes in zip(tasks, per_task)]
 
 
 def demonstrations_by_task(demos: Sequence[Demonstrations]) -> dict[Any, Demonstrations]:
@@ -255,6 +344,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--root", default=None, help="Minari datasets root (default $MINARI_DATASETS_PATH or ~/.minari/datasets)"
     )
+    parser.add_argument("--overwrite", action="store_true", help="replace a dataset of the same id")
     return parser
 
 
@@ -269,6 +359,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.k < 1:
         raise SystemExit("--k must be >= 1")
+    dataset_id = args.dataset_id or default_dataset_id(args.env, args.k, args.split)
+    check_request(args.env, args.split, dataset_id, args.root, args.overwrite)
+    print(f"Writing {dataset_id} to {dataset_path(dataset_id, args.root)}", flush=True)
     path = generate_and_write(
         args.env,
         k=args.k,
@@ -280,8 +373,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         n_tasks=args.n_tasks,
         dataset_id=args.dataset_id,
         root=args.root,
+        overwrite=args.overwrite,
     )
-    dataset_id = args.dataset_id or default_dataset_id(args.env, args.k, args.split)
     print(f"Wrote {dataset_id} to {path}")
     return 0
 

@@ -212,13 +212,16 @@ def reading_episodes(data_path: pathlib.Path) -> Iterator[None]:
         raise ValueError(f"{file}: not a readable Minari HDF5 data file (truncated or corrupt: {error})") from error
 
 
-def task_demonstrations(task: Any, episodes: Sequence[Any], horizon: int, dense_rewards: bool) -> Demonstrations:
+def task_demonstrations(
+    task: Any, episodes: Sequence[Any], horizon: int, dense_rewards: bool, env_id: str | None = None
+) -> Demonstrations:
     """The :class:`Demonstrations` of one task from its Minari episodes, padded to ``horizon``.
 
     :param task: the task.
     :param episodes: its episodes (Minari's ``EpisodeData``), in demo order.
     :param horizon: the padded horizon.
     :param dense_rewards: whether the episodes' rewards are the dense reward (else the demonstrations have none).
+    :param env_id: the env they were recorded on.
     """
     obs_dim, action_dim, k = episodes[0].observations.shape[-1], episodes[0].actions.shape[-1], len(episodes)
     arrays = {
@@ -239,4 +242,13 @@ def task_demonstrations(task: Any, episodes: Sequence[Any], horizon: int, dense_
         arrays["next_observations"][j, :n] = infos.get("next_observations", ep.observations[1 : n + 1])
         arrays["rewards"][j, :n] = ep.rewards
     dense = arrays.pop("rewards")
-    return Demonstrations(task=task, rewards=dense if dense_rewards else None, lengths=lengths, **arrays)
+    return Demonstrations(
+        observations=arrays["observations"],
+        actions=arrays["actions"],
+        sparse_rewards=arrays["sparse_rewards"],
+        next_observations=arrays["next_observations"],
+        task=task,
+        rewards=dense if dense_rewards else None,
+        lengths=lengths,
+        env_id=env_id,
+    )

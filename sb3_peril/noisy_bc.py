@@ -18,8 +18,9 @@ import torch as th
 from stable_baselines3.common.torch_layers import create_mlp
 from torch import nn
 
+from sb3_peril.demonstration_checks import check_demonstrations_for, env_id_of
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
-from sb3_peril.peril.adaptation import AdaptationResult, k_shot_of, summarize
+from sb3_peril.peril.adaptation import AdaptationResult, demonstrations_per_task, k_shot_of, summarize
 from sb3_peril.task_interface import episode_limit, is_success, set_task
 
 
@@ -117,13 +118,26 @@ class NoisyBC:
         deterministic: bool = True,
         env: gym.Env | None = None,
         seed: int | None = 0,
+        allow_task_mismatch: bool = False,
     ) -> AdaptationResult:
-        """Fit on the task's demonstrations, then roll out ``n_rollouts`` times (no adaptation between rollouts)."""
+        """Fit on the task's demonstrations, then roll out ``n_rollouts`` times (no adaptation between rollouts).
+
+        :param task: the task.
+        :param demos: its demonstrations (``None``: generated with the expert).
+        :param n_rollouts: number of rollouts.
+        :param deterministic: act without action noise.
+        :param env: a single env (default: this one's).
+        :param seed: seeds the start pose, the fit and the action noise.
+        :param allow_task_mismatch: fit demonstrations that record another task (a deliberate mismatch).
+        :raises ValueError: for demonstrations of another task or env, or actions outside the action space.
+        """
         if int(n_rollouts) != n_rollouts or n_rollouts < 1:
             raise ValueError(f"n_rollouts must be a positive integer, got {n_rollouts!r}")
         env = self.env if env is None else env
         base = 0 if seed is None else int(seed)
-        if demos is None:
+        if demos is not None:
+            check_demonstrations_for(demos, task, "demos", env_id_of(env), env.action_space, allow_task_mismatch)
+        else:
             demos = generate_demonstrations(env, [task], self.n_demos, expert=self.expert, seed=self.demo_seed + 7919 + base)[
                 0
             ]
@@ -161,21 +175,38 @@ class NoisyBC:
     def evaluate_tasks(
         self,
         tasks: Sequence[Any],
-        demos: Sequence[Demonstrations] | None = None,
+        demos: Sequence[Demonstrations] | dict[Any, Demonstrations] | None = None,
         n_rollouts: int = 10,
         deterministic: bool = False,
         seed: int = 0,
         n_trials: int = 1,
+        allow_task_mismatch: bool = False,
     ) -> dict[str, Any]:
         """K-shot metrics over ``n_trials`` trials per task, seeded as :func:`sb3_peril.peril.adaptation.evaluate_tasks`
-        (see :func:`sb3_peril.peril.adaptation.summarize`)."""
+        (see :func:`sb3_peril.peril.adaptation.summarize`).
+
+        :param tasks: the tasks.
+        :param demos: one ``Demonstrations`` per task (a list in order or a dict by task); ``None`` generates them.
+        :param n_rollouts: rollouts per trial.
+        :param deterministic: act without action noise.
+        :param seed: base seed of the trials.
+        :param n_trials: trials per task.
+        :param allow_task_mismatch: use demonstrations that record other tasks (a deliberate mismatch).
+        :raises ValueError: before any fit, for demonstrations of another task or env (a list in another order too).
+        """
         tasks = list(tasks)
-        if demos is not None and len(demos) != len(tasks):
-            raise ValueError(f"demos: expected one Demonstrations per task ({len(tasks)}), got {len(demos)}")
+        checked = demonstrations_per_task(tasks, demos, self.env, env_id_of(self.env), allow_task_mismatch)
         if int(n_trials) != n_trials or n_trials < 1:
             raise ValueError(f"n_trials must be a positive integer, got {n_trials!r}")
         results = [
-            self.adapt(task, None if demos is None else demos[i], n_rollouts, deterministic, seed=seed + 100 * i + trial)
+            self.adapt(
+                task,
+                None if checked is None else checked[i],
+                n_rollouts,
+                deterministic,
+                seed=seed + 100 * i + trial,
+                allow_task_mismatch=allow_task_mismatch,
+            )
             for i, task in enumerate(tasks)
             for trial in range(int(n_trials))
         ]

@@ -17,6 +17,7 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 
+from sb3_peril.demonstration_checks import check_demonstrations_for, env_id_of
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
 from sb3_peril.peril.collection import action_dist_params
 from sb3_peril.peril.presets import LATENT_SCHEDULES, check_choice
@@ -90,6 +91,7 @@ def adapt(
     env: gym.Env | None = None,
     seed: int | None = 0,
     frozen: bool = False,
+    allow_task_mismatch: bool = False,
 ) -> AdaptationResult:
     """Adapt ``model`` to ``task`` (Algorithm 3): one trial of ``n_rollouts`` rollouts, all from the same start.
 
@@ -107,6 +109,10 @@ def adapt(
     :param seed: seeds the start pose (every rollout of the trial resets with it) and the latent draws; ``None`` for
         unseeded.
     :param frozen: keep the context at the demonstrations (the ablation that measures what exploring adds).
+    :param allow_task_mismatch: use ``demos`` even when they record another task (a deliberate mismatch); by default
+        demonstrations of another task are refused.
+    :raises ValueError: for demonstrations of another task or env, or actions outside the action space (the model
+        and the env are left as they were).
     """
     if int(n_rollouts) != n_rollouts or n_rollouts < 1:
         raise ValueError(f"n_rollouts must be a positive integer, got {n_rollouts!r}")
@@ -114,7 +120,7 @@ def adapt(
         "latent_schedule", model.latent_schedule if latent_schedule is None else latent_schedule, LATENT_SCHEDULES
     )
     env, policy = model.make_single_env() if env is None else env, model.policy
-    demo_rows, generator = _start_trial(model, env, task, demos, seed)
+    demo_rows, generator = _start_trial(model, env, task, demos, seed, allow_task_mismatch)
     explore_rows = demo_rows[:0]
     latent_of_success = th.zeros(policy.latent_dim, device=policy.device)
     rollouts: list[tuple[float, bool, np.ndarray, int]] = []  # return, success, z, length
@@ -143,13 +149,19 @@ def adapt(
 
 
 def _start_trial(
-    model: AdaptableModel, env: gym.Env, task: Any, demos: Demonstrations | None, seed: int | None
+    model: AdaptableModel,
+    env: gym.Env,
+    task: Any,
+    demos: Demonstrations | None,
+    seed: int | None,
+    allow_task_mismatch: bool = False,
 ) -> tuple[th.Tensor, th.Generator]:
-    """Set ``env`` to ``task`` and the policy to evaluation; return the trial's prior context (``demos``, checked,
-    generated when ``None``; empty without demo context) and its generator of latent draws (seeded with ``seed``)."""
+    """Set ``env`` to ``task`` and the policy to evaluation; return the trial's prior context (``demos``, checked
+    first, generated when ``None``; empty without demo context) and its generator of latent draws (seeded with
+    ``seed``)."""
     policy = model.policy
+    demo_rows = _demonstration_context(model, env, task, demos, seed, allow_task_mismatch)
     policy.set_training_mode(False)
-    demo_rows = _demonstration_context(model, env, task, demos, seed)
     generator = th.Generator(device=policy.device)
     if seed is not None:
         generator.manual_seed(int(seed))
@@ -158,7 +170,12 @@ def _start_trial(
 
 
 def _demonstration_context(
-    model: AdaptableModel, env: gym.Env, task: Any, demos: Demonstrations | None, seed: int | None
+    model: AdaptableModel,
+    env: gym.Env,
+    task: Any,
+    demos: Demonstrations | None,
+    seed: int | None,
+    allow_task_mismatch: bool = False,
 ) -> th.Tensor:
     """The trial's prior context: ``demos`` (checked; generated when ``None``) as packed rows, empty without demo
     context."""
@@ -166,8 +183,7 @@ def _demonstration_context(
     if demos is None and model.use_demo_context:
         demos = _demos_for(model, env, [task], 0 if seed is None else seed)[0]
     if demos is not None:
-        if not isinstance(demos, Demonstrations):
-            raise TypeError(f"demos must be a sb3_peril.Demonstrations, got {type(demos).__name__}")
+        check_demonstrations_for(demos, task, "demos", _env_id(model, env), env.action_space, allow_task_mismatch)
         demos.check(policy.obs_dim, policy.action_dim, name="demos")
     if demos is not None and model.use_demo_context:
         return policy.as_context(demos, name="demos")
@@ -242,19 +258,67 @@ def summarize(results: Sequence[AdaptationResult]) -> dict[str, Any]:
     }
 
 
+def _env_id(model: Any, env: gym.Env) -> str | None:
+    """The id of the env adaptation runs on: its spec's, else the model's."""
+    return env_id_of(env) or getattr(model, "env_id", None)
+
+
+def demonstrations_per_task(
+    tasks: list[Any],
+    demos: Any,
+    env: gym.Env,
+    env_id: str | None,
+    allow_task_mismatch: bool = False,
+) -> list[Demonstrations] | None:
+    """One :class:`Demonstrations` per task from ``demos`` (a list in the order of ``tasks``, a dict by task, or
+    ``None``), each checked against its task, ``env_id`` and the env's action space before anything runs.
+
+    :param tasks: the tasks.
+    :param demos: the demonstrations given for them.
+    :param env: the env they are used on.
+    :param env_id: its id (``None``: unknown).
+    :param allow_task_mismatch: accept demonstrations of other tasks (a deliberate mismatch).
+    :raises TypeError: for one ``Demonstrations`` or another container.
+    :raises ValueError: for a missing task, a wrong count, or demonstrations of another task or env.
+    """
+    if demos is None:
+        return None
+    if isinstance(demos, Demonstrations):
+        raise TypeError(
+            f"demos must hold one Demonstrations per task ({len(tasks)} tasks), as a list in the order of the tasks or "
+            "a dict by task, got a single Demonstrations: pass [demos] with one task"
+        )
+    if isinstance(demos, dict):
+        missing = [t for t in tasks if t not in demos]
+        if missing:
+            raise ValueError(f"demos: no Demonstrations for {len(missing)} of the tasks, e.g. {missing[0]!r}")
+        named = [(f"demos[{t!r}]", demos[t]) for t in tasks]
+    elif isinstance(demos, (list, tuple)):
+        if len(demos) != len(tasks):
+            raise ValueError(f"demos: expected one Demonstrations per task ({len(tasks)}), got {len(demos)}")
+        named = [(f"demos[{i}]", d) for i, d in enumerate(demos)]
+    else:
+        raise TypeError(
+            f"demos must be a list of Demonstrations (one per task, in order) or a dict task -> Demonstrations, got "
+            f"{type(demos).__name__}"
+        )
+    return [
+        check_demonstrations_for(d, task, name, env_id, env.action_space, allow_task_mismatch)
+        for (name, d), task in zip(named, tasks)
+    ]
+
+
 def _demo_list(
     model: AdaptableModel,
     env: gym.Env,
     tasks: list[Any],
     demos: Sequence[Demonstrations] | dict[Any, Demonstrations] | None,
     seed: int,
+    allow_task_mismatch: bool = False,
 ) -> list[Demonstrations | None]:
-    if isinstance(demos, dict):
-        return [demos[t] for t in tasks]
-    if demos is not None:
-        if len(demos) != len(tasks):
-            raise ValueError(f"demos: expected one Demonstrations per task ({len(tasks)}), got {len(demos)}")
-        return list(demos)
+    checked = demonstrations_per_task(tasks, demos, env, _env_id(model, env), allow_task_mismatch)
+    if checked is not None:
+        return list(checked)
     if model.use_demo_context:
         return list(_demos_for(model, env, tasks, seed))
     return [None] * len(tasks)
@@ -271,6 +335,7 @@ def evaluate_tasks(
     seed: int = 0,
     n_trials: int = 1,
     frozen: bool = False,
+    allow_task_mismatch: bool = False,
 ) -> dict[str, Any]:
     """``n_trials`` independent adaptation trials per task, aggregated (see :func:`summarize`).
 
@@ -280,6 +345,9 @@ def evaluate_tasks(
     :param demos: one ``Demonstrations`` per task (list in order, or dict by task); ``None`` generates them.
     :param n_trials: trials per task.
     :param frozen: keep every trial's context at the demonstrations (see :func:`adapt`).
+    :param allow_task_mismatch: use demonstrations that record other tasks than those they are given for (a
+        deliberate mismatch); by default each must record its task, so a list in another order is refused.
+    :raises ValueError: before any rollout, for demonstrations of another task or env (see :func:`adapt`).
     """
     tasks = list(model.test_tasks if tasks is None else tasks)
     if not tasks:
@@ -287,9 +355,20 @@ def evaluate_tasks(
     if int(n_trials) != n_trials or n_trials < 1:
         raise ValueError(f"n_trials must be a positive integer, got {n_trials!r}")
     env = model.make_single_env() if env is None else env
-    demo_list = _demo_list(model, env, tasks, demos, seed)
+    demo_list = _demo_list(model, env, tasks, demos, seed, allow_task_mismatch)
     results = [
-        adapt(model, task, d, n_rollouts, deterministic, latent_schedule, env, seed + 100 * i + trial, frozen)
+        adapt(
+            model,
+            task,
+            d,
+            n_rollouts,
+            deterministic,
+            latent_schedule,
+            env,
+            seed + 100 * i + trial,
+            frozen,
+            allow_task_mismatch,
+        )
         for i, (task, d) in enumerate(zip(tasks, demo_list))
         for trial in range(int(n_trials))
     ]

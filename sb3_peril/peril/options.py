@@ -76,6 +76,51 @@ def resolve_options(variant: str, given: Mapping[str, Any]) -> dict[str, Any]:
     return options
 
 
+def check_sac_settings(arguments: Mapping[str, Any]) -> None:
+    """Check the settings PERIL hands to SAC and the episode limit: ``learning_rate`` a positive number (or a
+    schedule), ``gamma`` in (0, 1], ``tau`` in (0, 1], ``ent_coef`` a positive number, ``"auto"`` or
+    ``"auto_<positive number>"`` (as SB3 reads it), ``max_episode_steps`` ``None`` or a positive integer.
+
+    :param arguments: the arguments of :class:`~sb3_peril.PERIL` by name.
+    :raises ValueError: naming the first argument out of its range and what it accepts.
+    """
+    learning_rate = arguments["learning_rate"]
+    if not callable(learning_rate) and not (_is_number(learning_rate) and 0 < learning_rate < math.inf):
+        raise ValueError(f"learning_rate must be a positive number or a schedule (progress -> rate), got {learning_rate!r}")
+    for name in ("gamma", "tau"):
+        value = arguments[name]
+        if not (_is_number(value) and 0 < value <= 1):
+            raise ValueError(f"{name} must be a number in (0, 1], got {value!r}")
+    ent_coef = arguments["ent_coef"]
+    if not _is_entropy_coefficient(ent_coef):
+        raise ValueError(
+            f"ent_coef must be a positive number, 'auto' or 'auto_<initial value>' (e.g. 'auto_0.1'), got {ent_coef!r}"
+        )
+    steps = arguments["max_episode_steps"]
+    if steps is not None and (not isinstance(steps, (int, np.integer)) or isinstance(steps, bool) or steps < 1):
+        raise ValueError(f"max_episode_steps must be a positive integer or None (the env's limit), got {steps!r}")
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _is_entropy_coefficient(value: Any) -> bool:
+    """Whether SB3's SAC reads ``value`` as an entropy coefficient: a positive number, ``"auto"`` or
+    ``"auto_<positive number>"``."""
+    if isinstance(value, str):
+        if value == "auto":
+            return True
+        if not value.startswith("auto_"):
+            return False
+        try:
+            initial = float(value[len("auto_") :])
+        except ValueError:
+            return False
+        return math.isfinite(initial) and initial > 0
+    return _is_number(value) and value > 0
+
+
 def check_counts(positive: Mapping[str, Any], non_negative: Mapping[str, Any]) -> None:
     """Check that each value of ``positive`` is an integer >= 1 and each of ``non_negative`` an integer >= 0.
 
@@ -153,10 +198,17 @@ class PERILSettings:
         check_counts(
             {name: arguments[name] for name in _POSITIVE_ARGUMENTS}, {name: arguments[name] for name in _COUNT_ARGUMENTS}
         )
+        check_sac_settings(arguments)
         if arguments["n_demos"] + self.n_heldout_demos > arguments["max_demos"]:
+            origin = (
+                f"the {variant.lower()!r} preset sets n_heldout_demos={self.n_heldout_demos}"
+                if options.get("n_heldout_demos") is None
+                else f"n_heldout_demos={self.n_heldout_demos} as given"
+            )
             raise ValueError(
                 f"n_demos + n_heldout_demos ({arguments['n_demos']} + {self.n_heldout_demos}) must not exceed max_demos "
-                f"({arguments['max_demos']})"
+                f"({arguments['max_demos']}): {origin} (held-out demonstrations cloned by L_bc); raise max_demos or "
+                "pass n_heldout_demos=..."
             )
         for name in (*_POSITIVE_ARGUMENTS, *_COUNT_ARGUMENTS, "demo_seed", "task_seed"):
             if name not in ("batch_size", "gradient_steps", "n_envs"):  # SAC keeps these

@@ -104,7 +104,7 @@ class PERIL(SAC, PERILSettings):
     :param encoder_precision: arithmetic of the context encoder's MLPs: ``"auto"`` (bfloat16 where the hardware
         multiplies it natively, else float32), ``"float32"`` or ``"bfloat16"`` (:mod:`sb3_peril.peril.context_encoder`).
     :param reward_scale: factor on the dense reward the critic learns from.
-    :param max_episode_steps: ``H`` (default: the env's ``max_episode_steps``, else 60).
+    :param max_episode_steps: ``H``, a positive integer (default: the env's ``max_episode_steps``, else 60).
     :param stats_window_size: window of the rollout statistics.
     :param tensorboard_log: tensorboard log directory.
     :param policy_kwargs: keyword arguments of the policy.
@@ -387,13 +387,14 @@ class PERIL(SAC, PERILSettings):
 
     def adapt(self, task: Any, *args: Any, **kwargs: Any) -> AdaptationResult:
         """Meta-test adaptation (Algorithm 3) on ``task``: :func:`sb3_peril.peril.adaptation.adapt` with this model
-        (``demos``, ``n_rollouts``, ``deterministic``, ``latent_schedule``, ``env``, ``seed``, ``frozen``)."""
+        (``demos``, ``n_rollouts``, ``deterministic``, ``latent_schedule``, ``env``, ``seed``, ``frozen``,
+        ``allow_task_mismatch``)."""
         return adapt(self, task, *args, **kwargs)
 
     def evaluate_tasks(self, tasks: Sequence[Any] | None = None, *args: Any, **kwargs: Any) -> dict[str, Any]:
         """K-shot metrics over ``tasks`` (default: the test tasks): :func:`sb3_peril.peril.adaptation.evaluate_tasks`
         with this model (``demos``, ``n_rollouts``, ``deterministic``, ``latent_schedule``, ``env``, ``seed``,
-        ``n_trials``, ``frozen``)."""
+        ``n_trials``, ``frozen``, ``allow_task_mismatch``)."""
         return evaluate_tasks(self, tasks, *args, **kwargs)
 
     def predict(  # type: ignore[override]

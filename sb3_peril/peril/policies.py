@@ -310,15 +310,26 @@ class PERILPolicy(SACPolicy):
         :param sparse_reward: the sparse rewards ``[n_envs]`` (or a scalar for one env).
         :param next_observation: the observations after the step (before any auto-reset: with an SB3 VecEnv, take
             ``info["terminal_observation"]`` where an episode ended).
+        :raises ValueError: naming the argument of the wrong width or count, a sparse reward that is not 0 or 1, or a
+            value that is not finite (``state`` is left as it was).
         """
-        obs = np.asarray(observation, dtype=np.float32).reshape(-1, self.obs_dim)
-        next_obs = np.asarray(next_observation, dtype=np.float32).reshape(-1, self.obs_dim)
+        obs = self._observed("observation", observation, self.obs_dim, "|o|")
+        next_obs = self._observed("next_observation", next_observation, self.obs_dim, "|o|")
         n_envs = obs.shape[0]
         state_array = self._check_state(state, n_envs)
-        actions = self.scale_action(np.asarray(action, dtype=np.float32).reshape(n_envs, self.action_dim))
-        reward = np.broadcast_to(np.asarray(sparse_reward, dtype=np.float32).reshape(-1), (n_envs,))
-        rows = np.concatenate([obs, actions, reward[:, None], next_obs], axis=1)
-        if next_obs.shape[0] != n_envs or not np.all(np.isfinite(rows)):
+        raw_actions = self._observed("action", action, self.action_dim, "|a|")
+        reward = np.asarray(sparse_reward, dtype=np.float32).reshape(-1)
+        if next_obs.shape[0] != n_envs or raw_actions.shape[0] != n_envs or reward.size not in (1, n_envs):
+            raise ValueError(
+                f"observe: observation, action, sparse_reward and next_observation must hold one entry per env; got "
+                f"{n_envs} observations, {raw_actions.shape[0]} actions, {reward.size} sparse rewards and "
+                f"{next_obs.shape[0]} next observations"
+            )
+        if not np.all((reward == 0.0) | (reward == 1.0)):
+            raise ValueError(f"observe: sparse_reward must be 0 or 1 (info['sparse_reward']), got {sparse_reward!r}")
+        reward = np.broadcast_to(reward, (n_envs,))
+        rows = np.concatenate([obs, self.scale_action(raw_actions), reward[:, None], next_obs], axis=1)
+        if not np.all(np.isfinite(rows)):
             raise ValueError("observe: observation, action, sparse_reward and next_observation must be finite, one per env")
         zd = self.latent_dim
         with th.no_grad():
@@ -329,6 +340,17 @@ class PERILPolicy(SACPolicy):
         state_array[:, 2 * zd : 3 * zd] += weight * (mu_n / var_n).cpu().numpy()
         state_array[:, 3 * zd] += weight[:, 0]
         return state_array
+
+    @staticmethod
+    def _observed(name: str, value: Any, width: int, symbol: str) -> np.ndarray:
+        """``value`` as ``[n_envs, width]`` float32 rows, or a ``ValueError`` naming ``name`` and the width it needs."""
+        array = np.asarray(value, dtype=np.float32)
+        if array.ndim not in (1, 2) or array.shape[-1] != width:
+            raise ValueError(
+                f"observe: {name} must have {symbol}={width} values per env (shape [{width}] or [n_envs, {width}]), "
+                f"got shape {array.shape}"
+            )
+        return array.reshape(-1, width)
 
     def predict(
         self,

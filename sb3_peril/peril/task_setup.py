@@ -8,6 +8,7 @@ Without explicit tasks, the split is the env's ``sample_tasks(n_train + n_test, 
 from __future__ import annotations
 
 import contextlib
+import warnings
 from typing import Any
 
 import gymnasium as gym
@@ -17,9 +18,11 @@ from gymnasium import spaces
 from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
+from sb3_peril.demonstration_checks import check_demonstrations_for
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
 from sb3_peril.peril.options import PERILSettings
 from sb3_peril.peril.policies import PERILPolicy
+from sb3_peril.peril.presets import get_preset
 from sb3_peril.peril.task_buffers import TaskBuffers
 from sb3_peril.task_interface import DEFAULT_EPISODE_LIMIT, episode_limit, set_task
 
@@ -76,10 +79,10 @@ def setup_tasks(env: VecEnv, settings: PERILSettings, n_train_tasks: int, n_test
     """Complete ``settings`` from the env: the task split (the env's own draw where none is given), checked against
     the env and the meta-batch sizes, the env id, the task descriptor's size and the episode limit.
 
-    :raises ValueError: for duplicate tasks, too few tasks, or a task the env rejects.
+    :raises ValueError: for unhashable or duplicate tasks, tasks both in the train and the test split, too few
+        tasks, or a task the env rejects.
     """
     spec = env.get_attr("spec", indices=0)[0]
-    settings.env_id = getattr(spec, "id", None) if settings.env_id is None else settings.env_id
     train, test = list(settings.train_tasks), list(settings.test_tasks)
     if not train or not test:
         if n_train_tasks < 1 or n_test_tasks < 0:
@@ -87,15 +90,15 @@ def setup_tasks(env: VecEnv, settings: PERILSettings, n_train_tasks: int, n_test
         rng = np.random.default_rng(settings.task_seed)
         tasks = env.env_method("sample_tasks", n_train_tasks + n_test_tasks, rng, indices=0)[0]
         train, test = train or list(tasks[:n_train_tasks]), test or list(tasks[n_train_tasks:])
-    if len(set(train)) != len(train):
-        raise ValueError("train_tasks must not contain duplicates")
+    check_task_split(train, test)
     for name, value in (
         ("meta_batch_size (R={})", settings.meta_batch_size),
         ("tasks_per_epoch ({})", settings.tasks_per_epoch),
     ):
         if value > len(train):
             raise ValueError(f"{name.format(value)} must not exceed the number of training tasks ({len(train)})")
-    _check_task(env, spec, train[0])
+    _check_tasks(env, spec, {"train_tasks": train, "test_tasks": test})
+    settings.env_id = getattr(spec, "id", None) if settings.env_id is None else settings.env_id
     settings.train_tasks, settings.test_tasks, settings.descriptor_dim = train, test, 1
     if env_has(env, "task_descriptor"):
         settings.descriptor_dim = max(int(np.asarray(env.env_method("task_descriptor", train[0], indices=0)[0]).size), 1)
@@ -105,33 +108,68 @@ def setup_tasks(env: VecEnv, settings: PERILSettings, n_train_tasks: int, n_test
         settings.max_episode_steps = episode_limit(spec)
 
 
-def _check_task(env: VecEnv, spec: Any, task: Any) -> None:
-    """Check that the env accepts ``task``; a ``SubprocVecEnv`` worker dies on an error, so it is checked on a local
-    copy of the env instead."""
-    if isinstance(env, SubprocVecEnv) and spec is not None:
-        local = gym.make(spec.id, **(spec.kwargs or {}))
-        try:
+def check_task_split(train: list[Any], test: list[Any]) -> None:
+    """Check that the tasks are hashable values, that the training tasks are distinct and that no task is both a
+    training and a test task (a test-set leak).
+
+    :param train: the training tasks.
+    :param test: the test tasks.
+    :raises ValueError: naming the offending tasks.
+    """
+    for name, tasks in (("train_tasks", train), ("test_tasks", test)):
+        for i, task in enumerate(tasks):
+            try:
+                hash(task)
+            except TypeError as error:
+                raise ValueError(
+                    f"{name}[{i}] must be a hashable value (a peril_envs.Task, a frozen dataclass, a tuple...), got "
+                    f"{type(task).__name__} {task!r}: tasks are keys of the demonstrations and of the task buffers"
+                ) from error
+    if len(set(train)) != len(train):
+        raise ValueError("train_tasks must not contain duplicates")
+    shared = [task for task in dict.fromkeys(train) if task in set(test)]
+    if shared:
+        raise ValueError(
+            f"train_tasks and test_tasks share {len(shared)} tasks (a test-set leak): {', '.join(map(repr, shared[:3]))}"
+            + (", ..." if len(shared) > 3 else "")
+        )
+
+
+def _check_tasks(env: VecEnv, spec: Any, splits: dict[str, list[Any]]) -> None:
+    """Check that the env accepts every task of ``splits`` (name -> tasks); a ``SubprocVecEnv`` worker dies on an
+    error, so they are checked on a local copy of the env instead."""
+    local = gym.make(spec.id, **(spec.kwargs or {})) if isinstance(env, SubprocVecEnv) and spec is not None else None
+
+    def accept(task: Any) -> None:
+        if local is not None:
             set_task(local, task)
-        except (TypeError, ValueError) as error:
-            raise ValueError(f"train_tasks: the env rejects the task {task!r}: {error}") from error
-        finally:
-            local.close()
-        return
+        else:
+            env.env_method("set_task", task, indices=0)
+
     try:
-        env.env_method("set_task", task, indices=0)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"train_tasks: the env rejects the task {task!r}: {error}") from error
-    with contextlib.suppress(TypeError, ValueError):  # leave the env drawing its own tasks, as it was given
-        env.env_method("set_task", None, indices=0)
+        for name, tasks in splits.items():
+            for task in tasks:
+                try:
+                    accept(task)
+                except (TypeError, ValueError) as error:
+                    raise ValueError(f"{name}: the env rejects the task {task!r}: {error}") from error
+    finally:
+        if local is not None:
+            local.close()
+        else:
+            with contextlib.suppress(TypeError, ValueError):  # leave the env drawing its own tasks, as it was given
+                env.env_method("set_task", None, indices=0)
 
 
 def check_demonstrations(
     demonstrations: Any, settings: PERILSettings, observation_space: Any, action_space: Any
 ) -> list[Demonstrations]:
     """One :class:`Demonstrations` per training task, in order, from a list or a dict keyed by task, each checked
-    against the spaces and ``n_demos``.
+    against its task, the env id, the spaces and ``n_demos`` (:mod:`sb3_peril.demonstration_checks`). Warns once
+    when some hold fewer than ``n_demos + n_heldout_demos`` demonstrations.
 
-    :raises ValueError: for a missing task, a wrong count or too few demonstrations in a task.
+    :raises ValueError: for a missing task, a wrong count, demonstrations of another task or env, actions outside
+        the action space or too few demonstrations in a task.
     :raises TypeError: for another container or element type.
     """
     train_tasks = settings.train_tasks
@@ -153,13 +191,33 @@ def check_demonstrations(
             f"got {type(demonstrations).__name__}"
         )
     obs_dim, action_dim, n_demos = observation_space.shape[0], action_space.shape[0], settings.n_demos
-    for i, d in enumerate(demos):
+    for i, (d, task) in enumerate(zip(demos, train_tasks)):
+        name = f"demonstrations[{i}]" if isinstance(demonstrations, (list, tuple)) else f"demonstrations[{task!r}]"
         if not isinstance(d, Demonstrations):
-            raise TypeError(f"demonstrations[{i}] must be a sb3_peril.Demonstrations, got {type(d).__name__}")
-        d.check(obs_dim, action_dim, name=f"demonstrations[{i}]")
+            raise TypeError(f"{name} must be a sb3_peril.Demonstrations, got {type(d).__name__}")
+        d.check(obs_dim, action_dim, name=name)
+        check_demonstrations_for(d, task, name, settings.env_id, action_space, allow_task_mismatch=None)
         if d.n_demos < n_demos:
-            raise ValueError(f"demonstrations[{i}] holds {d.n_demos} demonstrations, n_demos={n_demos} are needed")
+            raise ValueError(f"{name} holds {d.n_demos} demonstrations, n_demos={n_demos} are needed")
+    _warn_few_heldout(demos, settings)
     return demos
+
+
+def _warn_few_heldout(demos: list[Demonstrations], settings: PERILSettings) -> None:
+    """One warning when some tasks hold fewer than ``n_demos + n_heldout_demos`` demonstrations: ``L_bc`` then clones
+    fewer held-out demonstrations there, or the context's own where none is left."""
+    wanted = settings.n_demos + settings.n_heldout_demos
+    short = [d.n_demos for d in demos if d.n_demos < wanted]
+    if settings.n_heldout_demos > 0 and short and settings.use_demo_context:
+        preset = get_preset(settings.variant)["n_heldout_demos"]
+        warnings.warn(
+            f"demonstrations: {len(short)} of {len(demos)} training tasks hold fewer than n_demos + n_heldout_demos "
+            f"({settings.n_demos} + {settings.n_heldout_demos} = {wanted}) demonstrations (the fewest: {min(short)}); "
+            "L_bc clones fewer held-out demonstrations there, and the context's own where none is left. The "
+            f"{settings.variant!r} preset sets n_heldout_demos={preset}: give {wanted} demonstrations per task, or pass "
+            "n_heldout_demos=0",
+            stacklevel=4,
+        )
 
 
 def single_env_like(env: VecEnv | None, env_id: str | None) -> gym.Env:

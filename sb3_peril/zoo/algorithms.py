@@ -11,20 +11,35 @@ from __future__ import annotations
 import os
 from typing import Any, ClassVar
 
+from stable_baselines3.common.vec_env import VecEnv
+
 from sb3_peril import PERIL, Demonstrations
+from sb3_peril.demonstration_checks import env_id_of
 from sb3_peril.peril.task_setup import check_demonstrations
 
 
-def _load_dataset_demonstrations(value: Any) -> list[Demonstrations] | None:
-    """Demonstrations from a Minari dataset id or folder (``None`` if ``value`` is not a string or path).
+def _load_dataset_demonstrations(value: Any, env: Any = None) -> list[Demonstrations] | None:
+    """Demonstrations from a Minari dataset id or folder (``None`` if ``value`` is not a string or path), refused
+    when they were recorded on another env than ``env``'s.
 
     :param value: a ``demonstrations`` argument.
+    :param env: the model's env (an id, an env or a VecEnv; ``None``: not checked).
     """
     if isinstance(value, (str, os.PathLike)):
         from sb3_peril.minari_demos import load_demonstrations
 
-        return load_demonstrations(value)
+        return load_demonstrations(value, env_id=_env_id(env))
     return None
+
+
+def _env_id(env: Any) -> str | None:
+    """The id of an env given as an id, a ``gym.Env`` or a ``VecEnv`` (``None`` when it has no spec)."""
+    if env is None or isinstance(env, str):
+        return env
+    if isinstance(env, VecEnv):
+        spec = env.get_attr("spec", indices=0)[0]
+        return getattr(spec, "id", None)
+    return env_id_of(env)
 
 
 class ZooPERIL(PERIL):
@@ -56,7 +71,7 @@ class ZooPERIL(PERIL):
                 f"variant: {type(self).__name__} (rl-zoo3 algo {self.zoo_variant!r}) is the {self.zoo_variant!r} preset, "
                 f"got variant={variant!r}; use --algo {variant} instead"
             )
-        loaded = _load_dataset_demonstrations(demonstrations)
+        loaded = _load_dataset_demonstrations(demonstrations, env)
         if loaded is not None:
             demonstrations = loaded
             if kwargs.get("train_tasks") is None:
@@ -80,7 +95,7 @@ class ZooPERIL(PERIL):
         variant = kwargs.pop("variant", None)
         if variant is not None and str(variant).lower() != cls.zoo_variant:
             raise ValueError(f"variant: {cls.__name__} is the {cls.zoo_variant!r} preset, got variant={variant!r}")
-        loaded = _load_dataset_demonstrations(kwargs.get("demonstrations"))
+        loaded = _load_dataset_demonstrations(kwargs.get("demonstrations"), env)
         if loaded is not None:
             kwargs["demonstrations"] = loaded
         model = super().load(path, env=env, device=device, **kwargs)

@@ -1,0 +1,98 @@
+"""What every consumer of demonstrations checks before it uses them: that they are of the task and the env they are
+used for, and that their actions lie in the env's action space.
+
+A :class:`~sb3_peril.demonstrations.Demonstrations` records its ``task`` and ``env_id``. Demonstrations are matched
+to tasks by position (a list) or by key (a dict), so a list in another order, demonstrations of another split or of
+another family would otherwise be used silently: :func:`check_demonstrations_for` refuses them, naming both tasks.
+Demonstrations whose task is ``None`` (built from arrays) pass the task check; their env id is checked when known.
+A deliberate mismatch (demonstrations of another task on purpose) is asked for with ``allow_task_mismatch=True``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from sb3_peril.demonstrations import Demonstrations
+
+#: how far (in units of the action range) a demonstrated action may lie outside the action space (float rounding)
+ACTION_TOLERANCE = 1e-5
+
+
+def canonical_env_id(env_id: str | None) -> str | None:
+    """``env_id`` without its module prefix (``peril_envs:Peg2D-v0`` -> ``Peg2D-v0``); ``None`` stays ``None``.
+
+    :param env_id: an environment id.
+    """
+    return None if env_id is None else str(env_id).split(":")[-1]
+
+
+def env_id_of(env: Any) -> str | None:
+    """The id of an env's spec (``None`` without a spec).
+
+    :param env: a gymnasium env.
+    """
+    return getattr(getattr(env, "spec", None), "id", None)
+
+
+def check_demonstrations_for(
+    demos: Any,
+    task: Any,
+    name: str,
+    env_id: str | None = None,
+    action_space: Any = None,
+    allow_task_mismatch: bool | None = False,
+) -> Demonstrations:
+    """``demos``, checked to be a :class:`Demonstrations` of ``task`` recorded on ``env_id``, with actions in
+    ``action_space``.
+
+    :param demos: the demonstrations.
+    :param task: the task they are used for.
+    :param name: how the caller's argument is named in messages (e.g. ``demos[2]``).
+    :param env_id: the id of the env they are used on (``None``: unknown, not checked).
+    :param action_space: a Box action space (``None``: not checked).
+    :param allow_task_mismatch: accept demonstrations of another task (a deliberate mismatch); ``None``: refuse them
+        without pointing to that argument (for a caller that has none).
+    :raises TypeError: if ``demos`` is not a ``Demonstrations``.
+    :raises ValueError: naming ``name`` for another task, another env or actions outside the action space.
+    """
+    if not isinstance(demos, Demonstrations):
+        raise TypeError(f"{name} must be a sb3_peril.Demonstrations, got {type(demos).__name__}")
+    recorded, used = canonical_env_id(demos.env_id), canonical_env_id(env_id)
+    if recorded is not None and used is not None and recorded != used:
+        raise ValueError(f"{name}: demonstrations recorded on {demos.env_id!r}, used on the environment {env_id!r}")
+    if demos.task is not None and not allow_task_mismatch and demos.task != task:
+        hint = "" if allow_task_mismatch is None else " (allow_task_mismatch=True uses them anyway, on purpose)"
+        raise ValueError(
+            f"{name}: demonstrations of the task {demos.task!r} given for the task {task!r}; demonstrations are "
+            f"matched to tasks by position in a list or by key in a dict{hint}"
+        )
+    if action_space is not None:
+        check_actions(demos, np.asarray(action_space.low), np.asarray(action_space.high), name)
+    return demos
+
+
+def check_actions(demos: Demonstrations, low: np.ndarray, high: np.ndarray, name: str) -> None:
+    """Check that every demonstrated action (padding excluded) lies in ``[low, high]``, in the env's units.
+
+    :param demos: the demonstrations.
+    :param low: the action space's lower bounds.
+    :param high: the action space's upper bounds.
+    :param name: how the caller's argument is named in messages.
+    :raises ValueError: naming ``name``, the bounds and the first action outside them.
+    """
+    assert demos.lengths is not None
+    low, high = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
+    if low.shape != (demos.action_dim,):
+        return  # a width mismatch is Demonstrations.check's to report
+    slack = ACTION_TOLERANCE * np.maximum(high - low, 1.0)
+    valid = np.arange(demos.horizon)[None, :] < demos.lengths[:, None]
+    outside = valid & np.any((demos.actions < low - slack) | (demos.actions > high + slack), axis=-1)
+    if outside.any():
+        j, t = (int(i) for i in np.argwhere(outside)[0])
+        raise ValueError(
+            f"{name}: demonstration actions must lie in the action space, from {low.tolist()} to {high.tolist()} "
+            f"(in the env's units); demonstration {j} has {demos.actions[j, t].tolist()} at step {t} "
+            f"({int(outside.sum())} actions outside)"
+        )
