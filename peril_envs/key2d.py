@@ -9,7 +9,7 @@ import numpy as np
 import pymunk
 
 from peril_envs.planar_env import PlanarTaskEnv
-from peril_envs.planar_family import REWARD_DISTANCE_UNIT, SUCCESS_RADIUS, Obstacles, PlanarFamily, box
+from peril_envs.planar_family import REWARD_DISTANCE_UNIT, SUCCESS_RADIUS, Obstacles, PlanarFamily, box, check_bound
 from peril_envs.tasks import Task
 
 #: region of the slot entry ``E``, ``(x_min, x_max), (y_min, y_max)`` in pixels
@@ -63,12 +63,21 @@ class Key2D(PlanarFamily):
     name = "Key2D"
     tool_length = KEY_LENGTH
     effector_friction = 0.2
+    goal_name = "the hinge"
 
     def sample_task(self, rng: np.random.Generator) -> Task:
         (x0, x1), (y0, y1) = ENTRY_REGION
         entry_x, y = float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1))
         alpha = float(rng.choice([-1.0, 1.0]) * rng.uniform(*ALPHA_RANGE))
         return Task(self.name, (entry_x + HANDLE_RADIUS, y), alpha=alpha)
+
+    def goal_region(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        return ((ENTRY_REGION[0][0] + HANDLE_RADIUS, ENTRY_REGION[0][1] + HANDLE_RADIUS), ENTRY_REGION[1])
+
+    def check_task(self, task: Task) -> None:
+        """The goal as every family's, and ``|alpha|`` in :data:`ALPHA_RANGE` (radians, either sign)."""
+        super().check_task(task)
+        check_bound(f"{self.name}: |Task.alpha| (the handle angle, rad)", abs(task.alpha), *ALPHA_RANGE)
 
     def entry_point(self, task: Task) -> tuple[float, float]:
         return task.goal[0] - HANDLE_RADIUS, task.goal[1]

@@ -27,11 +27,15 @@ class Peg2D(PlanarFamily):
 
     name = "Peg2D"
     tool_length = PEG_LENGTH
+    goal_name = "the hole bottom"
 
     def sample_task(self, rng: np.random.Generator) -> Task:
         (x0, x1), (y0, y1) = MOUTH_REGION
         mouth_x, mouth_y = float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1))
         return Task(self.name, (mouth_x + HOLE_DEPTH, mouth_y))
+
+    def goal_region(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        return ((MOUTH_REGION[0][0] + HOLE_DEPTH, MOUTH_REGION[0][1] + HOLE_DEPTH), MOUTH_REGION[1])
 
     def entry_point(self, task: Task) -> tuple[float, float]:
         return task.goal[0] - HOLE_DEPTH, task.goal[1]

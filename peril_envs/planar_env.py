@@ -113,6 +113,13 @@ class PlanarTaskEnv(TaskEnv):
     def _draw_task(self, rng: np.random.Generator, index: int | None = None) -> Task:
         return self._default_family.sample_task(rng)
 
+    def _check_task(self, task: Any) -> Task:
+        """A task of one of :attr:`families` inside its family's task distribution (``set_task`` keeps the previous
+        task when this raises)."""
+        task = super()._check_task(task)
+        self.family_of(task).check_task(task)
+        return task
+
     def task_descriptor(self, task: Task | None = None) -> np.ndarray:
         goal = (task or self.get_task()).goal
         return np.array([(goal[0] - BASE[0]) / DOMAIN[0], (goal[1] - BASE[1]) / DOMAIN[1]], dtype=np.float32)

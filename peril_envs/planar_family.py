@@ -61,6 +61,19 @@ class Obstacles:
         return np.array(boxes, dtype=np.float64).reshape(-1, 4)
 
 
+def check_bound(field_name: str, value: float, low: float, high: float) -> None:
+    """Raise a ``ValueError`` naming ``field_name`` unless ``low <= value <= high`` (to within float rounding).
+
+    :param field_name: the field, as the message names it.
+    :param value: its value.
+    :param low: the lower bound.
+    :param high: the upper bound.
+    """
+    slack = 1e-9 * max(abs(low), abs(high), 1.0)
+    if not low - slack <= value <= high + slack:
+        raise ValueError(f"{field_name} must be in [{low:g}, {high:g}] (the family's task distribution), got {value!r}")
+
+
 class PlanarFamily(ABC):
     """A 2D task family.
 
@@ -79,9 +92,26 @@ class PlanarFamily(ABC):
     #: friction coefficient of the effector's shapes
     effector_friction: float = 0.2
 
+    #: what the goal ``G`` of a task of the family is, for messages
+    goal_name: str = "the goal"
+
     @abstractmethod
     def sample_task(self, rng: np.random.Generator) -> Task:
         """Draw a task from the family's distribution."""
+
+    @abstractmethod
+    def goal_region(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """The goals ``G`` of the family's distribution: ``((x_min, x_max), (y_min, y_max))`` in pixels."""
+
+    def check_task(self, task: Task) -> None:
+        """Check that ``task`` lies in the family's task distribution (outside it the start poses, the geometry or
+        the expert may not exist).
+
+        :param task: a task of the family.
+        :raises ValueError: naming the field, its bounds and its value.
+        """
+        for axis, (name, (low, high)) in enumerate(zip("xy", self.goal_region())):
+            check_bound(f"{self.name}: Task.goal[{axis}] ({name} of {self.goal_name}, px)", task.goal[axis], low, high)
 
     @abstractmethod
     def entry_point(self, task: Task) -> tuple[float, float]:

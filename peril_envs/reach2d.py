@@ -24,10 +24,14 @@ class Reach2D(PlanarFamily):
     start_distance = (250.0, 500.0)
     start_cone = math.pi
     start_angle = math.pi
+    goal_name = "the goal"
 
     def sample_task(self, rng: np.random.Generator) -> Task:
         (x0, x1), (y0, y1) = GOAL_REGION
         return Task(self.name, (float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1))))
+
+    def goal_region(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        return GOAL_REGION
 
     def entry_point(self, task: Task) -> tuple[float, float]:
         return task.goal[0], task.goal[1]

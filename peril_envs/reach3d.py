@@ -199,6 +199,23 @@ class Reach3DEnv(TaskEnv):
         task = self.get_task() if task is None else self._check_task(task)
         return ((np.asarray(task.goal, dtype=np.float64) - BASE) * self._inv_scale).astype(np.float32)
 
+    def _check_task(self, task: Any) -> Task:
+        """A Reach3D task whose goal lies in the goal region ``BASE + [GOAL_LOW, GOAL_HIGH]`` of the task
+        distribution (``set_task`` keeps the previous task when this raises).
+
+        :param task: the task.
+        :raises ValueError: naming the coordinate, its bounds and its value.
+        """
+        task = super()._check_task(task)
+        for axis, (name, low, high, value) in enumerate(zip("xyz", BASE + GOAL_LOW, BASE + GOAL_HIGH, task.goal)):
+            slack = 1e-9
+            if not low - slack <= value <= high + slack:
+                raise ValueError(
+                    f"Reach3D: Task.goal[{axis}] ({name} of the goal, m) must be in [{low:g}, {high:g}] (the family's "
+                    f"task distribution), got {value!r}"
+                )
+        return task
+
     def set_task(self, task: Task | None) -> None:
         """Fix the task for every following reset and move the goal marker there at once.
 
@@ -212,8 +229,8 @@ class Reach3DEnv(TaskEnv):
     def _reset_world(self, task: Task) -> tuple[np.ndarray, dict[str, Any]]:
         """Place the goal of ``task`` and the effector at ``0.05 < |P0 - G| < 0.1`` m (uniform in the shell).
 
-        Goals of the goal region always leave the whole shell inside the workspace; for a goal of your own near or
-        beyond its edge, ``P0`` is clipped into the workspace (and the goal may be out of reach).
+        Goals of the goal region (the only ones ``set_task`` accepts) always leave the whole shell inside the
+        workspace; the clip into the workspace only guards against rounding.
 
         :param task: the task of the episode.
         :return: the first observation and info.

@@ -28,11 +28,15 @@ class Stick2D(PlanarFamily):
 
     name = "Stick2D"
     tool_length = SOCKET_DEPTH + SOCKET_WALL
+    goal_name = "the extrusion base"
 
     def sample_task(self, rng: np.random.Generator) -> Task:
         (x0, x1), (y0, y1) = TIP_REGION
         tip_x, tip_y = float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1))
         return Task(self.name, (tip_x + EXTRUSION_LENGTH, tip_y))
+
+    def goal_region(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        return ((TIP_REGION[0][0] + EXTRUSION_LENGTH, TIP_REGION[0][1] + EXTRUSION_LENGTH), TIP_REGION[1])
 
     def entry_point(self, task: Task) -> tuple[float, float]:
         return task.goal[0] - EXTRUSION_LENGTH, task.goal[1]

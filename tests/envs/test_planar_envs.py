@@ -257,13 +257,14 @@ def test_multi2d_accepts_all_2d_families() -> None:
 
 
 def test_multi2d_effector_and_geometry_change_with_family() -> None:
-    """The same seed and goal under each family: different starts (entry points), reach rules and renders."""
+    """The same seed and goal height under each family (each goal in its family's region, the entry points apart):
+    different starts, reach rules and renders."""
     env = Multi2DEnv(render_mode="rgb_array", render_size=(320, 180))
-    goal = (1150.0, 360.0)
+    goal_x = {"Reach2D": 950.0, "Peg2D": 1180.0, "Stick2D": 1170.0, "Key2D": 1060.0}  # entries 950, 980, 1020, 1000
     frames: dict[str, np.ndarray | None] = {}
     poses: dict[str, tuple[float, float, float]] = {}
     for family in FAMILIES_2D:
-        task = Task(family, goal, alpha=0.4 if family == "Key2D" else 0.0)
+        task = Task(family, (goal_x[family], 360.0), alpha=0.4 if family == "Key2D" else 0.0)
         env.reset(seed=5, options={"task": task})
         frames[family], poses[family] = env.render(), env.tip_pose
     for a in FAMILIES_2D:
@@ -667,7 +668,8 @@ def test_goal_is_drawn_where_it_is(family: str) -> None:
     size = (640, 360)
     scale = size[0] / DOMAIN[0]
     env = Multi2DEnv(render_mode="rgb_array", render_size=size)
-    for goal in [(1150.0, 250.0), (1100.0, 480.0)]:
+    (x_low, x_high), _ = env.family_of(TASKS[family]).goal_region()
+    for goal in [(x_high, 250.0), (x_low, 480.0)]:  # each family's own goal region, at its edges
         task = Task(family, goal, alpha=0.5 if family == "Key2D" else 0.0)
         env.reset(seed=0, options={"task": task})
         frame = env.render()

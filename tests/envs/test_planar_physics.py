@@ -464,7 +464,7 @@ def test_multi2d_geometry_follows_family(family: str) -> None:
     task = {"Peg2D": PEG_TASK, "Stick2D": STICK_TASK}[family]
     face = {"Peg2D": task.goal[0] - HOLE_DEPTH, "Stick2D": task.goal[0] - EXTRUSION_LENGTH}
     stops = {}
-    for current in (task, Task("Reach2D", task.goal)):
+    for current in (task, Task("Reach2D", (1100.0, task.goal[1]))):  # Reach2D's goal region ends at x = 1100
         env = _start(Multi2DEnv, current)
         _steer(env, face[family] - 40.0, task.goal[1] + 30.0, 0.0)
         poses, _ = _push(env, (1.0, 0.0, 0.0), steps=30)

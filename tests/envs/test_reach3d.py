@@ -185,7 +185,7 @@ def test_sticky_task_across_resets(env: Reach3DEnv) -> None:
 
 
 def test_sticky_task_through_vec_env_auto_reset() -> None:
-    task = Task("Reach3D", (0.4, -0.15, 0.1))
+    task = Task("Reach3D", (0.4, -0.15, 0.2))
     venv = DummyVecEnv([lambda: gym.make(ENV_ID)])
     venv.env_method("set_task", task, indices=0)
     venv.reset()
