@@ -12,12 +12,21 @@ command            what it runs
 =================  ==========================================================================================
 
 ``sb3-peril <command> --help`` lists a command's flags.
+
+A user error (a bad flag value, an unknown env, settings out of range, a missing run folder, a dataset id that is
+taken) prints one line, ``sb3-peril <command>: error: ...``, on stderr and exits with status 2, without a traceback;
+``SB3_PERIL_TRACEBACK=1`` shows the traceback instead. A training run that fails so leaves no run folder behind
+(:class:`sb3_peril.zoo.experiment.PERILExperimentManager`).
 """
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Callable, Sequence
+
+#: the exceptions a command reports as user errors (one line, exit status 2)
+USER_ERRORS: tuple[type[BaseException], ...] = (ValueError, TypeError, FileNotFoundError)
 
 
 def _train(argv: Sequence[str]) -> int | None:
@@ -93,8 +102,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     if command not in COMMANDS:
         print(f"sb3-peril: unknown command {args[0]!r}\n\n{usage()}", file=sys.stderr)
         return 2
-    status = COMMANDS[command][0](args[1:])
+    try:
+        status = COMMANDS[command][0](args[1:])
+    except SystemExit as stop:
+        if isinstance(stop.code, str):  # a message of ours (an int code is argparse's or a command's status)
+            return user_error(command, stop.code)
+        raise
+    except USER_ERRORS as error:
+        if os.environ.get("SB3_PERIL_TRACEBACK"):
+            raise
+        return user_error(command, f"{error} (SB3_PERIL_TRACEBACK=1 shows the traceback)")
     return int(status or 0)
+
+
+def user_error(command: str, message: str) -> int:
+    """Print ``message`` as one line on stderr and return the exit status of a user error (2).
+
+    :param command: the command that failed.
+    :param message: what went wrong.
+    """
+    line = " ".join(str(message).split())
+    print(f"sb3-peril {command}: error: {line}", file=sys.stderr)
+    return 2
 
 
 if __name__ == "__main__":

@@ -16,10 +16,18 @@ mean action).
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Sequence
 
-from sb3_peril.zoo.argv_rewriting import ensure_gym_package, patched_argv, pop_option, pop_switch, with_run_defaults
+from sb3_peril.zoo.argv_rewriting import (
+    ensure_gym_package,
+    flag_value,
+    patched_argv,
+    pop_option,
+    pop_switch,
+    with_run_defaults,
+)
 from sb3_peril.zoo.registration import register
 
 
@@ -59,9 +67,16 @@ def meta_test(argv: Sequence[str], n_rollouts: int) -> dict[str, float]:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--deterministic", action="store_true")
     args, _ = parser.parse_known_args(list(argv))
-    _, model_path, _ = get_model_path(
-        args.exp_id, args.folder, args.algo, args.env, args.load_best, args.load_checkpoint, args.load_last_checkpoint
-    )
+    check_run_folder(args.folder, args.algo)
+    try:
+        _, model_path, _ = get_model_path(
+            args.exp_id, args.folder, args.algo, args.env, args.load_best, args.load_checkpoint, args.load_last_checkpoint
+        )
+    except (AssertionError, ValueError) as error:  # rl_zoo3 asserts that the run folder exists
+        raise FileNotFoundError(
+            f"--meta-test: no trained {args.algo} model of {args.env} under {os.path.join(args.folder, args.algo)} "
+            f"({error}); train one with sb3-peril train --algo {args.algo} --env {args.env}, or pass -f / --exp-id"
+        ) from error
     print(f"Loading {model_path}")
     model = ALGOS[args.algo].load(model_path, device=args.device)
     if not hasattr(model, "evaluate_tasks"):
@@ -75,6 +90,21 @@ def meta_test(argv: Sequence[str], n_rollouts: int) -> dict[str, float]:
     return metrics
 
 
+def check_run_folder(folder: str, algo: str) -> None:
+    """Check that ``<folder>/<algo>`` (where the zoo keeps the runs of ``algo``) exists.
+
+    :param folder: the ``-f`` folder.
+    :param algo: the ``--algo``.
+    :raises FileNotFoundError: naming the folder and how to make a run there.
+    """
+    runs = os.path.join(folder, algo)
+    if not os.path.isdir(runs):
+        raise FileNotFoundError(
+            f"no {algo} runs in {runs!r} (no such folder): train one with sb3-peril train --algo {algo}, or point -f "
+            "at the folder that holds the runs"
+        )
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """Run rl-zoo3's ``enjoy`` (or ``--meta-test``) with the project's algorithms registered.
 
@@ -85,6 +115,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     n_rollouts = int(pop_option(args, "--n-rollouts") or 3)
     args = prepare_argv(args)
     register()
+    check_run_folder(flag_value(args, "-f", "--folder") or "logs", flag_value(args, "--algo") or "peril")
     if run_meta_test:
         meta_test(args, n_rollouts)
         return

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import shutil
+from typing import Any
+
 import optuna
 from rl_zoo3.callbacks import SaveVecNormalizeCallback
 from rl_zoo3.exp_manager import ExperimentManager
@@ -16,8 +20,19 @@ class PERILExperimentManager(ExperimentManager):
     For an algorithm of :data:`ZOO_ALGOS`: ``--eval-freq`` adds a :class:`MetaTestEvalCallback` instead of the
     zoo's ``EvalCallback``, and ``-optimize`` trials report :func:`~sb3_peril.zoo.evaluation.meta_test_score` (a
     trial whose losses turn NaN is pruned instead of stopping the study). Other algorithms behave exactly as in the
-    zoo.
+    zoo, except that a run whose set-up fails leaves no run folder behind (for every algorithm).
     """
+
+    def setup_experiment(self) -> Any:
+        """The zoo's set-up; when it fails (e.g. hyperparameters PERIL refuses), the run folder it made is removed, so
+        that a failed start leaves nothing behind."""
+        existed = os.path.isdir(self.save_path)
+        try:
+            return super().setup_experiment()
+        except BaseException:
+            if not existed:
+                shutil.rmtree(self.save_path, ignore_errors=True)
+            raise
 
     def create_callbacks(self) -> None:
         """The zoo's callbacks, with :class:`MetaTestEvalCallback` as the evaluation of the project's algorithms."""
