@@ -143,3 +143,92 @@ def test_env_instance_and_sb3_argument_order() -> None:
 def test_unknown_option_is_a_type_error_listing_the_options() -> None:
     with pytest.raises(TypeError, match=r"unexpected arguments \['w_bcc'\].*w_bc"):
         tiny_peril(w_bcc=1.0)
+
+
+# ------------------------------------------------------------------------------- settings out of range (issue 18)
+@pytest.mark.parametrize(
+    ("name", "value", "message"),
+    [
+        ("gamma", 1.5, r"gamma must be a number in \(0, 1\], got 1.5"),
+        ("gamma", 0.0, r"gamma must be a number in \(0, 1\]"),
+        ("tau", -0.1, r"tau must be a number in \(0, 1\]"),
+        ("ent_coef", "autox", r"ent_coef must be a positive number, 'auto' or 'auto_<initial value>'.*got 'autox'"),
+        ("ent_coef", "auto_-1", "ent_coef must be a positive number"),
+        ("ent_coef", -0.1, "ent_coef must be a positive number"),
+        ("max_episode_steps", 0, "max_episode_steps must be a positive integer or None.*got 0"),
+        ("max_episode_steps", -5, "max_episode_steps must be a positive integer"),
+        ("max_episode_steps", 2.5, "max_episode_steps must be a positive integer"),
+        ("learning_rate", -1, r"learning_rate must be a positive number or a schedule .*got -1"),
+        ("learning_rate", 0.0, "learning_rate must be a positive number"),
+    ],
+)
+def test_settings_out_of_range_are_named(name: str, value: object, message: str) -> None:
+    env = PointTaskEnv()
+    env.set_task(env.sample_tasks(1, np.random.default_rng(3))[0])
+    task = env.get_task()
+    with pytest.raises(ValueError, match=message):
+        tiny_peril(env, **{name: value})
+    assert env.get_task() == task  # the env keeps its task
+
+
+@pytest.mark.parametrize(("name", "value"), [("ent_coef", "auto"), ("ent_coef", "auto_0.2"), ("ent_coef", 0.05)])
+def test_settings_sb3_accepts_still_work(name: str, value: object) -> None:
+    model = tiny_peril(**{name: value}, max_episode_steps=10, learning_rate=lambda progress: 1e-3 * progress)
+    assert model.max_episode_steps == 10
+
+
+def test_max_demos_error_says_the_preset_sets_n_heldout_demos() -> None:
+    preset = r"\(2 \+ 3\) must not exceed max_demos \(4\): the 'peril' preset sets n_heldout_demos=3"
+    with pytest.raises(ValueError, match=preset):
+        tiny_peril(n_demos=2, max_demos=4)
+    with pytest.raises(ValueError, match=r"\(2 \+ 3\) must not exceed max_demos \(4\): n_heldout_demos=3 as given"):
+        tiny_peril(n_demos=2, max_demos=4, variant="metail", n_heldout_demos=3)
+
+
+# ------------------------------------------------------------------------------- task splits (issue 18)
+def _split(n_train: int = 6, n_test: int = 3) -> tuple[list, list]:
+    tasks = PointTaskEnv().sample_tasks(n_train + n_test, np.random.default_rng(0))
+    return tasks[:n_train], tasks[n_train:]
+
+
+def test_train_and_test_tasks_that_overlap_are_refused_naming_them() -> None:
+    train, test = _split()
+    env = PointTaskEnv()
+    env.set_task(test[0])
+    with pytest.raises(ValueError, match=r"share 2 tasks \(a test-set leak\): Task\(family='Point'") as error:
+        tiny_peril(env, train_tasks=train, test_tasks=[train[4], test[0], train[1]])
+    assert repr(train[4]) in str(error.value) and repr(train[1]) in str(error.value)
+    assert env.get_task() == test[0]
+
+
+def test_dicts_as_tasks_name_the_problem() -> None:
+    train, test = _split()
+    with pytest.raises(ValueError, match=r"train_tasks\[0\] must be a hashable value .*got dict"):
+        tiny_peril(train_tasks=[{"goal": t.goal} for t in train], test_tasks=test)
+    with pytest.raises(ValueError, match=r"test_tasks\[0\] must be a hashable value"):
+        tiny_peril(train_tasks=train, test_tasks=[{"goal": (0.1, 0.2)}])
+
+
+# ------------------------------------------------------------------------------- observe (issue 18)
+@pytest.mark.parametrize(
+    ("arguments", "message"),
+    [
+        ({"observation": np.zeros(3)}, r"observe: observation must have \|o\|=2 values per env .*got shape \(3,\)"),
+        ({"next_observation": np.zeros((1, 5))}, r"observe: next_observation must have \|o\|=2 values"),
+        ({"action": np.zeros(3)}, r"observe: action must have \|a\|=2 values per env .*got shape \(3,\)"),
+        ({"sparse_reward": 5.0}, r"observe: sparse_reward must be 0 or 1 \(info\['sparse_reward'\]\), got 5.0"),
+        ({"sparse_reward": -1.7}, "observe: sparse_reward must be 0 or 1"),
+        ({"action": np.zeros((2, 2))}, "one entry per env; got 1 observations, 2 actions"),
+    ],
+)
+def test_observe_names_the_argument(arguments: dict, message: str) -> None:
+    model = tiny_peril()
+    state = model.policy.initial_state(1)
+    before = state.copy()
+    given = {"observation": np.zeros(2), "action": np.zeros(2), "sparse_reward": 1.0, "next_observation": np.zeros(2)}
+    given.update(arguments)
+    with pytest.raises(ValueError, match=message):
+        model.observe(state, given["observation"], given["action"], given["sparse_reward"], given["next_observation"])
+    np.testing.assert_array_equal(state, before)
+    good = model.observe(state, np.zeros(2), np.zeros(2), 1.0, np.zeros(2))  # the good call still works
+    assert good[0, 3 * model.latent_dim] == 1.0
