@@ -3,6 +3,7 @@ leave the model and the env as they were (issue 9)."""
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import pathlib
 import pickle
@@ -10,16 +11,17 @@ import re
 import shutil
 from collections.abc import Callable
 
+import gymnasium as gym
 import numpy as np
 import pytest
-from point_tasks import tiny_peril
+from point_tasks import ENV_ID, point_expert, tiny_peril
 from stable_baselines3 import SAC
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import SubprocVecEnv
 
 import peril_envs
 from peril_envs import Task
-from sb3_peril import PERIL, Demonstrations
+from sb3_peril import PERIL, Demonstrations, NoisyBC, generate_demonstrations
 from sb3_peril.minari_demos import load_demonstrations, write_demonstrations
 
 
@@ -182,3 +184,132 @@ def test_minari_module_keeps_its_public_api() -> None:
         "write_demonstrations",
     ):
         assert hasattr(minari_demos, name), name
+
+
+# ------------------------------------------------------------------------------- demonstrations of another task (issue 18)
+def _point_demos(tasks: list, k: int = 6) -> list[Demonstrations]:
+    return generate_demonstrations(gym.make(ENV_ID), tasks, k, expert=point_expert, seed=11)
+
+
+def _arrays(k: int = 6, horizon: int = 5, action: float = 0.0, **fields: object) -> Demonstrations:
+    return Demonstrations(
+        observations=np.zeros((k, horizon, 2)),
+        actions=np.full((k, horizon, 2), action),
+        sparse_rewards=np.zeros((k, horizon)),
+        next_observations=np.zeros((k, horizon, 2)),
+        **fields,  # type: ignore[arg-type]
+    )
+
+
+def test_demonstrations_record_their_task_and_env_id() -> None:
+    tasks = tiny_peril().train_tasks[:2]
+    demos = _point_demos(tasks)
+    assert [d.task for d in demos] == tasks and {d.env_id for d in demos} == {ENV_ID}
+    assert demos[0].select([0, 1]).env_id == ENV_ID
+
+
+def test_peril_refuses_demonstrations_of_other_tasks() -> None:
+    train = tiny_peril().train_tasks
+    demos = _point_demos(train)
+    with pytest.raises(ValueError, match=r"demonstrations\[0\]: demonstrations of the task .* given for the task") as error:
+        tiny_peril(demonstrations=demos[::-1])  # a reversed list
+    assert repr(train[-1]) in str(error.value) and repr(train[0]) in str(error.value)
+    assert "allow_task_mismatch" not in str(error.value)  # PERIL has no such argument
+    swapped = {train[0]: demos[1], train[1]: demos[0], **dict(zip(train[2:], demos[2:]))}
+    with pytest.raises(ValueError, match=r"demonstrations\[Task\(family='Point'.*\]: demonstrations of the task"):
+        tiny_peril(demonstrations=swapped)
+    other_split = _point_demos(tiny_peril(task_seed=5).train_tasks)  # demonstrations of another task split
+    with pytest.raises(ValueError, match="given for the task"):
+        tiny_peril(demonstrations=other_split)
+    model = tiny_peril(demonstrations=demos)  # the right ones, in order or by task
+    assert model.demonstrations == demos
+    assert tiny_peril(demonstrations={d.task: d for d in demos[::-1]}).demonstrations == demos
+
+
+def test_peril_refuses_demonstrations_of_another_env() -> None:
+    train, test = peril_envs.task_split("Reach2D-v0", 2, 1)
+    peg = generate_demonstrations(gym.make("Peg2D-v0"), peril_envs.task_split("Peg2D-v0", 2, 1)[0], 1, seed=0, max_steps=5)
+    with pytest.raises(
+        ValueError, match=r"demonstrations\[0\]: demonstrations recorded on 'Peg2D-v0', used on .*'Reach2D-v0'"
+    ):
+        PERIL("Reach2D-v0", train_tasks=train, test_tasks=test, demonstrations=peg, n_demos=1, meta_batch_size=1,
+              tasks_per_epoch=1, device="cpu")  # fmt: skip
+    # demonstrations built from arrays (task None) pass the task check, but not another env
+    model = tiny_peril()
+    n = len(model.train_tasks)
+    assert tiny_peril(demonstrations=[_arrays()] * n).demonstrations is not None
+    with pytest.raises(ValueError, match="recorded on 'Peg2D-v0'"):
+        tiny_peril(demonstrations=[_arrays(env_id="Peg2D-v0")] * n)
+
+
+def test_values_outside_the_spaces_are_refused() -> None:
+    n = len(tiny_peril().train_tasks)
+    with pytest.raises(ValueError, match=r"demonstration actions must lie in the action space, from \[-1.0, -1.0\] to \[1.0"):
+        tiny_peril(demonstrations=[_arrays(action=7.0)] * n)
+    with pytest.raises(ValueError, match=r"Demonstrations.sparse_rewards must be 0 or 1 .*such as -1.7"):
+        Demonstrations(np.zeros((1, 2, 2)), np.zeros((1, 2, 2)), np.full((1, 2), -1.7), np.zeros((1, 2, 2)))
+    padded = _arrays(action=7.0, lengths=[1] * 6)
+    padded.actions[:, 0] = 0.0
+    assert tiny_peril(demonstrations=[padded] * n).demonstrations is not None  # padding is not data
+
+
+def test_too_few_demonstrations_for_the_heldout_ones_warn_once() -> None:
+    n = len(tiny_peril().train_tasks)
+    with pytest.warns(UserWarning, match=r"fewer than n_demos \+ n_heldout_demos \(3 \+ 3 = 6\) .*the fewest: 4") as caught:
+        tiny_peril(demonstrations=[_arrays(k=4)] * n)
+    heldout = [str(w.message) for w in caught if "n_heldout_demos" in str(w.message)]
+    assert len(heldout) == 1 and "'peril' preset sets n_heldout_demos=3" in heldout[0]
+
+
+def test_adapt_refuses_demonstrations_of_another_task(trained: PERIL) -> None:
+    task0, task1 = trained.test_tasks[:2]
+    demos0, demos1 = _point_demos([task0, task1], k=3)
+    env = trained.make_single_env()
+    env.unwrapped.set_task(task1)  # type: ignore[attr-defined]
+    training = trained.policy.training
+    with pytest.raises(ValueError, match=r"demos: demonstrations of the task .*\(allow_task_mismatch=True uses them") as error:
+        trained.adapt(task0, demos1, n_rollouts=1)
+    assert repr(task1) in str(error.value) and repr(task0) in str(error.value)
+    assert env.unwrapped.get_task() == task1 and trained.policy.training == training  # type: ignore[attr-defined]
+    with pytest.raises(ValueError, match="recorded on 'Peg2D-v0'"):
+        trained.adapt(task0, dataclasses.replace(demos0, env_id="Peg2D-v0"), n_rollouts=1)
+    assert trained.adapt(task0, demos1, n_rollouts=1, allow_task_mismatch=True).task == task0  # on purpose
+    assert trained.adapt(task0, demos0, n_rollouts=1).task == task0
+
+
+def test_evaluate_tasks_refuses_a_reversed_list_and_names_a_single_demonstrations(trained: PERIL) -> None:
+    tasks = trained.test_tasks
+    demos = _point_demos(tasks, k=3)
+    with pytest.raises(ValueError, match=r"demos\[0\]: demonstrations of the task"):
+        trained.evaluate_tasks(tasks, demos[::-1], n_rollouts=1)
+    with pytest.raises(TypeError, match="a single Demonstrations: pass \\[demos\\]"):
+        trained.evaluate_tasks(tasks[:1], demos[0], n_rollouts=1)
+    with pytest.raises(ValueError, match=r"demos: no Demonstrations for 1 of the tasks"):
+        trained.evaluate_tasks(tasks, {d.task: d for d in demos[1:]}, n_rollouts=1)
+    assert trained.evaluate_tasks(tasks, demos[::-1], n_rollouts=1, allow_task_mismatch=True)["n_tasks"] == len(tasks)
+    assert trained.evaluate_tasks(tasks, demos, n_rollouts=1)["n_tasks"] == len(tasks)  # the benchmarks' use
+    assert trained.evaluate_tasks(tasks, {d.task: d for d in demos}, n_rollouts=1)["n_tasks"] == len(tasks)
+
+
+def test_noisy_bc_refuses_demonstrations_of_another_task() -> None:
+    env = gym.make(ENV_ID)
+    tasks = env.unwrapped.sample_tasks(2, rng=np.random.default_rng(0))  # type: ignore[attr-defined]
+    demos = _point_demos(tasks, k=2)
+    bc = NoisyBC(env, n_demos=2, n_steps=2, expert=point_expert, n_spread_resets=2)
+    with pytest.raises(ValueError, match=r"demos\[0\]: demonstrations of the task"):
+        bc.evaluate_tasks(tasks, demos[::-1], n_rollouts=1)
+    with pytest.raises(ValueError, match="demos: demonstrations of the task"):
+        bc.adapt(tasks[0], demos[1], n_rollouts=1)
+    with pytest.raises(ValueError, match="demonstration actions must lie in the action space"):
+        bc.adapt(tasks[0], dataclasses.replace(demos[0], actions=demos[0].actions * 9), n_rollouts=1)
+    assert bc.evaluate_tasks(tasks, demos[::-1], n_rollouts=1, allow_task_mismatch=True)["n_tasks"] == 2
+    assert bc.evaluate_tasks(tasks, demos, n_rollouts=1)["n_tasks"] == 2
+
+
+def test_minari_loading_refuses_another_env_and_records_the_env_id(dataset: pathlib.Path) -> None:
+    with pytest.raises(ValueError, match=f"{named(dataset)}: demonstrations recorded on 'Reach2D-v0', used on .*'Peg2D-v0'"):
+        load_demonstrations(dataset, env_id="Peg2D-v0")
+    loaded = load_demonstrations(dataset, env_id="peril_envs:Reach2D-v0")
+    assert {d.env_id for d in loaded} == {"Reach2D-v0"}
+    with pytest.raises(ValueError, match=r"demos\[0\] were recorded on 'Peg2D-v0', not on env_id='Reach2D-v0'"):
+        write_demonstrations([dataclasses.replace(loaded[0], env_id="Peg2D-v0")], "Reach2D-v0", root=dataset.parent)

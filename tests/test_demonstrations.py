@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import pathlib
 
 import gymnasium as gym
@@ -48,6 +49,21 @@ def test_save_load_round_trip(env: gym.Env, tmp_path: pathlib.Path) -> None:
             np.testing.assert_array_equal(getattr(d, name), getattr(e, name))
     with pytest.raises(ValueError, match="2 tasks"):
         load_demonstrations_npz(path, tasks[:1])
+    assert {e.env_id for e in loaded} == {ENV_ID}  # the env id travels with the arrays
+
+
+def test_npz_files_without_env_ids_still_load(env: gym.Env, tmp_path: pathlib.Path) -> None:
+    """Files written before demonstrations carried their env id load with ``env_id`` None (or the one given)."""
+    tasks = tasks_of(env, 2)
+    demos = [dataclasses.replace(d, env_id=None) for d in generate_demonstrations(env, tasks, 2, expert=point_expert)]
+    path = str(tmp_path / "old.npz")
+    save_demonstrations_npz(path, demos)
+    with np.load(path) as data:
+        assert not any(key.endswith("env_id") for key in data)
+    assert {d.env_id for d in load_demonstrations_npz(path, tasks)} == {None}
+    assert {d.env_id for d in load_demonstrations_npz(path, tasks, ENV_ID)} == {ENV_ID}
+    with pytest.raises(ValueError, match="env_id must be an environment id"):
+        dataclasses.replace(demos[0], env_id=3)
 
 
 def test_container_views() -> None:
