@@ -228,7 +228,8 @@ def check_request(
     :param dataset_id: the dataset id to write.
     :param root: Minari datasets root.
     :param overwrite: whether a dataset of that id may be replaced.
-    :raises ValueError: for another env or split, or a dataset id that is taken (without ``overwrite``).
+    :raises ValueError: for another env or split, a malformed dataset id, or one that is taken (without
+        ``overwrite``).
     """
     import peril_envs
 
@@ -239,6 +240,12 @@ def check_request(
         )
     if split not in ("train", "test", "all"):
         raise ValueError(f"split must be one of train, test, all, got {split!r}")
+    try:
+        from minari.dataset.minari_dataset import parse_dataset_id
+    except ImportError:  # pragma: no cover  (another Minari layout: Minari checks the id when it writes)
+        pass
+    else:
+        parse_dataset_id(dataset_id)  # a ValueError naming the form of an id, before anything is generated
     if not overwrite and dataset_path(dataset_id, root).exists():
         raise ValueError(existing_dataset_message(dataset_id, dataset_path(dataset_id, root)))
 

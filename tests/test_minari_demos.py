@@ -143,3 +143,33 @@ def test_demos_cli_writes_what_peril_generates(tmp_path: Path) -> None:
     # exactly the demonstrations PERIL generates for its first two training tasks (same expert, seeds)
     assert_same(loaded, generate_demonstrations(gym.make("Peg2D-v0"), train[:2], n_demos=3, seed=0))
     assert set(demonstrations_by_task(loaded)) == set(train[:2])
+
+
+def test_demos_says_where_it_writes_refuses_a_clash_and_overwrites_on_request(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from sb3_peril import minari_demos
+
+    base = ["--env", "Reach2D-v0", "--k", "1", "--n-tasks", "2", "--root", str(tmp_path), "--dataset-id", "tests/reach-v0"]
+    assert minari_demos.main(base) == 0
+    out = capsys.readouterr().out
+    assert f"Writing tests/reach-v0 to {tmp_path.resolve() / 'tests' / 'reach-v0'}" in out  # said before writing
+    first = load_demonstrations("tests/reach-v0", root=tmp_path)
+    with pytest.raises(ValueError, match=r"dataset 'tests/reach-v0' already exists at .*reach-v0: pass --overwrite"):
+        minari_demos.main([*base, "--demo-seed", "4"])
+    assert_same(load_demonstrations("tests/reach-v0", root=tmp_path), first)  # untouched
+    assert minari_demos.main([*base, "--demo-seed", "4", "--overwrite"]) == 0
+    second = load_demonstrations("tests/reach-v0", root=tmp_path)
+    assert not np.array_equal(second[0].observations, first[0].observations)
+    assert [d.env_id for d in second] == ["Reach2D-v0"] * 2
+
+    def fail(*args: object) -> None:
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(minari_demos, "_create_dataset", fail)
+    with pytest.raises(RuntimeError, match="disk full"):
+        write_demonstrations(first, "Reach2D-v0", dataset_id="tests/reach-v0", root=tmp_path, overwrite=True)
+    assert_same(load_demonstrations("tests/reach-v0", root=tmp_path), second)  # a failed overwrite keeps the dataset
+    assert sorted(p.name for p in (tmp_path / "tests").iterdir()) == ["reach-v0"]
+    with pytest.raises(ValueError, match="Malformed dataset ID"):  # before anything is generated
+        minari_demos.main([*base[:-1], "no version"])

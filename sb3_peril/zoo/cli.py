@@ -85,6 +85,7 @@ def usage() -> str:
     lines = ["usage: sb3-peril <command> [arguments]", "", "commands:"]
     lines += [f"  {name:<14} {description}" for name, (_, description) in COMMANDS.items()]
     lines += ["", "sb3-peril <command> --help shows the flags of a command."]
+    lines += ["A user error prints one line and exits 2; SB3_PERIL_TRACEBACK=1 shows its traceback instead."]
     return "\n".join(lines)
 
 
@@ -111,7 +112,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except USER_ERRORS as error:
         if os.environ.get("SB3_PERIL_TRACEBACK"):
             raise
-        return user_error(command, f"{error} (SB3_PERIL_TRACEBACK=1 shows the traceback)")
+        return user_error(command, str(error) or type(error).__name__)
     return int(status or 0)
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 from typing import Any
@@ -14,6 +15,18 @@ from sb3_peril.zoo.algorithms import ZOO_ALGOS
 from sb3_peril.zoo.evaluation import MetaTestEvalCallback, MetaTestTrialEvalCallback
 
 
+def _missing_folders(path: str) -> list[str]:
+    """``path`` and those of its parent folders that do not exist yet, innermost first (empty if ``path`` exists)."""
+    missing, folder = [], os.path.abspath(path)
+    while not os.path.isdir(folder):
+        missing.append(folder)
+        parent = os.path.dirname(folder)
+        if parent == folder:
+            break
+        folder = parent
+    return missing
+
+
 class PERILExperimentManager(ExperimentManager):
     """The zoo's ``ExperimentManager``, evaluating the project's algorithms by meta-test adaptation.
 
@@ -24,14 +37,17 @@ class PERILExperimentManager(ExperimentManager):
     """
 
     def setup_experiment(self) -> Any:
-        """The zoo's set-up; when it fails (e.g. hyperparameters PERIL refuses), the run folder it made is removed, so
-        that a failed start leaves nothing behind."""
-        existed = os.path.isdir(self.save_path)
+        """The zoo's set-up; when it fails (e.g. hyperparameters PERIL refuses), the run folder it made, and the
+        folders above it that it made, are removed, so that a failed start leaves nothing behind."""
+        made = _missing_folders(self.save_path)
         try:
             return super().setup_experiment()
         except BaseException:
-            if not existed:
-                shutil.rmtree(self.save_path, ignore_errors=True)
+            if made:
+                shutil.rmtree(made[0], ignore_errors=True)
+                for folder in made[1:]:
+                    with contextlib.suppress(OSError):  # only while empty: another run may have started there
+                        os.rmdir(folder)
             raise
 
     def create_callbacks(self) -> None:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import inspect
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -441,3 +442,57 @@ def test_rl_zoo3_plot_scripts_read_our_run_folders(tensorboard_run: Path) -> Non
         results = pickle.load(f)
     for algo in ("PERIL", "METAIL", "PEARL"):
         assert np.isfinite(results[ENV_ID][f"{algo}-logs"]["mean"]).all(), algo
+
+
+# ------------------------------------------------------------------------------ user errors (issue 18)
+USER_ERRORS = [
+    (["train", "--env", "NoSuch-v0"], "NoSuch-v0 not found in gym registry"),
+    (["train", "--env", "CartPole-v1"], "Hyperparameters not found for peril-CartPole-v1"),
+    (["train", "--env", "CartPole-v1", "-conf", "{conf}"], "Box action space"),
+    (["train", "--env", ENV_ID, "-conf", "{conf}", "-params", "n_demos:0"], "n_demos must be a positive integer, got 0"),
+    (["train", "--env", ENV_ID, "-conf", "{conf}", "-params", "n_train_tasks:1"], r"meta_batch_size \(R=2\) must not exceed"),
+    (["train", "--env", ENV_ID, "-conf", "{conf}", "-params", "gamma:1.5"], r"gamma must be a number in \(0, 1\]"),
+    (["demos", "--env", "CartPole-v1"], "'CartPole-v1' is not a task family of peril_envs"),
+    (["enjoy", "--meta-test", "--env", ENV_ID, "-f", "nothing"], "no peril runs in 'nothing/peril' \\(no such folder\\)"),
+    (["enjoy", "--env", ENV_ID], "no peril runs in 'logs/peril'"),
+]
+
+
+@pytest.mark.parametrize(
+    ("args", "message"), USER_ERRORS, ids=[" ".join(a[:4]) + f" {i}" for i, (a, _) in enumerate(USER_ERRORS)]
+)
+def test_user_errors_print_one_line_exit_2_and_leave_no_run_folder(
+    args: list[str], message: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from sb3_peril.zoo.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "minari"))
+    monkeypatch.delenv("SB3_PERIL_TRACEBACK", raising=False)
+    conf = tmp_path / "tiny.yml"
+    conf.write_text(yaml.safe_dump({ENV_ID: TINY, "CartPole-v1": TINY}))
+    assert main([arg.format(conf=conf) for arg in args]) == 2
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"sb3-peril {args[0]}: error: "), err
+    assert re.search(message, lines[0]), lines[0]
+    assert not (tmp_path / "logs").exists()  # no run folder (nor logs/peril) left behind
+    assert not (tmp_path / "minari").exists() or not any((tmp_path / "minari").iterdir())
+
+
+def test_a_user_error_in_a_subprocess_has_no_traceback_and_the_variable_shows_it(tmp_path: Path) -> None:
+    args = [sys.executable, "-m", "sb3_peril.cli", "train", "--env", ENV_ID, "-conf", str(tiny_conf(tmp_path))]
+    args += ["-params", "n_demos:0", *SEED_AND_THREADS]
+    proc = subprocess.run(args, cwd=tmp_path, env=_subprocess_env(), capture_output=True, text=True, timeout=150)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr + proc.stdout, proc.stderr[-3000:]
+    assert proc.stderr.strip().splitlines() == ["sb3-peril train: error: n_demos must be a positive integer, got 0"]
+    assert not (tmp_path / "logs").exists()
+
+
+def test_sb3_peril_traceback_raises_the_user_error_instead(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from sb3_peril.zoo.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("SB3_PERIL_TRACEBACK", "1")
+    with pytest.raises(ValueError, match="'CartPole-v1' is not a task family"):
+        main(["demos", "--env", "CartPole-v1"])
