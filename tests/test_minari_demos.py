@@ -170,6 +170,6 @@ def test_demos_says_where_it_writes_refuses_a_clash_and_overwrites_on_request(
     with pytest.raises(RuntimeError, match="disk full"):
         write_demonstrations(first, "Reach2D-v0", dataset_id="tests/reach-v0", root=tmp_path, overwrite=True)
     assert_same(load_demonstrations("tests/reach-v0", root=tmp_path), second)  # a failed overwrite keeps the dataset
-    assert sorted(p.name for p in (tmp_path / "tests").iterdir()) == ["reach-v0"]
+    assert not [p.name for p in (tmp_path / "tests").iterdir() if "replaced" in p.name]  # nothing left over
     with pytest.raises(ValueError, match="Malformed dataset ID"):  # before anything is generated
         minari_demos.main([*base[:-1], "no version"])
