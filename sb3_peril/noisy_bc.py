@@ -18,7 +18,7 @@ import torch as th
 from stable_baselines3.common.torch_layers import create_mlp
 from torch import nn
 
-from sb3_peril.demonstration_checks import check_demonstrations_for, env_id_of
+from sb3_peril.demonstration_checks import check_actions, check_demonstrations_for, env_id_of
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
 from sb3_peril.peril.adaptation import AdaptationResult, demonstrations_per_task, k_shot_of, summarize
 from sb3_peril.task_interface import episode_limit, is_success, set_task
@@ -88,9 +88,16 @@ class NoisyBC:
         return starts.std(axis=0) + 1e-6
 
     def fit(self, demos: Demonstrations, spread: np.ndarray, seed: int = 0) -> nn.Module:
-        """Fit a policy to ``demos`` with observation noise ``noise_fraction * spread``."""
+        """Fit a policy to ``demos`` with observation noise ``noise_fraction * spread``.
+
+        :param demos: the demonstrations to clone.
+        :param spread: the spread of the initial observations (the noise's scale).
+        :param seed: seed of the fit.
+        :raises ValueError: for demonstrations of the wrong widths or with actions outside the action space.
+        """
         obs_dim, action_dim = self.env.observation_space.shape[0], self.env.action_space.shape[0]  # type: ignore[index]
         demos.check(obs_dim, action_dim, name="demos")
+        check_actions(demos, self.env.action_space.low, self.env.action_space.high, "demos")  # type: ignore[attr-defined]
         th.manual_seed(seed)
         net = nn.Sequential(*create_mlp(obs_dim, action_dim, self.net_arch, nn.ReLU), nn.Tanh()).to(self.device)
         optimizer = th.optim.Adam(net.parameters(), lr=self.learning_rate)

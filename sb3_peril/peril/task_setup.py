@@ -16,7 +16,7 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.type_aliases import GymEnv
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from sb3_peril.demonstration_checks import check_demonstrations_for
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
@@ -136,9 +136,10 @@ def check_task_split(train: list[Any], test: list[Any]) -> None:
 
 
 def _check_tasks(env: VecEnv, spec: Any, splits: dict[str, list[Any]]) -> None:
-    """Check that the env accepts every task of ``splits`` (name -> tasks); a ``SubprocVecEnv`` worker dies on an
-    error, so they are checked on a local copy of the env instead."""
-    local = gym.make(spec.id, **(spec.kwargs or {})) if isinstance(env, SubprocVecEnv) and spec is not None else None
+    """Check that the env accepts every task of ``splits`` (name -> tasks), on a local copy of the env when it has a
+    spec: the env keeps its task whatever the outcome (and a ``SubprocVecEnv`` worker would die on an error). An env
+    without a spec is checked itself, and left drawing its own tasks."""
+    local = gym.make(spec.id, **(spec.kwargs or {})) if spec is not None else None
 
     def accept(task: Any) -> None:
         if local is not None:

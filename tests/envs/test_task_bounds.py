@@ -9,6 +9,7 @@ import re
 import gymnasium as gym
 import numpy as np
 import pytest
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 import peril_envs
 from peril_envs import Task
@@ -62,5 +63,9 @@ def test_peril_refuses_train_or_test_tasks_outside_the_distribution() -> None:
     outside = Task("Reach2D", (1500.0, 300.0))
     for name, tasks in (("train_tasks", [train[0], outside]), ("test_tasks", [outside])):
         arguments = {"train_tasks": train, "test_tasks": test, name: tasks}
+        venv = DummyVecEnv([lambda: gym.make("Reach2D-v0")])
+        venv.env_method("set_task", test[0])
         with pytest.raises(ValueError, match=re.escape(f"{name}: the env rejects the task")):
-            PERIL("Reach2D-v0", meta_batch_size=1, tasks_per_epoch=1, device="cpu", **arguments)
+            PERIL(venv, meta_batch_size=1, tasks_per_epoch=1, device="cpu", **arguments)
+        assert venv.env_method("get_task") == [test[0]]  # the env keeps its task
+        venv.close()
