@@ -325,7 +325,7 @@ class PERILPolicy(SACPolicy):
                 f"{n_envs} observations, {raw_actions.shape[0]} actions, {reward.size} sparse rewards and "
                 f"{next_obs.shape[0]} next observations"
             )
-        if not np.all((reward == 0.0) | (reward == 1.0)):
+        if np.all(np.isfinite(reward)) and not np.all((reward == 0.0) | (reward == 1.0)):
             raise ValueError(f"observe: sparse_reward must be 0 or 1 (info['sparse_reward']), got {sparse_reward!r}")
         reward = np.broadcast_to(reward, (n_envs,))
         rows = np.concatenate([obs, self.scale_action(raw_actions), reward[:, None], next_obs], axis=1)
