@@ -27,8 +27,8 @@ class Peg2D(PlanarFamily):
 
     name = "Peg2D"
     tool_length = PEG_LENGTH
+    goal_name = "the hole bottom"
 
-    entry_region = MOUTH_REGION
     alteration_distance = 60.0
     alteration_along_wall = True
 
@@ -36,6 +36,9 @@ class Peg2D(PlanarFamily):
         (x0, x1), (y0, y1) = MOUTH_REGION
         mouth_x, mouth_y = float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1))
         return Task(self.name, (mouth_x + HOLE_DEPTH, mouth_y))
+
+    def goal_region(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        return ((MOUTH_REGION[0][0] + HOLE_DEPTH, MOUTH_REGION[0][1] + HOLE_DEPTH), MOUTH_REGION[1])
 
     def entry_point(self, task: Task) -> tuple[float, float]:
         return task.goal[0] - HOLE_DEPTH, task.goal[1]

@@ -61,6 +61,19 @@ class Obstacles:
         return np.array(boxes, dtype=np.float64).reshape(-1, 4)
 
 
+def check_bound(field_name: str, value: float, low: float, high: float) -> None:
+    """Raise a ``ValueError`` naming ``field_name`` unless ``low <= value <= high`` (to within float rounding).
+
+    :param field_name: the field, as the message names it.
+    :param value: its value.
+    :param low: the lower bound.
+    :param high: the upper bound.
+    """
+    slack = 1e-9 * max(abs(low), abs(high), 1.0)
+    if not low - slack <= value <= high + slack:
+        raise ValueError(f"{field_name} must be in [{low:g}, {high:g}] (the family's task distribution), got {value!r}")
+
+
 class PlanarFamily(ABC):
     """A 2D task family.
 
@@ -78,16 +91,31 @@ class PlanarFamily(ABC):
     start_angle: float = math.pi / 4
     #: friction coefficient of the effector's shapes
     effector_friction: float = 0.2
-    #: region of the entry point ``E`` that :meth:`sample_task` draws from, ``(x_min, x_max), (y_min, y_max)`` (pixels)
-    entry_region: tuple[tuple[float, float], tuple[float, float]] = ((0.0, 0.0), (0.0, 0.0))
     #: the move of the ``altered`` meta-test condition (:meth:`altered_task`): the goal's displacement (pixels), along
     #: the wall (``y``, either way) or in any direction
     alteration_distance: float = 0.0
     alteration_along_wall: bool = True
 
+    #: what the goal ``G`` of a task of the family is, for messages
+    goal_name: str = "the goal"
+
     @abstractmethod
     def sample_task(self, rng: np.random.Generator) -> Task:
         """Draw a task from the family's distribution."""
+
+    @abstractmethod
+    def goal_region(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """The goals ``G`` of the family's distribution: ``((x_min, x_max), (y_min, y_max))`` in pixels."""
+
+    def check_task(self, task: Task) -> None:
+        """Check that ``task`` lies in the family's task distribution (outside it the start poses, the geometry or
+        the expert may not exist).
+
+        :param task: a task of the family.
+        :raises ValueError: naming the field, its bounds and its value.
+        """
+        for axis, (name, (low, high)) in enumerate(zip("xy", self.goal_region())):
+            check_bound(f"{self.name}: Task.goal[{axis}] ({name} of {self.goal_name}, px)", task.goal[axis], low, high)
 
     @abstractmethod
     def entry_point(self, task: Task) -> tuple[float, float]:
@@ -98,10 +126,12 @@ class PlanarFamily(ABC):
         """The effector's shapes in body coordinates: tip at the origin, tool pointing along +x."""
 
     def in_distribution(self, task: Task) -> bool:
-        """Whether ``task`` lies in the family's task distribution (its entry point in :attr:`entry_region`)."""
-        (x0, x1), (y0, y1) = self.entry_region
-        x, y = self.entry_point(task)
-        return x0 <= x <= x1 and y0 <= y <= y1
+        """Whether ``task`` lies in the family's task distribution (:meth:`check_task` accepts it)."""
+        try:
+            self.check_task(task)
+        except ValueError:
+            return False
+        return True
 
     def moved_task(self, task: Task, rng: np.random.Generator) -> Task:
         """``task`` with its goal moved by :attr:`alteration_distance`, along the wall or in a random direction."""

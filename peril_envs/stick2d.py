@@ -28,8 +28,8 @@ class Stick2D(PlanarFamily):
 
     name = "Stick2D"
     tool_length = SOCKET_DEPTH + SOCKET_WALL
+    goal_name = "the extrusion base"
 
-    entry_region = TIP_REGION
     alteration_distance = 40.0
     alteration_along_wall = True
 
@@ -37,6 +37,9 @@ class Stick2D(PlanarFamily):
         (x0, x1), (y0, y1) = TIP_REGION
         tip_x, tip_y = float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1))
         return Task(self.name, (tip_x + EXTRUSION_LENGTH, tip_y))
+
+    def goal_region(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        return ((TIP_REGION[0][0] + EXTRUSION_LENGTH, TIP_REGION[0][1] + EXTRUSION_LENGTH), TIP_REGION[1])
 
     def entry_point(self, task: Task) -> tuple[float, float]:
         return task.goal[0] - EXTRUSION_LENGTH, task.goal[1]

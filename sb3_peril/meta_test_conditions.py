@@ -76,6 +76,7 @@ def truncated_before_reward(demos: Demonstrations) -> Demonstrations:
         task=demos.task,
         rewards=demos.rewards,
         lengths=np.maximum(first, 1),
+        env_id=demos.env_id,
     )
 
 

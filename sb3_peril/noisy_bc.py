@@ -18,9 +18,10 @@ import torch as th
 from stable_baselines3.common.torch_layers import create_mlp
 from torch import nn
 
+from sb3_peril.demonstration_checks import check_actions, check_demonstrations_for, env_id_of
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
 from sb3_peril.meta_test_conditions import SuccessTracker, check_condition, hold_steps, trial_demonstrations
-from sb3_peril.peril.adaptation import AdaptationResult, k_shot_of, summarize
+from sb3_peril.peril.adaptation import AdaptationResult, demonstrations_per_task, k_shot_of, summarize
 from sb3_peril.task_interface import episode_limit, set_task
 
 
@@ -88,9 +89,16 @@ class NoisyBC:
         return starts.std(axis=0) + 1e-6
 
     def fit(self, demos: Demonstrations, spread: np.ndarray, seed: int = 0) -> nn.Module:
-        """Fit a policy to ``demos`` with observation noise ``noise_fraction * spread``."""
+        """Fit a policy to ``demos`` with observation noise ``noise_fraction * spread``.
+
+        :param demos: the demonstrations to clone.
+        :param spread: the spread of the initial observations (the noise's scale).
+        :param seed: seed of the fit.
+        :raises ValueError: for demonstrations of the wrong widths or with actions outside the action space.
+        """
         obs_dim, action_dim = self.env.observation_space.shape[0], self.env.action_space.shape[0]  # type: ignore[index]
         demos.check(obs_dim, action_dim, name="demos")
+        check_actions(demos, self.env.action_space.low, self.env.action_space.high, "demos")  # type: ignore[attr-defined]
         th.manual_seed(seed)
         net = nn.Sequential(*create_mlp(obs_dim, action_dim, self.net_arch, nn.ReLU), nn.Tanh()).to(self.device)
         optimizer = th.optim.Adam(net.parameters(), lr=self.learning_rate)
@@ -118,16 +126,29 @@ class NoisyBC:
         deterministic: bool = True,
         env: gym.Env | None = None,
         seed: int | None = 0,
+        allow_task_mismatch: bool = False,
         condition: str = "exact",
     ) -> AdaptationResult:
-        """Fit on the task's demonstrations, then roll out ``n_rollouts`` times (no adaptation between rollouts);
-        ``condition`` as :func:`sb3_peril.peril.adaptation.adapt` (what the demonstrations show, what solves a
-        rollout)."""
+        """Fit on the task's demonstrations, then roll out ``n_rollouts`` times (no adaptation between rollouts).
+
+        :param task: the task.
+        :param demos: its demonstrations (``None``: generated with the expert).
+        :param n_rollouts: number of rollouts.
+        :param deterministic: act without action noise.
+        :param env: a single env (default: this one's).
+        :param seed: seeds the start pose, the fit and the action noise.
+        :param allow_task_mismatch: fit demonstrations that record another task (a deliberate mismatch).
+        :param condition: what the demonstrations show and what solves a rollout, as
+            :func:`sb3_peril.peril.adaptation.adapt` (``"altered"`` records them on the moved task: ``demos`` ``None``).
+        :raises ValueError: for demonstrations of another task or env, or actions outside the action space.
+        """
         if int(n_rollouts) != n_rollouts or n_rollouts < 1:
             raise ValueError(f"n_rollouts must be a positive integer, got {n_rollouts!r}")
         env = self.env if env is None else env
         base = 0 if seed is None else int(seed)
         hold = hold_steps(condition)
+        if demos is not None:
+            check_demonstrations_for(demos, task, "demos", env_id_of(env), env.action_space, allow_task_mismatch)
         demos, shown = trial_demonstrations(
             env, task, demos, condition, self.n_demos, self.expert, self.demo_seed + 7919 + base, base
         )
@@ -170,33 +191,45 @@ class NoisyBC:
     def evaluate_tasks(
         self,
         tasks: Sequence[Any],
-        demos: Sequence[Demonstrations] | None = None,
+        demos: Sequence[Demonstrations] | dict[Any, Demonstrations] | None = None,
         n_rollouts: int = 10,
         deterministic: bool = False,
         seed: int = 0,
         n_trials: int = 1,
+        allow_task_mismatch: bool = False,
         condition: str = "exact",
     ) -> dict[str, Any]:
         """K-shot metrics over ``n_trials`` trials per task, seeded as :func:`sb3_peril.peril.adaptation.evaluate_tasks`
-        (see :func:`sb3_peril.peril.adaptation.summarize`), under ``condition`` (recorded in the summary; ``demos`` must be
-        ``None`` with ``"altered"``)."""
+        (see :func:`sb3_peril.peril.adaptation.summarize`).
+
+        :param tasks: the tasks.
+        :param demos: one ``Demonstrations`` per task (a list in order or a dict by task); ``None`` generates them.
+        :param n_rollouts: rollouts per trial.
+        :param deterministic: act without action noise.
+        :param seed: base seed of the trials.
+        :param n_trials: trials per task.
+        :param allow_task_mismatch: use demonstrations that record other tasks (a deliberate mismatch).
+        :param condition: the meta-test condition (:mod:`sb3_peril.meta_test_conditions`), recorded in the summary;
+            ``demos`` must be ``None`` with ``"altered"``.
+        :raises ValueError: before any fit, for demonstrations of another task or env (a list in another order too).
+        """
         tasks = list(tasks)
         if check_condition(condition) == "altered" and demos is not None:
             raise ValueError(
                 "condition='altered' records each trial's demonstrations on the moved task itself: pass demos=None "
                 "(the given demonstrations show the true tasks)"
             )
-        if demos is not None and len(demos) != len(tasks):
-            raise ValueError(f"demos: expected one Demonstrations per task ({len(tasks)}), got {len(demos)}")
+        checked = demonstrations_per_task(tasks, demos, self.env, env_id_of(self.env), allow_task_mismatch)
         if int(n_trials) != n_trials or n_trials < 1:
             raise ValueError(f"n_trials must be a positive integer, got {n_trials!r}")
         results = [
             self.adapt(
                 task,
-                None if demos is None else demos[i],
+                None if checked is None else checked[i],
                 n_rollouts,
                 deterministic,
                 seed=seed + 100 * i + trial,
+                allow_task_mismatch=allow_task_mismatch,
                 condition=condition,
             )
             for i, task in enumerate(tasks)

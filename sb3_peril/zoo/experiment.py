@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
+import shutil
+from typing import Any
+
 import optuna
 from rl_zoo3.callbacks import SaveVecNormalizeCallback
 from rl_zoo3.exp_manager import ExperimentManager
@@ -10,14 +15,40 @@ from sb3_peril.zoo.algorithms import ZOO_ALGOS
 from sb3_peril.zoo.evaluation import MetaTestEvalCallback, MetaTestTrialEvalCallback
 
 
+def _missing_folders(path: str) -> list[str]:
+    """``path`` and those of its parent folders that do not exist yet, innermost first (empty if ``path`` exists)."""
+    missing, folder = [], os.path.abspath(path)
+    while not os.path.isdir(folder):
+        missing.append(folder)
+        parent = os.path.dirname(folder)
+        if parent == folder:
+            break
+        folder = parent
+    return missing
+
+
 class PERILExperimentManager(ExperimentManager):
     """The zoo's ``ExperimentManager``, evaluating the project's algorithms by meta-test adaptation.
 
     For an algorithm of :data:`ZOO_ALGOS`: ``--eval-freq`` adds a :class:`MetaTestEvalCallback` instead of the
     zoo's ``EvalCallback``, and ``-optimize`` trials report :func:`~sb3_peril.zoo.evaluation.meta_test_score` (a
     trial whose losses turn NaN is pruned instead of stopping the study). Other algorithms behave exactly as in the
-    zoo.
+    zoo, except that a run whose set-up fails leaves no run folder behind (for every algorithm).
     """
+
+    def setup_experiment(self) -> Any:
+        """The zoo's set-up; when it fails (e.g. hyperparameters PERIL refuses), the run folder it made, and the
+        folders above it that it made, are removed, so that a failed start leaves nothing behind."""
+        made = _missing_folders(self.save_path)
+        try:
+            return super().setup_experiment()
+        except BaseException:
+            if made:
+                shutil.rmtree(made[0], ignore_errors=True)
+                for folder in made[1:]:
+                    with contextlib.suppress(OSError):  # only while empty: another run may have started there
+                        os.rmdir(folder)
+            raise
 
     def create_callbacks(self) -> None:
         """The zoo's callbacks, with :class:`MetaTestEvalCallback` as the evaluation of the project's algorithms."""
