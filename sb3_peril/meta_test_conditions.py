@@ -21,6 +21,7 @@ solving it.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import gymnasium as gym
@@ -68,16 +69,7 @@ def truncated_before_reward(demos: Demonstrations) -> Demonstrations:
     rewarded = demos.sparse_rewards > 0
     steps = np.arange(demos.horizon)[None, :] < demos.lengths[:, None]
     first = np.where((rewarded & steps).any(axis=1), np.argmax(rewarded & steps, axis=1), demos.lengths)
-    return Demonstrations(
-        observations=demos.observations,
-        actions=demos.actions,
-        sparse_rewards=demos.sparse_rewards,
-        next_observations=demos.next_observations,
-        task=demos.task,
-        rewards=demos.rewards,
-        lengths=np.maximum(first, 1),
-        env_id=demos.env_id,
-    )
+    return dataclasses.replace(demos, lengths=np.maximum(first, 1))
 
 
 def altered_task(env: gym.Env, task: Any, seed: int) -> Any:
