@@ -52,7 +52,7 @@ def resolve_options(variant: str, given: Mapping[str, Any]) -> dict[str, Any]:
         name: bool(merged[name]) for name in ("use_demo_context", "demo_augmentation", "bc_to_encoder", "normalize_context")
     }
     options.update({name: float(merged[name]) for name in ("w_kl", "w_bc", "w_mi", "w_aux")})
-    for name in ("pretraining_steps", "n_heldout_demos", "pretraining_patience"):
+    for name in ("pretraining_steps", "n_heldout_demos", "pretraining_patience", "critic_warmup_updates"):
         value = merged[name]
         if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 0:
             raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
@@ -148,6 +148,7 @@ class PERILSettings:
     w_aux: float
     pretraining_steps: int
     pretraining_patience: int
+    critic_warmup_updates: int
     n_heldout_demos: int
     bc_loss: str
     training_context: str

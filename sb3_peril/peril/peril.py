@@ -362,7 +362,8 @@ class PERIL(SAC, PERILSettings):
         for gradient_step in range(gradient_steps):
             tasks = self._rng.choice(available, self.meta_batch_size, replace=False)
             losses = self.compute_losses(tasks, batch_size)
-            history.append(training_step(self.policy, losses, settings, self.ent_coef_optimizer, names, self._n_updates))
+            update = self._n_updates + gradient_step
+            history.append(training_step(self.policy, losses, settings, self.ent_coef_optimizer, names, update))
             if gradient_step % self.target_update_interval == 0:
                 polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
                 polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)

@@ -39,6 +39,9 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   tasks (one seed) patience 4 stopped at 2800 steps and gave 30% zero-shot / 58% within 3 rollouts against 40% / 90%
   with the 4000 steps (``benchmarks/results/speed_recipe/``): the held-out tasks' ``L_bc`` flattens long before what
   RL builds on is learnt.
+- ``critic_warmup_updates`` 0 (paper: none): with ``n`` > 0 the first ``n`` updates of the RL phase train the actor
+  on ``w_bc L_bc`` alone while the critic fits, and ``L_actor`` joins after them. Not validated yet on every family:
+  off.
 - ``n_heldout_demos`` (paper 0): ``L_bc`` clones demonstrations of the task that are not in the context ``z`` was
   inferred from (3 more are generated per training task). Cloning the context's own demonstrations lets ``z``
   memorise those trajectories instead of the task, and the encoder then fails on new demonstrations.
@@ -82,6 +85,7 @@ _PAPER_INFERENCE: dict[str, Any] = {
     "normalize_context": False,
     "pretraining_learning_rate": None,
     "pretraining_patience": 0,
+    "critic_warmup_updates": 0,
     "critic_encoder_weight": 1.0,
     "actor_q_scale": None,
 }
@@ -94,6 +98,7 @@ _FIXED_INFERENCE: dict[str, Any] = {
     "normalize_context": True,
     "pretraining_learning_rate": 1e-3,
     "pretraining_patience": 0,
+    "critic_warmup_updates": 0,
     "critic_encoder_weight": 0.1,
     "actor_q_scale": 1.0,
 }

@@ -124,8 +124,8 @@ def training_step(
     n_updates: int,
 ) -> np.ndarray:
     """The optimiser steps of one training update over ``losses`` (from
-    :func:`~sb3_peril.peril.losses.training_losses`); returns the values of ``names`` and, last, the mean importance
-    weight."""
+    :func:`~sb3_peril.peril.losses.training_losses`), the ``n_updates``-th of the run; returns the values of ``names``
+    and, last, the mean importance weight."""
     stacked = th.stack([losses[name].detach().float().reshape(()) for name in [*names, "importance_weight"]])
     values = check_finite([*names, "importance_weight"], stacked, "training", n_updates)
     if ent_coef_optimizer is not None:
@@ -135,7 +135,9 @@ def training_step(
     optimizers = [policy.actor.optimizer, policy.critic.optimizer, policy.encoder_optimizer]
     for optimizer in optimizers:
         optimizer.zero_grad()
-    actor_loss = losses["actor"] + settings.w_bc * losses["bc"]
+    # the critic's warm-up: the actor follows L_bc alone for the first critic_warmup_updates updates
+    actor_term = losses["actor"] if n_updates >= settings.critic_warmup_updates else 0.0 * losses["actor"]
+    actor_loss = actor_term + settings.w_bc * losses["bc"]
     encoder_loss = (
         losses["critic"] + settings.w_kl * losses["kl"] + settings.w_mi * losses["info"] + settings.w_aux * losses["aux"]
     )

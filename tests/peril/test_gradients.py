@@ -122,3 +122,15 @@ def test_fast_collection_log_prob_matches_sb3(model: PERIL) -> None:
     mean, log_std, _ = model.actor.get_action_dist_params(rows)
     reference = model.actor.action_dist.proba_distribution(mean, log_std).log_prob(actions)  # type: ignore[attr-defined]
     assert th.allclose(log_prob, reference, atol=1e-3, rtol=1e-4)
+
+
+def test_critic_warmup_keeps_l_actor_off_the_actor_for_its_updates() -> None:
+    model = tiny_peril(w_bc=0.0, critic_warmup_updates=4, gradient_steps=0, pretraining_steps=0)
+    model.learn()
+    actor_before = [p.detach().clone() for p in model.actor.parameters()]
+    critic_before = [p.detach().clone() for p in model.critic.parameters()]
+    model.train(4, model.batch_size)  # the warm-up: no L_bc (w_bc 0), and L_actor held off the actor
+    assert all(th.equal(a, p) for a, p in zip(actor_before, model.actor.parameters()))
+    assert not all(th.equal(c, p) for c, p in zip(critic_before, model.critic.parameters()))  # the critic fits
+    model.train(1, model.batch_size)  # the first update after it: L_actor reaches the actor
+    assert not all(th.equal(a, p) for a, p in zip(actor_before, model.actor.parameters()))
