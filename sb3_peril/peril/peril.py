@@ -359,10 +359,12 @@ class PERIL(SAC, PERILSettings):
             raise ValueError(f"only {len(available)} tasks have data, meta_batch_size={self.meta_batch_size} are needed")
         names = [*LOSS_NAMES, "ent_coef_loss"] if self.ent_coef_optimizer is not None else list(LOSS_NAMES)
         settings, history = self._loss_settings(), []
+        warming_up = dataclasses.replace(settings, critic_encoder_weight=0.0)
         for gradient_step in range(gradient_steps):
             tasks = self._rng.choice(available, self.meta_batch_size, replace=False)
-            losses = self.compute_losses(tasks, batch_size)
             update = self._n_updates + gradient_step
+            # the critic's warm-up: neither the actor (L_actor) nor the encoder (L_critic) follows the critic yet
+            losses = self.compute_losses(tasks, batch_size, warming_up if update < self.critic_warmup_updates else settings)
             history.append(training_step(self.policy, losses, settings, self.ent_coef_optimizer, names, update))
             if gradient_step % self.target_update_interval == 0:
                 polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
@@ -375,15 +377,15 @@ class PERIL(SAC, PERILSettings):
             self.logger.record(f"train/{name}" if name.startswith("ent_coef") else f"train/{name}_loss", float(value))
         self.logger.record("train/importance_weight", float(np.nanmean(np.stack(history)[:, -1].astype(np.float64))))
 
-    def compute_losses(self, tasks: np.ndarray, batch_size: int) -> dict[str, th.Tensor]:
+    def compute_losses(self, tasks: np.ndarray, batch_size: int, settings: LossSettings | None = None) -> dict[str, th.Tensor]:
         """Every PERIL loss for the tasks ``tasks`` (indices of training tasks), each with its graph (see
-        :func:`sb3_peril.peril.losses.training_losses`)."""
+        :func:`sb3_peril.peril.losses.training_losses`), with ``settings`` (default: the model's)."""
         if self.task_buffers is None:
             raise ValueError("compute_losses needs collected data: call learn()")
         learnt = self.log_ent_coef if self.ent_coef_optimizer is not None else None
         temperature = EntropyTemperature(learnt, getattr(self, "ent_coef_tensor", None), float(self.target_entropy))
         return training_losses(
-            self.policy, self.task_buffers, tasks, batch_size, self._loss_settings(), self._rng, temperature
+            self.policy, self.task_buffers, tasks, batch_size, settings or self._loss_settings(), self._rng, temperature
         )
 
     def adapt(self, task: Any, *args: Any, **kwargs: Any) -> AdaptationResult:

@@ -40,8 +40,8 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   with the 4000 steps (``benchmarks/results/speed_recipe/``): the held-out tasks' ``L_bc`` flattens long before what
   RL builds on is learnt.
 - ``critic_warmup_updates`` 0 (paper: none): with ``n`` > 0 the first ``n`` updates of the RL phase train the actor
-  on ``w_bc L_bc`` alone while the critic fits, and ``L_actor`` joins after them. Not validated yet on every family:
-  off.
+  on ``w_bc L_bc`` alone and keep ``L_critic`` off the encoder while the critic fits; both join after them. Not
+  validated on every family yet: off.
 - ``n_heldout_demos`` (paper 0): ``L_bc`` clones demonstrations of the task that are not in the context ``z`` was
   inferred from (3 more are generated per training task). Cloning the context's own demonstrations lets ``z``
   memorise those trajectories instead of the task, and the encoder then fails on new demonstrations.
