@@ -118,10 +118,10 @@ def _commit() -> str:
     try:
         out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=RESULTS.parent, check=True)
         dirty = subprocess.run(
-            ["git", "status", "--porcelain", "sb3_peril", "hyperparams"],
+            ["git", "status", "--porcelain", "sb3_peril", "hyperparams", "peril_envs"],
             capture_output=True,
             text=True,
-            cwd=RESULTS.parent,
+            cwd=RESULTS.parent.parent,  # the repository root, where the paths are
             check=True,
         ).stdout.strip()
         return out.stdout.strip() + ("+dirty" if dirty else "")
