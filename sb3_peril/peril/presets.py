@@ -36,12 +36,13 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
 - ``pretraining_patience`` 0 (as the paper: all ``pretraining_steps`` steps): with ``n`` > 0 pre-training stops once
   its ``L_bc`` on a tenth of the training tasks, held out of pre-training, has not improved for ``n`` checks of 200
   steps (:func:`sb3_peril.peril.updates.run_pretraining`). It is off because it costs results: on Key2D validation
-  tasks (one seed) patience 4 stopped at 2800 steps and gave 30% zero-shot / 58% within 3 rollouts against 40% / 90%
-  with the 4000 steps (``benchmarks/results/speed_recipe/``): the held-out tasks' ``L_bc`` flattens long before what
-  RL builds on is learnt.
+  tasks (one seed, 1 thread) patience 4 gave 32% zero-shot / 64% within 3 rollouts (30% / 58% with a float32 encoder,
+  stopped at 2800 steps) against 40% / 90% with all 4000 steps (``benchmarks/results/speed_recipe/ablation/``): the
+  held-out tasks' ``L_bc`` flattens long before what RL builds on is learnt.
 - ``critic_warmup_updates`` 0 (paper: none): with ``n`` > 0 the first ``n`` updates of the RL phase train the actor
-  on ``w_bc L_bc`` alone and keep ``L_critic`` off the encoder while the critic fits; both join after them. Not
-  validated on every family yet: off.
+  on ``w_bc L_bc`` alone and keep ``L_critic`` off the encoder while the critic fits; both join after them. Off: on
+  Reach3D validation tasks it does not stop the first RL epoch's fall of zero-shot (65% to 15% with a 200-update
+  warm-up), while ``w_mi`` 0 nearly does (80% to 65%; ``benchmarks/results/learning_validation/``).
 - ``n_heldout_demos`` (paper 0): ``L_bc`` clones demonstrations of the task that are not in the context ``z`` was
   inferred from (3 more are generated per training task). Cloning the context's own demonstrations lets ``z``
   memorise those trajectories instead of the task, and the encoder then fails on new demonstrations.
