@@ -22,12 +22,13 @@ solving it.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
+from sb3_peril.demonstrations import Demonstrations
 from sb3_peril.task_interface import is_success
 
 #: the accepted values of ``condition``
@@ -36,10 +37,16 @@ CONDITIONS = ("exact", "altered", "truncated", "oracle")
 HOLD_STEPS = 5
 
 
-def check_condition(condition: Any) -> str:
-    """``condition`` if it is one of :data:`CONDITIONS`, else a ``ValueError`` naming the accepted values."""
+def check_condition(condition: Any, demos: Any = None) -> str:
+    """``condition`` if it is one of :data:`CONDITIONS` and ``demos`` (what the caller was given) can serve it; else a
+    ``ValueError`` naming the accepted values, or saying that ``"altered"`` records its demonstrations itself."""
     if not isinstance(condition, str) or condition not in CONDITIONS:
         raise ValueError(f"condition must be one of {', '.join(repr(c) for c in CONDITIONS)}, got {condition!r}")
+    if condition == "altered" and demos is not None:
+        raise ValueError(
+            "condition='altered' records each trial's demonstrations on the moved task itself: pass demos=None "
+            "(the given demonstrations show the true tasks)"
+        )
     return condition
 
 
@@ -93,30 +100,19 @@ def trial_demonstrations(
     task: Any,
     demos: Demonstrations | None,
     condition: str,
-    n_demos: int,
-    expert: Any,
-    demo_seed: int,
+    generate: Callable[[Any], Demonstrations],
     seed: int,
-) -> tuple[Demonstrations | None, Any]:
+) -> tuple[Demonstrations, Any]:
     """The demonstrations a trial under ``condition`` starts from, and the task they show.
 
-    ``exact`` and ``oracle``: ``demos`` (``None``: left to the caller to generate). ``truncated``: ``demos`` cut
-    before their first rewarded row (generated on ``task`` with ``expert`` and ``demo_seed`` when ``None``).
-    ``altered``: ``n_demos`` generated on :func:`altered_task` with ``expert`` and ``demo_seed``; a given ``demos`` is
-    refused, since it shows the true task.
+    ``exact`` and ``oracle``: ``demos``. ``truncated``: ``demos`` cut before their first rewarded row. ``altered``:
+    the demonstrations of :func:`altered_task` for the trial seeded ``seed`` (a given ``demos`` is refused, since it
+    shows the true task). ``generate(task)`` makes the demonstrations of a task where none are given.
 
     :raises ValueError: for ``demos`` given under ``altered``, or an unknown condition.
     """
-    if check_condition(condition) in ("exact", "oracle"):
-        return demos, task
-    if condition == "altered":
-        if demos is not None:
-            raise ValueError(
-                "condition='altered' records the trial's demonstrations on the moved task itself: pass demos=None "
-                "(the given demonstrations show the true task)"
-            )
+    if check_condition(condition, demos) == "altered":
         shown = altered_task(env, task, seed)
-        return generate_demonstrations(env, [shown], n_demos, expert=expert, seed=demo_seed)[0], shown
-    if demos is None:
-        demos = generate_demonstrations(env, [task], n_demos, expert=expert, seed=demo_seed)[0]
-    return truncated_before_reward(demos), task
+        return generate(shown), shown
+    demos = generate(task) if demos is None else demos
+    return (truncated_before_reward(demos) if condition == "truncated" else demos), task

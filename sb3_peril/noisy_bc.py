@@ -150,12 +150,15 @@ class NoisyBC:
         if demos is not None:
             check_demonstrations_for(demos, task, "demos", env_id_of(env), env.action_space, allow_task_mismatch)
         demos, shown = trial_demonstrations(
-            env, task, demos, condition, self.n_demos, self.expert, self.demo_seed + 7919 + base, base
+            env,
+            task,
+            demos,
+            condition,
+            lambda shown_task: generate_demonstrations(
+                env, [shown_task], self.n_demos, expert=self.expert, seed=self.demo_seed + 7919 + base
+            )[0],
+            base,
         )
-        if demos is None:
-            demos = generate_demonstrations(env, [task], self.n_demos, expert=self.expert, seed=self.demo_seed + 7919 + base)[
-                0
-            ]
         net = self.fit(demos, self._initial_spread(task, base), seed=self.seed + base)
         set_task(env, task)
         low, high = env.action_space.low, env.action_space.high  # type: ignore[attr-defined]
@@ -214,11 +217,7 @@ class NoisyBC:
         :raises ValueError: before any fit, for demonstrations of another task or env (a list in another order too).
         """
         tasks = list(tasks)
-        if check_condition(condition) == "altered" and demos is not None:
-            raise ValueError(
-                "condition='altered' records each trial's demonstrations on the moved task itself: pass demos=None "
-                "(the given demonstrations show the true tasks)"
-            )
+        check_condition(condition, demos)
         checked = demonstrations_per_task(tasks, demos, self.env, env_id_of(self.env), allow_task_mismatch)
         if int(n_trials) != n_trials or n_trials < 1:
             raise ValueError(f"n_trials must be a positive integer, got {n_trials!r}")

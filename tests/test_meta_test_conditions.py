@@ -93,7 +93,7 @@ def test_protocol_under_each_condition() -> None:
     assert result.demonstrated_task != task and result.task == task
     assert result.demonstrated_task == altered_task(model.make_single_env(), task, 4)
     assert model.adapt(task, demos, n_rollouts=1, condition="truncated").demonstrated_task == task
-    shown, _ = trial_demonstrations(model.make_single_env(), task, demos, "truncated", 3, None, 0, 0)
+    shown, _ = trial_demonstrations(model.make_single_env(), task, demos, "truncated", lambda t: pytest.fail("generated"), 0)
     assert shown is not None and shown.lengths is not None
     for cut, full, rewards in zip(shown.lengths, demos.lengths, demos.sparse_rewards):
         assert rewards[:cut].sum() == 0 and ((cut < full and rewards[cut] == 1) or (cut == full and rewards.sum() == 0))

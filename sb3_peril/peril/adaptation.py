@@ -184,9 +184,9 @@ def _start_trial(
     if model.use_demo_context:
         base = 0 if seed is None else int(seed)
         demos, shown = trial_demonstrations(
-            env, task, demos, condition, model.n_demos, model.expert, model.demo_seed + 7919 + base, base
+            env, task, demos, condition, lambda shown_task: _demos_for(model, env, [shown_task], base)[0], base
         )
-    demo_rows = _demonstration_context(model, env, task, demos, seed, allow_task_mismatch or condition == "altered")
+    demo_rows = _demonstration_context(model, env, task, demos, allow_task_mismatch or condition == "altered")
     policy.set_training_mode(False)
     generator = th.Generator(device=policy.device)
     if seed is not None:
@@ -196,18 +196,10 @@ def _start_trial(
 
 
 def _demonstration_context(
-    model: AdaptableModel,
-    env: gym.Env,
-    task: Any,
-    demos: Demonstrations | None,
-    seed: int | None,
-    allow_task_mismatch: bool = False,
+    model: AdaptableModel, env: gym.Env, task: Any, demos: Demonstrations | None, allow_task_mismatch: bool = False
 ) -> th.Tensor:
-    """The trial's prior context: ``demos`` (checked; generated when ``None``) as packed rows, empty without demo
-    context."""
+    """The trial's prior context: ``demos`` (checked) as packed rows, empty without demo context."""
     policy = model.policy
-    if demos is None and model.use_demo_context:
-        demos = _demos_for(model, env, [task], 0 if seed is None else seed)[0]
     if demos is not None:
         check_demonstrations_for(demos, task, "demos", _env_id(model, env), env.action_space, allow_task_mismatch)
         demos.check(policy.obs_dim, policy.action_dim, name="demos")
@@ -387,13 +379,7 @@ def evaluate_tasks(
     if int(n_trials) != n_trials or n_trials < 1:
         raise ValueError(f"n_trials must be a positive integer, got {n_trials!r}")
     env = model.make_single_env() if env is None else env
-    condition = check_condition(condition)
-    if condition == "altered" and demos is not None:
-        raise ValueError(
-            "condition='altered' records each trial's demonstrations on the moved task itself: pass demos=None "
-            "(the given demonstrations show the true tasks)"
-        )
-    if condition == "altered":
+    if check_condition(condition, demos) == "altered":
         demo_list: list[Demonstrations | None] = [None] * len(tasks)
     else:
         demo_list = _demo_list(model, env, tasks, demos, seed, allow_task_mismatch)

@@ -27,6 +27,8 @@ from stable_baselines3.common.torch_layers import create_mlp
 from torch import nn
 from torch.nn import functional as F
 
+from sb3_peril.peril.presets import check_choice
+
 #: lower bound of each factor's variance (softplus output clamped, as in PEARL)
 MIN_VARIANCE = 1e-7
 
@@ -47,9 +49,7 @@ def native_bfloat16(device_type: str) -> bool:
 
 def check_precision(precision: Any, name: str = "precision") -> str:
     """``precision`` if it is one of :data:`PRECISIONS`, else a ``ValueError`` naming ``name`` and the accepted values."""
-    if not isinstance(precision, str) or precision not in PRECISIONS:
-        raise ValueError(f"{name} must be one of {', '.join(repr(p) for p in PRECISIONS)}, got {precision!r}")
-    return precision
+    return check_choice(name, precision, PRECISIONS)
 
 
 def autocast_dtype(precision: str, device: th.device) -> th.dtype | None:
