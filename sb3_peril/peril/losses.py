@@ -128,7 +128,6 @@ class LossSettings:
     critic_encoder_weight: float
     actor_q_scale: float | None
     gamma: float
-    critic_warmup_updates: int = 0
 
 
 def training_context(

@@ -364,8 +364,9 @@ class PERIL(SAC, PERILSettings):
             tasks = self._rng.choice(available, self.meta_batch_size, replace=False)
             update = self._n_updates + gradient_step
             # the critic's warm-up: neither the actor (L_actor) nor the encoder (L_critic) follows the critic yet
-            losses = self.compute_losses(tasks, batch_size, warming_up if update < self.critic_warmup_updates else settings)
-            history.append(training_step(self.policy, losses, settings, self.ent_coef_optimizer, names, update))
+            warm = update < self.critic_warmup_updates
+            losses = self.compute_losses(tasks, batch_size, warming_up if warm else settings)
+            history.append(training_step(self.policy, losses, settings, self.ent_coef_optimizer, names, update, not warm))
             if gradient_step % self.target_update_interval == 0:
                 polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
                 polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)

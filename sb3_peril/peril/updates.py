@@ -122,10 +122,12 @@ def training_step(
     ent_coef_optimizer: th.optim.Optimizer | None,
     names: Sequence[str],
     n_updates: int,
+    actor_follows_critic: bool = True,
 ) -> np.ndarray:
     """The optimiser steps of one training update over ``losses`` (from
-    :func:`~sb3_peril.peril.losses.training_losses`), the ``n_updates``-th of the run; returns the values of ``names``
-    and, last, the mean importance weight."""
+    :func:`~sb3_peril.peril.losses.training_losses`), the ``n_updates``-th of the run, with ``L_actor`` in the actor's
+    step unless ``actor_follows_critic`` is False (the critic's warm-up); returns the values of ``names`` and, last,
+    the mean importance weight."""
     stacked = th.stack([losses[name].detach().float().reshape(()) for name in [*names, "importance_weight"]])
     values = check_finite([*names, "importance_weight"], stacked, "training", n_updates)
     if ent_coef_optimizer is not None:
@@ -135,8 +137,7 @@ def training_step(
     optimizers = [policy.actor.optimizer, policy.critic.optimizer, policy.encoder_optimizer]
     for optimizer in optimizers:
         optimizer.zero_grad()
-    # the critic's warm-up: the actor follows L_bc alone for the first critic_warmup_updates updates
-    actor_term = losses["actor"] if n_updates >= settings.critic_warmup_updates else 0.0 * losses["actor"]
+    actor_term = losses["actor"] if actor_follows_critic else 0.0 * losses["actor"]
     actor_loss = actor_term + settings.w_bc * losses["bc"]
     encoder_loss = (
         losses["critic"] + settings.w_kl * losses["kl"] + settings.w_mi * losses["info"] + settings.w_aux * losses["aux"]
