@@ -10,6 +10,7 @@ A deliberate mismatch (demonstrations of another task on purpose) is asked for w
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -34,6 +35,37 @@ def env_id_of(env: Any) -> str | None:
     :param env: a gymnasium env.
     """
     return getattr(getattr(env, "spec", None), "id", None)
+
+
+def demonstrations_by_task(demos: Any, tasks: Sequence[Any], name: str, what: str) -> list[tuple[str, Any]]:
+    """The demonstrations given for ``tasks``, in their order, each with how messages name it (``name[i]`` or
+    ``name[task]``): from a list in the order of the tasks or a dict by task.
+
+    :param demos: what the caller was given.
+    :param tasks: the tasks.
+    :param name: how the caller's argument is named in messages (e.g. ``demos``).
+    :param what: what a task is, for messages (e.g. ``training task``).
+    :raises TypeError: for a single ``Demonstrations`` or another container.
+    :raises ValueError: for a task missing from a dict, or a list of another length.
+    """
+    if isinstance(demos, Demonstrations):
+        raise TypeError(
+            f"{name} must hold one Demonstrations per {what} ({len(tasks)} {what}s), as a list in the order of the "
+            f"{what}s or a dict by task, got a single Demonstrations: pass [{name}] with one task"
+        )
+    if isinstance(demos, dict):
+        missing = [t for t in tasks if t not in demos]
+        if missing:
+            raise ValueError(f"{name}: no Demonstrations for {len(missing)} of the {what}s, e.g. {missing[0]!r}")
+        return [(f"{name}[{t!r}]", demos[t]) for t in tasks]
+    if isinstance(demos, (list, tuple)):
+        if len(demos) != len(tasks):
+            raise ValueError(f"{name}: expected one Demonstrations per {what} ({len(tasks)}), got {len(demos)}")
+        return [(f"{name}[{i}]", d) for i, d in enumerate(demos)]
+    raise TypeError(
+        f"{name} must be a list of Demonstrations (one per {what}, in order) or a dict task -> Demonstrations, got "
+        f"{type(demos).__name__}"
+    )
 
 
 def check_demonstrations_for(

@@ -19,7 +19,7 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 
-from sb3_peril.demonstration_checks import check_demonstrations_for, env_id_of
+from sb3_peril.demonstration_checks import check_demonstrations_for, demonstrations_by_task, env_id_of
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
 from sb3_peril.meta_test_conditions import SuccessTracker, check_condition, hold_steps, trial_demonstrations
 from sb3_peril.peril.collection import action_dist_params
@@ -302,25 +302,7 @@ def demonstrations_per_task(
     """
     if demos is None:
         return None
-    if isinstance(demos, Demonstrations):
-        raise TypeError(
-            f"demos must hold one Demonstrations per task ({len(tasks)} tasks), as a list in the order of the tasks or "
-            "a dict by task, got a single Demonstrations: pass [demos] with one task"
-        )
-    if isinstance(demos, dict):
-        missing = [t for t in tasks if t not in demos]
-        if missing:
-            raise ValueError(f"demos: no Demonstrations for {len(missing)} of the tasks, e.g. {missing[0]!r}")
-        named = [(f"demos[{t!r}]", demos[t]) for t in tasks]
-    elif isinstance(demos, (list, tuple)):
-        if len(demos) != len(tasks):
-            raise ValueError(f"demos: expected one Demonstrations per task ({len(tasks)}), got {len(demos)}")
-        named = [(f"demos[{i}]", d) for i, d in enumerate(demos)]
-    else:
-        raise TypeError(
-            f"demos must be a list of Demonstrations (one per task, in order) or a dict task -> Demonstrations, got "
-            f"{type(demos).__name__}"
-        )
+    named = demonstrations_by_task(demos, tasks, "demos", "task")
     return [
         check_demonstrations_for(d, task, name, env_id, env.action_space, allow_task_mismatch)
         for (name, d), task in zip(named, tasks)

@@ -18,7 +18,7 @@ from gymnasium import spaces
 from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
-from sb3_peril.demonstration_checks import check_demonstrations_for
+from sb3_peril.demonstration_checks import check_demonstrations_for, demonstrations_by_task
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
 from sb3_peril.peril.options import PERILSettings
 from sb3_peril.peril.policies import PERILPolicy
@@ -174,32 +174,16 @@ def check_demonstrations(
     :raises TypeError: for another container or element type.
     """
     train_tasks = settings.train_tasks
-    if isinstance(demonstrations, dict):
-        missing = [t for t in train_tasks if t not in demonstrations]
-        if missing:
-            raise ValueError(f"demonstrations: no Demonstrations for {len(missing)} training tasks, e.g. {missing[0]!r}")
-        demos = [demonstrations[t] for t in train_tasks]
-    elif isinstance(demonstrations, (list, tuple)):
-        if len(demonstrations) != len(train_tasks):
-            raise ValueError(
-                f"demonstrations: expected one Demonstrations per training task ({len(train_tasks)}), "
-                f"got {len(demonstrations)}"
-            )
-        demos = list(demonstrations)
-    else:
-        raise TypeError(
-            f"demonstrations must be a list (one per training task) or a dict task -> Demonstrations, "
-            f"got {type(demonstrations).__name__}"
-        )
+    named = demonstrations_by_task(demonstrations, train_tasks, "demonstrations", "training task")
     obs_dim, action_dim, n_demos = observation_space.shape[0], action_space.shape[0], settings.n_demos
-    for i, (d, task) in enumerate(zip(demos, train_tasks)):
-        name = f"demonstrations[{i}]" if isinstance(demonstrations, (list, tuple)) else f"demonstrations[{task!r}]"
+    for (name, d), task in zip(named, train_tasks):
         if not isinstance(d, Demonstrations):
             raise TypeError(f"{name} must be a sb3_peril.Demonstrations, got {type(d).__name__}")
         d.check(obs_dim, action_dim, name=name)
         check_demonstrations_for(d, task, name, settings.env_id, action_space, allow_task_mismatch=None)
         if d.n_demos < n_demos:
             raise ValueError(f"{name} holds {d.n_demos} demonstrations, n_demos={n_demos} are needed")
+    demos = [d for _, d in named]
     _warn_few_heldout(demos, settings)
     return demos
 
