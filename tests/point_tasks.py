@@ -3,7 +3,8 @@
 ``PointTasks-v0`` (registered on import, ``max_episode_steps=20``): observation ``[x, y]`` in [-1, 1]^2, action a
 velocity in [-1, 1]^2 (0.1 per step), dense reward ``-|G - P|``, sparse reward 1 within 0.15 of the goal. Tasks are
 ``peril_envs.Task("Point", goal)`` with goals at radius 0.7 and angle in [0, pi]. :class:`PointExpert` heads
-straight for the goal (privileged information).
+straight for the goal (privileged information). ``altered_task`` (the ``altered`` condition) turns the goal by
+:data:`ALTERATION_ANGLE` along the half circle, counter-clockwise where it stays on it, else clockwise.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ from peril_envs.tasks import Task
 ENV_ID = "PointTasks-v0"
 MAX_STEPS = 20
 SUCCESS_RADIUS = 0.15
+#: the ``altered`` condition's turn of the goal along the half circle (radians): 0.6 apart, 4 success radii
+ALTERATION_ANGLE = 0.9
 
 
 class PointTaskEnv(TaskEnv):
@@ -39,6 +42,13 @@ class PointTaskEnv(TaskEnv):
     def _draw_task(self, rng: np.random.Generator, index: int = 0) -> Task:
         angle = float(rng.uniform(0.0, math.pi))
         return Task("Point", (0.7 * math.cos(angle), 0.7 * math.sin(angle)))
+
+    def altered_task(self, task: Task, rng: np.random.Generator) -> Task:
+        """``task`` with its goal turned by :data:`ALTERATION_ANGLE` along the half circle (``rng`` unused: the move
+        is deterministic, so that a test knows where the demonstrations point)."""
+        angle = math.atan2(task.goal[1], task.goal[0])
+        turned = angle + ALTERATION_ANGLE if angle + ALTERATION_ANGLE <= math.pi else angle - ALTERATION_ANGLE
+        return Task("Point", (0.7 * math.cos(turned), 0.7 * math.sin(turned)))
 
     def task_descriptor(self, task: Task | None = None) -> np.ndarray:
         task = self.get_task() if task is None else task

@@ -79,11 +79,16 @@ def _demos_for(model: AdaptableModel, env: gym.Env, tasks: Sequence[Any], seed: 
 
 
 def _episode_latent(
-    policy: Any, context: th.Tensor, schedule: str, exploring: bool, generator: th.Generator, std_scale: float
+    policy: Any,
+    context: tuple[th.Tensor, th.Tensor],
+    schedule: str,
+    exploring: bool,
+    generator: th.Generator,
+    std_scale: float,
 ) -> th.Tensor:
-    """``z`` for one rollout: the posterior mean, or a draw from the posterior with its std times ``std_scale``
-    (``"sample"``, or ``"explore"`` while ``exploring``)."""
-    mu, var = policy.posterior(context)
+    """``z`` for one rollout from its context (the demonstrations' rows and the agent's own): the posterior mean, or a
+    draw from the posterior with its std times ``std_scale`` (``"sample"``, or ``"explore"`` while ``exploring``)."""
+    mu, var = policy.posterior(*context)
     if schedule == "sample" or (schedule in ("explore", "explore_keep") and exploring):
         return mu + std_scale * var.sqrt() * th.randn(mu.shape, generator=generator, device=policy.device)
     return mu
@@ -147,7 +152,8 @@ def adapt(
             if schedule == "explore_keep" and solved:
                 z = latent_of_success  # act again on the belief that last succeeded
             else:
-                context = policy.cap_context(demo_rows, explore_rows)
+                n_demo, kept = policy.capped_rows(len(demo_rows), explore_rows)
+                context = (demo_rows[:n_demo], explore_rows[kept])
                 z = _episode_latent(policy, context, schedule, r > 0 and not solved, generator, float(std_scale))
         rows, total, success = _rollout(model, env, z, seed, deterministic, r, hold)
         if not frozen:  # context update c <- c U tau (Algorithm 3, line 5)

@@ -29,6 +29,7 @@ from stable_baselines3.sac.policies import LOG_STD_MAX, LOG_STD_MIN, Actor
 from torch import nn
 from torch.nn import functional as F
 
+from sb3_peril.meta_test_conditions import CONDITIONS
 from sb3_peril.peril.policies import PERILPolicy
 from sb3_peril.peril.task_buffers import TaskBuffers
 from sb3_peril.task_interface import sparse_reward
@@ -43,6 +44,8 @@ class CollectionSettings:
     :param reward_scale: factor on the dense reward stored for the critic.
     :param training_context: ``"mixed"``: posterior-phase trajectories also join ``X_i``.
     :param demo_augmentation: whether good posterior-phase trajectories join ``D_i``.
+    :param condition_share: the share of tasks collected under a training condition (see
+        :mod:`sb3_peril.peril.presets`).
     """
 
     n_demos: int
@@ -50,6 +53,7 @@ class CollectionSettings:
     reward_scale: float
     training_context: str
     demo_augmentation: bool
+    condition_share: float = 0.0
 
 
 class GroupSteps:
@@ -89,26 +93,21 @@ class GroupSteps:
         return obs, self.actions[start:end, j].copy(), rewards, sparse, next_obs, dones, log_probs
 
 
-def posterior_latents(policy: PERILPolicy, factors: Sequence[tuple[th.Tensor, th.Tensor]]) -> th.Tensor:
-    """``z ~ q(z|c)`` for each context, given as the Gaussian factors ``(mu, var)`` of its transitions (one product of
-    Gaussians over the padded factors: the transitions are encoded once, when they are first used)."""
-    encoder, width = policy.encoder, max(max(len(mu) for mu, _ in factors), 1)
-    shape = (len(factors), width, encoder.latent_dim)
-    mu = th.zeros(shape, device=policy.device)
-    var = th.ones(shape, device=policy.device)
-    mask = th.zeros(shape[:2], dtype=th.bool, device=policy.device)
-    for i, (mu_i, var_i) in enumerate(factors):
-        mu[i, : len(mu_i)], var[i, : len(var_i)], mask[i, : len(mu_i)] = mu_i, var_i, True
+def posterior_latents(policy: PERILPolicy, statistics: Sequence[th.Tensor]) -> th.Tensor:
+    """``z ~ q(z|c)`` for each context, given as the statistics ``[n_i, statistics_dim]`` of its transitions (pooled
+    and read in one pass: the transitions are encoded once, when they are first used)."""
+    encoder = policy.encoder
     with th.no_grad():
-        return encoder.sample(*encoder.combine(*encoder.natural_params(mu, var, mask)))
+        pooled = th.stack([rows.sum(0) for rows in statistics])
+        return encoder.sample(*encoder.posterior_from(pooled))
 
 
-def transition_factors(policy: PERILPolicy, contexts: Sequence[th.Tensor]) -> list[tuple[th.Tensor, th.Tensor]]:
-    """The encoder's Gaussian factors of the transitions of each of ``contexts`` (one forward pass over them all)."""
+def row_statistics(policy: PERILPolicy, contexts: Sequence[th.Tensor], own: bool) -> list[th.Tensor]:
+    """The encoder's statistics of the transitions of each of ``contexts``, the agent's own rows or demonstrations
+    (``own``), in one forward pass over them all."""
     with th.no_grad():
-        mu, var = policy.encoder.factors(th.cat(list(contexts)))
-    sizes = [len(c) for c in contexts]
-    return list(zip(mu.split(sizes), var.split(sizes)))
+        stats = policy.encoder.row_statistics(th.cat(list(contexts)), own=own)
+    return list(stats.split([len(c) for c in contexts]))
 
 
 def action_dist_params(actor: Actor, actor_input: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
@@ -145,6 +144,9 @@ class TaskCollector:
     :param tasks: the training tasks (buffer ``i`` belongs to ``tasks[i]``).
     :param settings: how to collect and store.
     :param rng: the model's generator (demonstrations drawn into prior contexts).
+    :param shown_demos: ``(task index, condition) -> demonstrations`` (packed rows, one array each) shown to a task
+        collected under a training condition; ``None``: every task is collected exact.
+    :param conditions: the training conditions drawn from (``"altered"``, ``"truncated"``).
     """
 
     def __init__(
@@ -155,9 +157,12 @@ class TaskCollector:
         tasks: Sequence[Any],
         settings: CollectionSettings,
         rng: np.random.Generator,
+        shown_demos: Callable[[int, str], list[np.ndarray]] | None = None,
+        conditions: Sequence[str] = (),
     ) -> None:
         self.env, self.buffers, self.policy, self.tasks = env, buffers, policy, tasks
         self.settings, self.rng = settings, rng
+        self.shown_demos, self.conditions = shown_demos, tuple(conditions)
         self.device = policy.device  # looked up once: the policy's device property walks its parameters
         self.n_augmented = 0
 
@@ -184,12 +189,23 @@ class TaskCollector:
                 self.env.env_method("set_task", self.tasks[t], indices=j)
                 if clear_encoder:
                     self.buffers.clear_encoder(t)  # Algorithm 2 line 6
+                    self._draw_condition(t)
             for j in range(len(group), n_envs):  # idle sub-envs replay the group's first task (their data is dropped)
                 self.env.env_method("set_task", self.tasks[group[0]], indices=j)
             status = self._collect_group(group, steps_prior, steps_prior + steps_posterior, on_step, budget_reached)
             if status != "continue":
                 return status == "budget"
         return True
+
+    def _draw_condition(self, task_index: int) -> None:
+        """Whether ``task_index`` is collected under a training condition this time (``condition_share`` of the
+        tasks, the condition drawn uniformly), and the demonstrations it is then shown (:meth:`TaskBuffers.set_shown`)."""
+        share = self.settings.condition_share
+        if self.shown_demos is None or not self.conditions or share <= 0 or self.rng.random() >= share:
+            self.buffers.set_shown(task_index, [], 0)
+            return
+        condition = self.conditions[int(self.rng.integers(len(self.conditions)))]
+        self.buffers.set_shown(task_index, self.shown_demos(task_index, condition), CONDITIONS.index(condition))
 
     def _collect_group(
         self,
@@ -204,9 +220,9 @@ class TaskCollector:
         obs = np.asarray(self.env.reset())
         demo_rows = [self._demo_context_rows(t) for t in group]
         explore_rows: list[list[th.Tensor]] = [[] for _ in group]
-        demo_factors = transition_factors(policy, demo_rows)
-        explore_factors: list[list[tuple[th.Tensor, th.Tensor]]] = [[] for _ in group]  # filled as they are used
-        latents = posterior_latents(policy, demo_factors)
+        demo_stats = row_statistics(policy, demo_rows, own=False)
+        explore_stats: list[list[th.Tensor]] = [[] for _ in group]  # filled as they are used
+        latents = posterior_latents(policy, demo_stats)
         steps = GroupSteps(horizon, active, obs.shape[-1], self.buffers.actions.shape[-1])
         starts = [0] * active  # the step at which each sub-env's current trajectory started
         for step in range(horizon):
@@ -236,7 +252,7 @@ class TaskCollector:
                 explore_rows[j].append(self._store(group[j], trajectory, latents[j], prior_phase))
                 starts[j] = step + 1
             if finished and step < horizon - 1:
-                new_latents = self._next_latents(demo_factors, explore_rows, explore_factors, starts, steps_prior)
+                new_latents = self._next_latents(demo_stats, explore_rows, explore_stats, starts, steps_prior)
                 for j in finished:
                     latents[j] = new_latents[j]
             obs = new_obs
@@ -251,9 +267,9 @@ class TaskCollector:
 
     def _next_latents(
         self,
-        demo_factors: list[tuple[th.Tensor, th.Tensor]],
+        demo_stats: list[th.Tensor],
         explore_rows: list[list[th.Tensor]],
-        explore_factors: list[list[tuple[th.Tensor, th.Tensor]]],
+        explore_stats: list[list[th.Tensor]],
         starts: list[int],
         steps_prior: int,
     ) -> th.Tensor:
@@ -261,18 +277,17 @@ class TaskCollector:
         own trajectories so far)`` (capped as at meta-test, :meth:`PERILPolicy.cap_context`) for one in the
         posterior phase. Each trajectory is encoded once, the first time a posterior uses it."""
         posterior = [j for j, start in enumerate(starts) if start >= steps_prior]
-        new = [(j, rows) for j in posterior for rows in explore_rows[j][len(explore_factors[j]) :]]
+        new = [(j, rows) for j in posterior for rows in explore_rows[j][len(explore_stats[j]) :]]
         if new:
-            for (j, _), factors in zip(new, transition_factors(self.policy, [rows for _, rows in new])):
-                explore_factors[j].append(factors)
-        contexts = list(demo_factors)
+            for (j, _), stats in zip(new, row_statistics(self.policy, [rows for _, rows in new], own=True)):
+                explore_stats[j].append(stats)
+        contexts = list(demo_stats)
         for j in posterior:
-            (demo_mu, demo_var), own = demo_factors[j], explore_factors[j]
+            demo, own = demo_stats[j], explore_stats[j]
             rows = th.cat(explore_rows[j]) if own else th.zeros((0, self.buffers.width), device=self.device)
-            n_demo, kept = self.policy.capped_rows(len(demo_mu), rows)
-            own_mu = th.cat([mu for mu, _ in own]) if own else demo_mu[:0]
-            own_var = th.cat([var for _, var in own]) if own else demo_var[:0]
-            contexts[j] = (th.cat([demo_mu[:n_demo], own_mu[kept]]), th.cat([demo_var[:n_demo], own_var[kept]]))
+            n_demo, kept = self.policy.capped_rows(len(demo), rows)
+            own_stats = th.cat(own) if own else demo[:0]
+            contexts[j] = th.cat([demo[:n_demo], own_stats[kept]])
         return posterior_latents(self.policy, contexts)
 
     @staticmethod
@@ -304,16 +319,20 @@ class TaskCollector:
             self.buffers.descriptors[task_index] = descriptor[: self.buffers.descriptor_dim]
 
     def _demo_context_rows(self, task_index: int) -> th.Tensor:
-        """``n_demos`` demonstrations of ``D_i`` as packed rows (empty without demo context)."""
+        """``n_demos`` demonstrations of ``D_i`` as packed rows, or those shown under the task's training condition
+        (empty without demo context)."""
         buffers = self.buffers
         if not self.settings.use_demo_context or buffers.demo_count[task_index] == 0:
             return th.zeros((0, buffers.width), device=self.device)
+        if buffers.shown_condition[task_index] > 0:
+            return self._tensor(buffers.shown_rows(task_index))
         rows, mask = buffers.demo_rows(np.array([task_index]), self.settings.n_demos, self.rng)
         return self._tensor(rows[0][mask[0]])
 
     def _store(self, task_index: int, trajectory: tuple[np.ndarray, ...], latent: th.Tensor, prior_phase: bool) -> th.Tensor:
         """Store one trajectory (:meth:`GroupSteps.trajectory`) in ``B_i`` (and ``X_i`` in the prior phase), augment
-        ``D_i``; return its context rows."""
+        ``D_i``; return its context rows. A trajectory collected under a training condition never serves ``L_info``
+        (its ``z`` was inferred from demonstrations of another task)."""
         buffers, settings = self.buffers, self.settings
         obs, actions, rewards, sparse, next_obs, dones, log_probs = trajectory
         buffers.add_trajectory(
@@ -327,7 +346,7 @@ class TaskCollector:
             latent.cpu().numpy(),
             log_probs,
             to_encoder=prior_phase or settings.training_context == "mixed",
-            prior=prior_phase,
+            prior=prior_phase and buffers.shown_condition[task_index] == 0,
         )
         rows = buffers.pack(obs, actions, sparse, next_obs)
         # demo augmentation (Algorithm 1 line 7): the trajectory beats the mean return of the task's demonstrations

@@ -1,4 +1,5 @@
-"""The task encoder ``q_phi(z|c)``: per-transition Gaussian factors combined as a product of Gaussians.
+"""The task encoders ``q_phi(z|c)``: per-transition Gaussian factors combined as a product of Gaussians (the paper's),
+or pooled evidence read by a network that tells the demonstrations from the agent's own rows.
 
 Each context transition ``c_n = (o, a, r_sparse, o')`` is mapped by an MLP to ``d`` features and then by a second
 MLP to the mean and variance of a Gaussian factor ``psi_phi(z|c_n)``. The posterior is their product
@@ -8,6 +9,17 @@ MLP to the mean and variance of a Gaussian factor ``psi_phi(z|c_n)``. The poster
 
 An empty context gives the prior N(0, I). Contexts are padded tensors ``[tasks, n, transition_dim]`` with a boolean
 mask ``[tasks, n]`` so that many tasks are encoded in one forward pass.
+
+A product of Gaussians can only shrink its variance as rows arrive, and a factor cannot say "not here": a failed
+rollout of the agent adds precision where it went. :class:`PooledContextEncoder` (``encoder_type="pooled"``) keeps
+the per-transition network but pools its features in four sums, the demonstrations' rows, their rewarded rows, the
+agent's own rows and their rewarded rows, and maps the four means (and the counts) to the posterior with a network:
+it can follow a rewarded row of its own against the demonstrations, or widen and move the belief after a failure.
+
+Both encoders share one interface, additive like the paper's natural parameters, so that a posterior is updated one
+transition at a time (collection, ``predict`` / ``observe``): :meth:`ContextEncoder.row_statistics` per row (with
+``own``, which rows are the agent's), summed over rows (:meth:`ContextEncoder.pool`), then
+:meth:`ContextEncoder.posterior_from`.
 
 The per-transition MLPs are most of a PERIL step's arithmetic (every context row of every task goes through them).
 With ``precision="bfloat16"`` their matrix products run in bfloat16 under ``torch.autocast`` (inputs standardised in
@@ -20,6 +32,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from typing import Any
 
 import torch as th
@@ -27,7 +40,7 @@ from stable_baselines3.common.torch_layers import create_mlp
 from torch import nn
 from torch.nn import functional as F
 
-from sb3_peril.peril.presets import check_choice
+from sb3_peril.peril.presets import ENCODER_TYPES, check_choice
 
 #: lower bound of each factor's variance (softplus output clamped, as in PEARL)
 MIN_VARIANCE = 1e-7
@@ -97,6 +110,7 @@ class ContextEncoder(nn.Module):
         self.feature_dim = int(feature_dim)
         self.transition_arch = [256, 256] if transition_arch is None else list(transition_arch)
         self.factor_arch = [64, 64] if factor_arch is None else list(factor_arch)
+        self.activation_fn = activation_fn
         #: width of one context transition (o, a, r_sparse, o')
         self.transition_dim = 2 * self.obs_dim + self.action_dim + 1
         # [|o,a,r,o'|, 256, 256, d]: per-transition features (the last layer is followed by the activation too)
@@ -141,15 +155,7 @@ class ContextEncoder(nn.Module):
 
     def factors(self, context: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """Mean and variance of the Gaussian factor of every transition of ``context`` (``[..., transition_dim]``)."""
-        self.check_context(context)
-        inputs = (context - self.input_shift) / self.input_scale
-        dtype = autocast_dtype(self.precision, inputs.device)
-        if dtype is None:
-            params = self.factor_net(self.transition_net(inputs))
-        else:
-            with th.autocast(inputs.device.type, dtype=dtype):
-                params = self.factor_net(self.transition_net(inputs))
-            params = params.float()
+        params = self._standardised_through(lambda inputs: self.factor_net(self.transition_net(inputs)), context)
         mu, var_raw = params.split(self.latent_dim, dim=-1)
         return mu, F.softplus(var_raw).clamp_min(MIN_VARIANCE)
 
@@ -187,19 +193,75 @@ class ContextEncoder(nn.Module):
         mu = th.where(empty, th.zeros_like(precision_mu_sum), var * precision_mu_sum)
         return mu, var
 
+    # ------------------------------------------------------- additive statistics
+    @property
+    def statistics_dim(self) -> int:
+        """Width of one row's statistics (here ``1/var, mu/var, 1``)."""
+        return 2 * self.latent_dim + 1
+
+    def _standardised_through(self, net: Callable[[th.Tensor], th.Tensor], context: th.Tensor) -> th.Tensor:
+        """``net`` on the standardised rows of ``context``, under autocast where ``precision`` says so; float32 out."""
+        self.check_context(context)
+        inputs = (context - self.input_shift) / self.input_scale
+        dtype = autocast_dtype(self.precision, inputs.device)
+        if dtype is None:
+            return net(inputs)
+        with th.autocast(inputs.device.type, dtype=dtype):
+            return net(inputs).float()
+
+    def _features(self, context: th.Tensor) -> th.Tensor:
+        """The per-transition features ``h_n`` of every row of ``context``."""
+        return self._standardised_through(self.transition_net, context)
+
+    def row_statistics(self, context: th.Tensor, own: th.Tensor | bool = False) -> th.Tensor:
+        """The additive statistics ``[..., n, statistics_dim]`` of every row of ``context``; ``own`` (a bool, or a
+        ``[..., n]`` tensor) marks the agent's own rows (the product of Gaussians treats all rows alike)."""
+        mu, var = self.factors(context)
+        precision = 1.0 / var
+        return th.cat([precision, precision * mu, th.ones_like(mu[..., :1])], dim=-1)
+
+    def masked_statistics(self, context: th.Tensor, mask: th.Tensor, own: th.Tensor | bool = False) -> th.Tensor:
+        """As :meth:`row_statistics`, computed for the real rows of a padded context only (``mask`` true), zero on the
+        padding: the cost follows the number of real transitions, not the padded size."""
+        real = mask.reshape(-1) > 0
+        flat = context.reshape(-1, context.shape[-1])
+        own_flat = own.reshape(-1)[real] if isinstance(own, th.Tensor) else own
+        stats_real = self.row_statistics(flat[real], own_flat)
+        stats = flat.new_zeros((flat.shape[0], self.statistics_dim)).index_put((real,), stats_real)
+        return stats.reshape(*context.shape[:-1], self.statistics_dim)
+
+    @staticmethod
+    def pool(statistics: th.Tensor, mask: th.Tensor | None = None) -> th.Tensor:
+        """The sum of row statistics over the row axis (-2), of the rows of ``mask`` where given."""
+        if mask is not None:
+            statistics = statistics * mask.unsqueeze(-1).to(statistics.dtype)
+        return statistics.sum(-2)
+
+    def count_of(self, pooled: th.Tensor) -> th.Tensor:
+        """The number of rows ``[..., 1]`` behind pooled statistics."""
+        return pooled[..., -1:]
+
+    def posterior_from(self, pooled: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """Posterior mean and variance from pooled statistics; the prior N(0, I) where they hold no row."""
+        zd = self.latent_dim
+        return self.combine(pooled[..., :zd], pooled[..., zd : 2 * zd], pooled[..., 2 * zd :])
+
     # ---------------------------------------------------------------- posterior
-    def forward(self, context: th.Tensor, mask: th.Tensor | None = None) -> tuple[th.Tensor, th.Tensor]:
+    def forward(
+        self, context: th.Tensor, mask: th.Tensor | None = None, own: th.Tensor | bool = False
+    ) -> tuple[th.Tensor, th.Tensor]:
         """Posterior mean and variance ``[..., |z|]`` of a padded context ``[..., n, transition_dim]``.
 
         :param context: transitions ``(o, a, r_sparse, o')``; ``n`` may be 0 (the prior).
         :param mask: ``[..., n]`` booleans, ``True`` for real transitions (all real if ``None``).
+        :param own: ``[..., n]`` booleans (or one bool), ``True`` for the agent's own transitions, ``False`` for
+            demonstrations.
         """
         self.check_context(context)
         if context.shape[-2] == 0:
             shape = (*context.shape[:-2], self.latent_dim)
             return context.new_zeros(shape), context.new_ones(shape)
-        mu_n, var_n = self.factors(context)
-        return self.combine(*self.natural_params(mu_n, var_n, mask))
+        return self.posterior_from(self.pool(self.row_statistics(context, own), mask))
 
     # ------------------------------------------------------ distribution helpers
     @staticmethod
@@ -216,3 +278,65 @@ class ContextEncoder(nn.Module):
     def log_prob(z: th.Tensor, mu: th.Tensor, var: th.Tensor) -> th.Tensor:
         """Log-density of ``z`` under the diagonal Gaussian ``N(mu, var)``, summed over the latent dimensions."""
         return (-0.5 * ((z - mu).pow(2) / var + var.log() + math.log(2.0 * math.pi))).sum(-1)
+
+
+class PooledContextEncoder(ContextEncoder):
+    """Context encoder of pooled evidence: the per-transition MLP's features ``h_n`` are averaged over four groups of
+    rows, the demonstrations', their rewarded rows, the agent's own and their rewarded rows, and a network maps the
+    four means and ``log(1 + count)`` of each group to the posterior's mean and variance.
+
+    Unlike a product of Gaussians it can move its belief away from where a failed rollout went, widen it, and follow
+    one rewarded row of the agent's own against all the demonstrations. The parameters are those of
+    :class:`ContextEncoder`, ``factor_arch`` being the hidden layers of the network on the pooled means.
+    """
+
+    #: the row groups pooled: (own, rewarded) of each
+    GROUPS = ((False, False), (False, True), (True, False), (True, True))
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        del self.factor_net
+        n_groups = len(self.GROUPS)
+        # [4 (d + 1), 64, 64, 2|z|]: posterior mean and (pre-softplus) variance from the pooled means and counts
+        self.head = nn.Sequential(
+            *create_mlp(n_groups * (self.feature_dim + 1), 2 * self.latent_dim, self.factor_arch, self.activation_fn)
+        )
+
+    @property
+    def statistics_dim(self) -> int:
+        """Width of one row's statistics: per group, ``h_n`` and ``1`` when the row is in it, zeros when not."""
+        return len(self.GROUPS) * (self.feature_dim + 1)
+
+    def factors(self, context: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        raise TypeError("a PooledContextEncoder has no per-transition factors: use row_statistics / posterior_from")
+
+    def row_statistics(self, context: th.Tensor, own: th.Tensor | bool = False) -> th.Tensor:
+        features = self._features(context)
+        own_t = th.as_tensor(own, device=context.device).to(features.dtype).expand(features.shape[:-1])
+        rewarded = (context[..., self.obs_dim + self.action_dim] > 0).to(features.dtype)
+        member = [
+            (own_t if is_own else 1.0 - own_t) * (rewarded if is_rewarded else 1.0) for is_own, is_rewarded in self.GROUPS
+        ]
+        # a row is in two groups (all rows of its source, and the rewarded ones if it is rewarded)
+        return th.cat([th.cat([features * m.unsqueeze(-1), m.unsqueeze(-1)], dim=-1) for m in member], dim=-1)
+
+    def count_of(self, pooled: th.Tensor) -> th.Tensor:
+        width = self.feature_dim + 1
+        groups = pooled.unflatten(-1, (len(self.GROUPS), width))
+        return groups[..., 0, -1:] + groups[..., 2, -1:]  # demonstrations' rows and own rows
+
+    def posterior_from(self, pooled: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        groups = pooled.unflatten(-1, (len(self.GROUPS), self.feature_dim + 1))
+        sums, counts = groups[..., :-1], groups[..., -1:]
+        means = sums / counts.clamp_min(1.0)
+        inputs = th.cat([means.flatten(-2), th.log1p(counts.flatten(-2))], dim=-1)
+        mu, var_raw = self.head(inputs).split(self.latent_dim, dim=-1)
+        var = F.softplus(var_raw).clamp_min(MIN_VARIANCE)
+        empty = self.count_of(pooled) <= 0
+        return th.where(empty, th.zeros_like(mu), mu), th.where(empty, th.ones_like(var), var)
+
+
+def make_encoder(encoder_type: str, *args: Any, **kwargs: Any) -> ContextEncoder:
+    """The encoder of ``encoder_type`` (:data:`ENCODER_TYPES`) with the constructor arguments of :class:`ContextEncoder`."""
+    kind = check_choice("encoder_type", encoder_type, ENCODER_TYPES)
+    return (PooledContextEncoder if kind == "pooled" else ContextEncoder)(*args, **kwargs)

@@ -8,6 +8,9 @@ Terms (the equation numbers are the paper's):
 - :func:`truncated_importance_weights` and :func:`info_loss`, Eq. 17 with ``w = min(exp(log pi - log pi_b), 1)``;
 - :func:`kl_loss`, the KL of the posterior to the prior;
 - :func:`aux_loss`, Eq. 8 (the belief module's negative log-likelihood of the task descriptor);
+- :func:`inference_loss` (ours, no equation in the paper): under a training condition, ``L_bc`` of the true task's
+  demonstrations with ``z`` drawn from the posterior of the shown demonstrations plus the agent's own rows, reaching
+  the encoder only;
 - :func:`entropy_coef_loss`, SAC's temperature loss.
 
 :func:`training_losses` computes every term for one update over ``R`` tasks in one forward pass over
@@ -125,6 +128,7 @@ class LossSettings:
     w_bc: float
     w_mi: float
     w_aux: float
+    w_infer: float
     critic_encoder_weight: float
     actor_q_scale: float | None
     gamma: float
@@ -168,7 +172,7 @@ def pretraining_losses(
     """``bc``, ``kl`` and ``aux`` of one pre-training step, each context ``k`` demonstrations (``"demos"``) or drawn
     like a meta-test context (``"mixed"``)."""
     ctx = training_context(buffers, tasks, settings.n_demos, 0, settings, rng)
-    mu, var = policy.encoder(ctx.context, ctx.mask)
+    mu, var = policy.encoder(ctx.context, ctx.mask, own_rows(ctx))
     z = policy.encoder.sample(mu, var)
     kl = kl_loss(policy.encoder, mu, var)
     aux = aux_loss(policy.belief, z, buffers.sample_descriptors(tasks)) if settings.w_aux > 0 else kl * 0.0
@@ -190,7 +194,7 @@ def pretraining_validation_loss(
     with th.no_grad():
         for _ in range(n_draws):
             ctx = training_context(buffers, tasks, settings.n_demos, 0, settings, rng)
-            mu, _ = policy.encoder(ctx.context, ctx.mask)
+            mu, _ = policy.encoder(ctx.context, ctx.mask, own_rows(ctx))
             obs_d, act_d, valid = sample_bc_rows(policy, ctx.clone_rows, ctx.clone_mask, settings.bc_batch_size, rng)
             inputs = policy.actor_input(obs_d, mu.unsqueeze(1)).flatten(0, 1)
             mean, log_std, _ = policy.actor.get_action_dist_params(inputs)
@@ -209,30 +213,36 @@ class EntropyTemperature:
 
 @dataclass
 class _Posteriors:
-    """The encoder's output for one update: the hybrid contexts' posteriors and factors, those of the ``L_info``
-    trajectories (``None`` without ``L_info``)."""
+    """The encoder's output for one update: the hybrid contexts' posteriors and row statistics, those of the
+    ``L_info`` trajectories (``None`` without ``L_info``)."""
 
     mu: th.Tensor
     var: th.Tensor
-    factors: tuple[th.Tensor, th.Tensor]
+    statistics: th.Tensor
     n_ctx: int
     traj: TrajectorySamples | None
     mu_traj: th.Tensor | None = None
     var_traj: th.Tensor | None = None
 
 
+def own_rows(ctx: ContextSamples) -> th.Tensor:
+    """Which rows of the contexts are the agent's own (in the context and not a demonstration's)."""
+    return ctx.mask & ~ctx.demo_mask
+
+
 def _posteriors(encoder: ContextEncoder, ctx: ContextSamples, traj: TrajectorySamples | None) -> _Posteriors:
     """One encoder pass over the real rows of the hybrid contexts (and of the ``L_info`` trajectories)."""
     n_ctx = ctx.context.shape[1]
     if traj is None:
-        mu_n, var_n = encoder.masked_factors(ctx.context, ctx.mask)
-        mu, var = encoder.combine(*encoder.natural_params(mu_n, var_n, ctx.mask))
-        return _Posteriors(mu, var, (mu_n, var_n), n_ctx, None)
-    mask = th.cat([ctx.mask, traj.mask.to(ctx.mask.dtype)], dim=1)
-    mu_n, var_n = encoder.masked_factors(th.cat([ctx.context, traj.context], dim=1), mask)
-    mu, var = encoder.combine(*encoder.natural_params(mu_n[:, :n_ctx], var_n[:, :n_ctx], ctx.mask))
-    mu_traj, var_traj = encoder.combine(*encoder.natural_params(mu_n[:, n_ctx:], var_n[:, n_ctx:], traj.mask))
-    return _Posteriors(mu, var, (mu_n, var_n), n_ctx, traj, mu_traj, var_traj)
+        stats = encoder.masked_statistics(ctx.context, ctx.mask, own_rows(ctx))
+        mu, var = encoder.posterior_from(encoder.pool(stats, ctx.mask))
+        return _Posteriors(mu, var, stats, n_ctx, None)
+    traj_mask = traj.mask.to(ctx.mask.dtype)
+    mask = th.cat([ctx.mask, traj_mask], dim=1)
+    stats = encoder.masked_statistics(th.cat([ctx.context, traj.context], dim=1), mask, th.cat([own_rows(ctx), traj_mask], 1))
+    mu, var = encoder.posterior_from(encoder.pool(stats[:, :n_ctx], ctx.mask))
+    mu_traj, var_traj = encoder.posterior_from(encoder.pool(stats[:, n_ctx:], traj_mask))
+    return _Posteriors(mu, var, stats, n_ctx, traj, mu_traj, var_traj)
 
 
 def _demo_latent(
@@ -243,11 +253,29 @@ def _demo_latent(
     if settings.training_context == "mixed":
         z_demo = z
     else:
-        mu_n, var_n = post.factors
-        n_ctx = post.n_ctx
-        mu_d, var_d = policy.encoder.combine(*policy.encoder.natural_params(mu_n[:, :n_ctx], var_n[:, :n_ctx], ctx.demo_mask))
-        z_demo = policy.encoder.sample(mu_d, var_d)
+        encoder = policy.encoder
+        z_demo = encoder.sample(*encoder.posterior_from(encoder.pool(post.statistics[:, : post.n_ctx], ctx.demo_mask)))
     return z_demo if settings.bc_to_encoder else z_demo.detach()  # detached in Eq. 15 as written
+
+
+def inference_loss(policy: PERILPolicy, ctx: ContextSamples, settings: LossSettings, rng: np.random.Generator) -> th.Tensor:
+    """``L_infer``: for the tasks of a training condition (``ctx.inference``), ``L_bc`` (Eq. 15's form) of the true
+    task's demonstrations (``ctx.clone_rows``) with ``z ~ q(z | shown demonstrations + own rows)``, through the actor
+    with its weights frozen: it trains the encoder alone to infer, from the agent's own rows, the task the
+    demonstrations got wrong, while the actor keeps one meaning of ``z``. Zero for the other tasks."""
+    inference = ctx.inference
+    assert inference is not None
+    encoder = policy.encoder
+    stats = encoder.masked_statistics(inference.context, inference.mask, inference.own)
+    z = encoder.sample(*encoder.posterior_from(encoder.pool(stats, inference.mask)))
+    obs_d, act_d, valid = sample_bc_rows(policy, ctx.clone_rows, ctx.clone_mask, settings.bc_batch_size, rng)
+    valid = valid & inference.tasks.unsqueeze(1)
+    policy.actor.requires_grad_(False)
+    try:
+        mean, log_std, _ = policy.actor.get_action_dist_params(policy.actor_input(obs_d, z.unsqueeze(1)).flatten(0, 1))
+    finally:
+        policy.actor.requires_grad_(True)
+    return bc_loss(mean, log_std, act_d.flatten(0, 1), valid, settings.bc_loss, _action_dist(policy))
 
 
 def _soft_target(
@@ -308,8 +336,8 @@ def training_losses(
     temperature: EntropyTemperature,
 ) -> dict[str, th.Tensor]:
     """Every PERIL loss for one update on the training tasks ``tasks``, each with its graph: ``critic`` (Eq. 11),
-    ``actor`` (Eq. 12), ``bc`` (Eq. 15), ``kl``, ``info`` (Eq. 17), ``aux`` (Eq. 8), ``ent_coef_loss``, and the
-    detached ``ent_coef`` and ``importance_weight``."""
+    ``actor`` (Eq. 12), ``bc`` (Eq. 15), ``kl``, ``info`` (Eq. 17), ``aux`` (Eq. 8), ``infer``, ``ent_coef_loss``, and
+    the detached ``ent_coef`` and ``importance_weight``."""
     zero = th.zeros((), device=policy.device)
     rb = buffers.sample_replay(tasks, batch_size, rng)
     ctx = training_context(
@@ -348,6 +376,9 @@ def training_losses(
         log_q = policy.encoder.log_prob(post.traj.latents, post.mu_traj, post.var_traj)  # z_b collected with tau_b
         losses["info"] = info_loss(log_q, traj_weight, post.traj.valid)
     losses["aux"] = aux_loss(policy.belief, z, buffers.sample_descriptors(tasks)) if settings.w_aux > 0 else zero
+    losses["infer"] = zero
+    if ctx.inference is not None and settings.w_infer > 0:
+        losses["infer"] = inference_loss(policy, ctx, settings, rng)
     # L_actor, z detached; the critic's weights are frozen here (the actor step never updates them)
     losses["actor"] = actor_loss(log_prob, _frozen_critic_q(policy, obs, z_bar, actions_pi), ent_coef, settings.actor_q_scale)
     losses["ent_coef"] = ent_coef.detach().reshape(())

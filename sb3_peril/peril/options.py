@@ -13,7 +13,15 @@ from typing import Any
 import numpy as np
 
 from sb3_peril.demonstrations import Demonstrations
-from sb3_peril.peril.presets import BC_LOSSES, LATENT_SCHEDULES, PRESETS, TRAINING_CONTEXTS, check_choice, get_preset
+from sb3_peril.peril.presets import (
+    BC_LOSSES,
+    ENCODER_TYPES,
+    LATENT_SCHEDULES,
+    PRESETS,
+    TRAINING_CONTEXTS,
+    check_choice,
+    get_preset,
+)
 from sb3_peril.peril.task_buffers import TaskBuffers
 
 #: arguments of PERIL that must be integers >= 1, and >= 0
@@ -51,7 +59,7 @@ def resolve_options(variant: str, given: Mapping[str, Any]) -> dict[str, Any]:
     options: dict[str, Any] = {
         name: bool(merged[name]) for name in ("use_demo_context", "demo_augmentation", "bc_to_encoder", "normalize_context")
     }
-    options.update({name: float(merged[name]) for name in ("w_kl", "w_bc", "w_mi", "w_aux")})
+    options.update({name: float(merged[name]) for name in ("w_kl", "w_bc", "w_mi", "w_aux", "w_infer")})
     for name in ("pretraining_steps", "n_heldout_demos", "pretraining_patience", "critic_warmup_updates"):
         value = merged[name]
         if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 0:
@@ -60,6 +68,16 @@ def resolve_options(variant: str, given: Mapping[str, Any]) -> dict[str, Any]:
     options["bc_loss"] = check_choice("bc_loss", merged["bc_loss"], BC_LOSSES)
     options["training_context"] = check_choice("training_context", merged["training_context"], TRAINING_CONTEXTS)
     options["latent_schedule"] = check_choice("latent_schedule", merged["latent_schedule"], LATENT_SCHEDULES)
+    options["encoder_type"] = check_choice("encoder_type", merged["encoder_type"], ENCODER_TYPES)
+    share = merged["condition_share"]
+    if not (_is_number(share) and 0.0 <= share <= 1.0):
+        raise ValueError(f"condition_share must be a number in [0, 1], got {share!r}")
+    options["condition_share"] = float(share)
+    if options["condition_share"] > 0 and options["training_context"] != "mixed":
+        raise ValueError(
+            f"condition_share > 0 needs training_context='mixed' (the contexts of L_infer are drawn like meta-test "
+            f"contexts), got training_context={options['training_context']!r}"
+        )
     options["critic_encoder_weight"] = float(merged["critic_encoder_weight"])
     if not 0.0 <= options["critic_encoder_weight"] < math.inf:
         raise ValueError(f"critic_encoder_weight must be a finite number >= 0, got {merged['critic_encoder_weight']!r}")
@@ -68,11 +86,16 @@ def resolve_options(variant: str, given: Mapping[str, Any]) -> dict[str, Any]:
         if value is not None and not (isinstance(value, (int, float)) and 0 < value < math.inf):
             raise ValueError(f"{name} must be a positive number or None, got {value!r}")
         options[name] = None if value is None else float(value)
-    for name in ("w_kl", "w_bc", "w_mi", "w_aux"):
+    for name in ("w_kl", "w_bc", "w_mi", "w_aux", "w_infer"):
         if not math.isfinite(options[name]) or options[name] < 0:
             raise ValueError(f"{name} must be a finite non-negative number, got {options[name]!r}")
-    if not options["use_demo_context"] and (options["w_bc"] > 0 or options["w_mi"] > 0 or options["demo_augmentation"]):
-        raise ValueError("use_demo_context=False (no demonstrations) cannot be combined with w_bc, w_mi or demo_augmentation")
+    if not options["use_demo_context"] and (
+        options["w_bc"] > 0 or options["w_mi"] > 0 or options["demo_augmentation"] or options["condition_share"] > 0
+    ):
+        raise ValueError(
+            "use_demo_context=False (no demonstrations) cannot be combined with w_bc, w_mi, demo_augmentation or "
+            "condition_share"
+        )
     return options
 
 
@@ -146,6 +169,7 @@ class PERILSettings:
     w_bc: float
     w_mi: float
     w_aux: float
+    w_infer: float
     pretraining_steps: int
     pretraining_patience: int
     critic_warmup_updates: int
@@ -156,6 +180,8 @@ class PERILSettings:
     critic_encoder_weight: float
     actor_q_scale: float | None
     pretraining_learning_rate: float | None
+    encoder_type: str
+    condition_share: float
     # the other settings of __init__, and the state of a training run
     variant: str
     env_id: str | None

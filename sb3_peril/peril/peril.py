@@ -29,7 +29,8 @@ from stable_baselines3.common.utils import update_learning_rate as update_learni
 from stable_baselines3.sac import SAC
 
 import peril_envs  # noqa: F401  (registers the environment ids)
-from sb3_peril.demonstrations import Demonstrations
+from sb3_peril.demonstrations import Demonstrations, default_expert_factory, generate_demonstrations
+from sb3_peril.meta_test_conditions import altered_task
 from sb3_peril.peril.adaptation import AdaptationResult, adapt, evaluate_tasks
 from sb3_peril.peril.collection import CollectionSettings, TaskCollector, collect_with_callback
 from sb3_peril.peril.context_encoder import check_precision
@@ -40,6 +41,7 @@ from sb3_peril.peril.saved_models import checked_model_file, load_task_buffers
 from sb3_peril.peril.task_setup import (
     build_task_buffers,
     check_demonstrations,
+    env_has,
     make_task_env,
     setup_tasks,
     single_env_like,
@@ -50,7 +52,7 @@ from sb3_peril.peril.updates import run_pretraining, training_step
 SelfPERIL = TypeVar("SelfPERIL", bound="PERIL")
 
 #: the names of the losses logged each update, in the order they are logged
-LOSS_NAMES = ("critic", "actor", "bc", "kl", "info", "aux", "ent_coef")
+LOSS_NAMES = ("critic", "actor", "bc", "kl", "info", "aux", "infer", "ent_coef")
 
 
 def _env_and_policy(env: Any, policy: Any, aliases: dict[str, type[BasePolicy]]) -> tuple[Any, Any]:
@@ -172,6 +174,8 @@ class PERIL(SAC, PERILSettings):
         self._configure(variant, arguments, options)
         # a loaded model takes its precision from its saved policy_kwargs; one saved before the option existed: float32
         self.encoder_precision = check_precision(encoder_precision, "encoder_precision") if _init_setup_model else "float32"
+        if not _init_setup_model:  # likewise the encoder of a model saved before encoder_type existed
+            self.encoder_type = "product"
         if env is not None:
             env, self.env_id = make_task_env(env, n_envs)
         sac_kwargs = {name: arguments[name] for name in SAC_ARGUMENTS}
@@ -189,6 +193,7 @@ class PERIL(SAC, PERILSettings):
             "descriptor_dim": self.descriptor_dim,
             "max_context_size": self.max_context_size,
             "encoder_precision": self.encoder_precision,
+            "encoder_type": self.encoder_type,
         }
         self.policy_kwargs = {**sizes, **self.policy_kwargs}
         # SB3 would allocate a ReplayBuffer of buffer_size: PERIL uses TaskBuffers (allocated lazily in learn)
@@ -240,16 +245,47 @@ class PERIL(SAC, PERILSettings):
         return steps + remaining_epochs * self.tasks_per_epoch * (self.steps_prior + self.steps_posterior)
 
     def _collect(
-        self, tasks: Sequence[int], steps_prior: int, steps_posterior: int, callback: BaseCallback, budget: int
+        self,
+        tasks: Sequence[int],
+        steps_prior: int,
+        steps_posterior: int,
+        callback: BaseCallback,
+        budget: int,
+        with_conditions: bool = True,
     ) -> bool:
-        """Collect ``steps_prior + steps_posterior`` steps on each task (:mod:`sb3_peril.peril.collection`); False if a
-        callback asked to stop."""
+        """Collect ``steps_prior + steps_posterior`` steps on each task (:mod:`sb3_peril.peril.collection`), a share
+        ``condition_share`` of them under a training condition when ``with_conditions``; False if a callback asked to
+        stop."""
         assert self.env is not None and self.task_buffers is not None
         settings = CollectionSettings(**{f.name: getattr(self, f.name) for f in dataclasses.fields(CollectionSettings)})
-        collector = TaskCollector(self.env, self.task_buffers, self.policy, self.train_tasks, settings, self._rng)
+        conditions = self._training_conditions() if with_conditions else ()
+        collector = TaskCollector(
+            self.env, self.task_buffers, self.policy, self.train_tasks, settings, self._rng, self._shown_demos, conditions
+        )
         go_on = collect_with_callback(self, collector, tasks, steps_prior, steps_posterior, callback, budget)
         self._n_augmented += collector.n_augmented
         return go_on
+
+    def _training_conditions(self) -> tuple[str, ...]:
+        """The conditions of ``condition_share``: ``"truncated"``, and ``"altered"`` where the env has
+        ``altered_task``."""
+        if self.condition_share <= 0:
+            return ()
+        return ("altered", "truncated") if env_has(self.env, "altered_task") else ("truncated",)  # type: ignore[arg-type]
+
+    def _shown_demos(self, task_index: int, condition: str) -> list[np.ndarray]:
+        """The ``n_demos`` demonstrations (packed rows, one array each) shown to training task ``task_index`` under
+        ``condition``: its own cut before their first rewarded row (``"truncated"``), or the expert's on a moved copy
+        of the task drawn afresh (``"altered"``, :func:`sb3_peril.meta_test_conditions.altered_task`)."""
+        assert self.task_buffers is not None
+        if condition == "truncated":
+            return self.task_buffers.truncated_demos(task_index, self.n_demos, self._rng)
+        env, seed = self.make_single_env(), int(self._rng.integers(2**31))
+        shown = altered_task(env, self.train_tasks[task_index], seed)
+        expert = default_expert_factory if self.expert is None else self.expert  # not kept in the in-memory cache
+        demos = generate_demonstrations(env, [shown], self.n_demos, expert=expert, seed=seed)[0]
+        scale = self.policy.scale_action
+        return [np.concatenate([o, scale(a), r[:, None], o2], axis=1) for o, a, r, o2 in demos.trajectories()]
 
     def learn(  # type: ignore[override]
         self: SelfPERIL,
@@ -281,7 +317,7 @@ class PERIL(SAC, PERILSettings):
         continue_training = True
         if not self._initial_collection_done and self.num_timesteps < total_timesteps:
             all_tasks = list(range(len(self.train_tasks)))
-            continue_training = self._collect(all_tasks, self.initial_steps, 0, callback, total_timesteps)
+            continue_training = self._collect(all_tasks, self.initial_steps, 0, callback, total_timesteps, False)
             self._initial_collection_done = True
             if continue_training and self.pretraining_steps > 0 and self.use_demo_context:
                 self.pretrain(self.pretraining_steps)

@@ -27,7 +27,8 @@ from stable_baselines3.sac.policies import SACPolicy
 from torch import nn
 
 from sb3_peril.peril.belief import BeliefModule
-from sb3_peril.peril.context_encoder import ContextEncoder, check_precision
+from sb3_peril.peril.context_encoder import check_precision, make_encoder
+from sb3_peril.peril.presets import ENCODER_TYPES, check_choice
 
 
 def _checked_spaces(
@@ -62,6 +63,9 @@ class PERILPolicy(SACPolicy):
     :param max_context_size: most transitions kept in a context (demonstrations first, then the most recent).
     :param encoder_precision: arithmetic of the encoder's MLPs, ``"float32"``, ``"bfloat16"`` or ``"auto"`` (see
         :mod:`sb3_peril.peril.context_encoder`).
+    :param encoder_type: ``"product"`` (the paper's product of Gaussians, and that of models saved before the option)
+        or ``"pooled"`` (pooled evidence that tells demonstrations from the agent's own rows, see
+        :mod:`sb3_peril.peril.context_encoder`).
     :param use_sde: must be False (not supported).
     :param log_std_init: initial log std of the actor.
     :param use_expln: see SAC.
@@ -90,6 +94,7 @@ class PERILPolicy(SACPolicy):
         belief_arch: list[int] | None = None,
         max_context_size: int = 256,
         encoder_precision: str = "float32",
+        encoder_type: str = "product",
         use_sde: bool = False,
         log_std_init: float = -3,
         use_expln: bool = False,
@@ -111,6 +116,7 @@ class PERILPolicy(SACPolicy):
         self.belief_arch = belief_arch
         self.max_context_size = int(max_context_size)
         self.encoder_precision = check_precision(encoder_precision, "encoder_precision")
+        self.encoder_type = check_choice("encoder_type", encoder_type, ENCODER_TYPES)
         self.obs_dim = int(observation_space.shape[0])
         self.action_dim = int(action_space.shape[0])
         low = np.concatenate([observation_space.low, np.full(self.latent_dim, -np.inf)]).astype(np.float32)
@@ -145,7 +151,8 @@ class PERILPolicy(SACPolicy):
         for kwargs in (self.actor_kwargs, self.critic_kwargs):
             kwargs["observation_space"] = self.augmented_observation_space
         super()._build(lr_schedule)
-        self.encoder = ContextEncoder(
+        self.encoder = make_encoder(
+            self.encoder_type,
             self.obs_dim,
             self.action_dim,
             latent_dim=self.latent_dim,
@@ -175,6 +182,7 @@ class PERILPolicy(SACPolicy):
                 "belief_arch": self.belief_arch,
                 "max_context_size": self.max_context_size,
                 "encoder_precision": self.encoder_precision,
+                "encoder_type": self.encoder_type,
                 "share_features_extractor": self.share_features_extractor,
             }
         )
@@ -239,9 +247,15 @@ class PERILPolicy(SACPolicy):
         recent = others[len(others) - room :] if room > 0 else others[:0]
         return n_kept, th.cat([successes, recent])
 
-    def posterior(self, context: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-        """Posterior mean and variance ``[|z|]`` of one context ``[n, width]`` (the prior when ``n == 0``)."""
-        mu, var = self.encoder(context.unsqueeze(0))
+    def posterior(self, context: th.Tensor, own_rows: th.Tensor | None = None) -> tuple[th.Tensor, th.Tensor]:
+        """Posterior mean and variance ``[|z|]`` of one context: ``context`` ``[n, width]`` the demonstrations' rows,
+        ``own_rows`` the agent's own (the prior when both are empty)."""
+        if own_rows is None or len(own_rows) == 0:
+            mu, var = self.encoder(context.unsqueeze(0))
+            return mu[0], var[0]
+        rows = th.cat([context, own_rows]).unsqueeze(0)
+        own = th.arange(rows.shape[1], device=rows.device) >= len(context)
+        mu, var = self.encoder(rows, own=own.unsqueeze(0))
         return mu[0], var[0]
 
     def demonstration_posteriors(self, demos: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -258,11 +272,12 @@ class PERILPolicy(SACPolicy):
     # ------------------------------------------------------- predict (state)
     @property
     def state_dim(self) -> int:
-        """Width of one row of the ``predict`` state: ``z, sum(1/var), sum(mu/var), count, z_set``."""
-        return 3 * self.latent_dim + 2
+        """Width of one row of the ``predict`` state: ``z``, the context's pooled statistics
+        (:meth:`ContextEncoder.pool`), ``z_set``."""
+        return self.latent_dim + self.encoder.statistics_dim + 1
 
     def initial_state(self, n_envs: int = 1, context: Any = None) -> np.ndarray:
-        """A ``predict`` state for ``n_envs`` envs whose posterior starts from ``context``.
+        """A ``predict`` state for ``n_envs`` envs whose posterior starts from ``context`` (demonstrations).
 
         :param n_envs: number of envs.
         :param context: packed transitions ``[n, width]``, a ``Demonstrations``, or ``None`` (the prior).
@@ -271,12 +286,8 @@ class PERILPolicy(SACPolicy):
         state = np.zeros((n_envs, self.state_dim), dtype=np.float32)
         if len(rows):
             with th.no_grad():
-                rows = rows[: self.max_context_size]
-                precision, precision_mu, count = self.encoder.natural_params(*self.encoder.factors(rows.unsqueeze(0)))
-            zd = self.latent_dim
-            state[:, zd : 2 * zd] = precision[0].cpu().numpy()
-            state[:, 2 * zd : 3 * zd] = precision_mu[0].cpu().numpy()
-            state[:, 3 * zd] = count[0, 0].item()
+                pooled = self.encoder.pool(self.encoder.row_statistics(rows[: self.max_context_size], own=False))
+            state[:, self.latent_dim : -1] = pooled.cpu().numpy()
         return state
 
     def _check_state(self, state: Any, n_envs: int) -> np.ndarray:
@@ -333,12 +344,10 @@ class PERILPolicy(SACPolicy):
             raise ValueError("observe: observation, action, sparse_reward and next_observation must be finite, one per env")
         zd = self.latent_dim
         with th.no_grad():
-            mu_n, var_n = self.encoder.factors(th.as_tensor(rows, device=self.device))
-        joins = (state_array[:, 3 * zd] < self.max_context_size) | (reward > 0)
-        weight = joins.astype(np.float32)[:, None]
-        state_array[:, zd : 2 * zd] += weight * (1.0 / var_n).cpu().numpy()
-        state_array[:, 2 * zd : 3 * zd] += weight * (mu_n / var_n).cpu().numpy()
-        state_array[:, 3 * zd] += weight[:, 0]
+            row_stats = self.encoder.row_statistics(th.as_tensor(rows, device=self.device), own=True).cpu().numpy()
+            count = self.encoder.count_of(th.as_tensor(state_array[:, zd:-1])).cpu().numpy()[:, 0]
+        joins = (count < self.max_context_size) | (reward > 0)
+        state_array[:, zd:-1] += joins.astype(np.float32)[:, None] * row_stats
         return state_array
 
     @staticmethod
@@ -381,17 +390,16 @@ class PERILPolicy(SACPolicy):
             starts = np.broadcast_to(starts.reshape(-1), (n_envs,))
         zd = self.latent_dim
         s = th.as_tensor(state_array, device=self.device)
-        z, precision, precision_mu = s[:, :zd], s[:, zd : 2 * zd], s[:, 2 * zd : 3 * zd]
-        count, z_set = s[:, 3 * zd : 3 * zd + 1], s[:, 3 * zd + 1]
+        z, pooled, z_set = s[:, :zd], s[:, zd:-1], s[:, -1]
         with th.no_grad():
             # new z at episode starts (Algorithm 3, line 3)
             resample = th.as_tensor(starts.copy(), device=self.device) | (z_set < 0.5)
             if bool(resample.any()):
-                mu, var = self.encoder.combine(precision, precision_mu, count)
+                mu, var = self.encoder.posterior_from(pooled)
                 new_z = mu if deterministic else self.encoder.sample(mu, var)
                 z = th.where(resample.unsqueeze(-1), new_z, z)
             actions = self.actor(self.actor_input(obs_tensor, z), deterministic=deterministic)
-        new_state = th.cat([z, precision, precision_mu, count, th.ones_like(count)], dim=-1)
+        new_state = th.cat([z, pooled, th.ones_like(z_set).unsqueeze(-1)], dim=-1)
         np_actions = actions.cpu().numpy().reshape((-1, *self.action_space.shape))  # type: ignore[misc]
         np_actions = self.unscale_action(np_actions)
         if not vectorized_env:

@@ -63,6 +63,23 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   Gu 2021), so that ``w_bc L_bc`` keeps its weight as ``Q`` grows and RL refines the cloned policy instead of
   drifting away from it.
 
+- ``encoder_type`` (paper ``"product"``, the product of Gaussian factors): ``"pooled"`` pools the per-transition
+  features of the demonstrations, the agent's own rows and the rewarded rows of each apart and reads the posterior
+  from their means with a network (:class:`~sb3_peril.peril.context_encoder.PooledContextEncoder`), so that a
+  failed rollout can move the belief and one rewarded row of its own can override the demonstrations.
+- ``condition_share`` (paper 0): the share of the tasks of each collection epoch collected, and then trained, with
+  a context of demonstrations that do not show the task as it is (``sb3_peril.meta_test_conditions``): those of a
+  moved copy of the task (``"altered"``, drawn afresh for each collection) or its own cut before their first
+  rewarded row (``"truncated"``), half each. The rollouts are collected in the true task under that belief, with
+  its true rewards; the task's training contexts then hold those demonstrations and the agent's own trajectories,
+  ``L_info`` never uses them (they were collected with a ``z`` of the wrong task). ``L_infer`` (weight ``w_infer``)
+  is ``L_bc`` of the true task's demonstrations with ``z`` inferred from those demonstrations plus the trajectories,
+  through the frozen actor, so that it trains the encoder alone; the actor and the critics keep learning with the
+  ``z`` of the true task's context, so that a ``z`` keeps meaning one task. Only then does the encoder have to read
+  the agent's own rows. (A forward KL to the true context's posterior, tried first, lets the encoder lower it by
+  making every posterior alike: Reach2D's zero-shot on validation tasks fell from 80% to 10-30% in the first RL
+  epoch at every weight tried, ``benchmarks/results/learning_validation/beyond/infer/``.)
+
 At meta-test, actions are stochastic by default (``deterministic=False`` in ``adapt`` / ``evaluate_tasks``), as they
 were in training and collection: in the contact families the mean action jams at the mouth where the stochastic
 policy slides in (an ad-hoc measurement on Peg2D validation tasks: 70% zero-shot deterministic, 97% stochastic).
@@ -74,6 +91,7 @@ from typing import Any
 
 #: accepted values of the string options
 BC_LOSSES = ("nll", "mse")
+ENCODER_TYPES = ("product", "pooled")
 TRAINING_CONTEXTS = ("demos", "mixed")
 LATENT_SCHEDULES = ("sample", "mean", "explore", "explore_keep")
 
@@ -89,6 +107,9 @@ _PAPER_INFERENCE: dict[str, Any] = {
     "critic_warmup_updates": 0,
     "critic_encoder_weight": 1.0,
     "actor_q_scale": None,
+    "encoder_type": "product",
+    "condition_share": 0.0,
+    "w_infer": 1.0,
 }
 _FIXED_INFERENCE: dict[str, Any] = {
     "bc_to_encoder": True,
@@ -102,6 +123,9 @@ _FIXED_INFERENCE: dict[str, Any] = {
     "critic_warmup_updates": 0,
     "critic_encoder_weight": 0.1,
     "actor_q_scale": 1.0,
+    "encoder_type": "product",
+    "condition_share": 0.0,
+    "w_infer": 1.0,
 }
 
 _PERIL_FIXED: dict[str, Any] = {

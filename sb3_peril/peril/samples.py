@@ -18,16 +18,28 @@ class ReplaySamples(NamedTuple):
     dones: th.Tensor
 
 
+class InferenceSamples(NamedTuple):
+    """The contexts of a training condition for ``L_infer``: ``context [R, n, width]`` (the demonstrations shown under
+    the condition, then the agent's own trajectories), ``mask`` (its real rows), ``own`` (the agent's rows) and
+    ``tasks [R]`` (which tasks have one)."""
+
+    context: th.Tensor
+    mask: th.Tensor
+    own: th.Tensor
+    tasks: th.Tensor
+
+
 class ContextSamples(NamedTuple):
     """Padded contexts of ``R`` tasks: ``context [R, n, width]``, ``mask`` (its real rows), ``demo_mask`` (its
-    demonstration rows), and the demonstration rows ``L_bc`` clones, ``clone_rows [R, m, width]`` with
-    ``clone_mask``."""
+    demonstration rows), the demonstration rows ``L_bc`` clones, ``clone_rows [R, m, width]`` with ``clone_mask``,
+    and the contexts of a training condition (``None`` where no task has one)."""
 
     context: th.Tensor
     mask: th.Tensor
     demo_mask: th.Tensor
     clone_rows: th.Tensor
     clone_mask: th.Tensor
+    inference: InferenceSamples | None = None
 
 
 class TrajectorySamples(NamedTuple):

@@ -6,7 +6,10 @@ For each training task ``i`` (paper section 3.5, Algorithm 2):
   terminations, the latent ``z`` the trajectory was collected with and the behaviour log-probability of the action);
 - the encoder buffer ``X_i`` (the recent transitions, as whole trajectories, cleared at each collection epoch of
   the task);
-- the demonstration buffer ``D_i`` (the ``k`` demonstrations of the task, augmented online with good trajectories).
+- the demonstration buffer ``D_i`` (the ``k`` demonstrations of the task, augmented online with good trajectories);
+- the shown demonstrations ``D'_i`` of a training condition (:mod:`sb3_peril.meta_test_conditions`): when the task
+  was last collected with a context of altered or truncated demonstrations, those demonstrations; with the task's
+  own trajectories they make the context that ``L_infer`` trains to infer the true task from.
 
 Transitions of contexts are packed as ``(o, a, r_sparse, o')`` rows of width ``2|o| + |a| + 1``. Sampling for ``R``
 tasks at once returns tensors of shape ``[R, batch, ...]`` with fancy indexing, never a Python loop per transition.
@@ -17,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 import torch as th
 
-from sb3_peril.peril.samples import ContextSamples, ReplaySamples, TrajectorySamples
+from sb3_peril.peril.samples import ContextSamples, InferenceSamples, ReplaySamples, TrajectorySamples
 
 
 class TaskBuffers:
@@ -99,6 +102,10 @@ class TaskBuffers:
         self.demo_len = np.zeros((n, self.max_demos), dtype=np.int64)
         self.demo_return = np.zeros((n, self.max_demos), dtype=np.float64)
         self.demo_count = np.zeros(n, dtype=np.int64)
+        # D'_i: the demonstrations shown under the condition of the task's last collection (0: exact, none)
+        self.shown_context = np.zeros((n, self.max_demos, self.horizon, self.width), dtype=f32)
+        self.shown_len = np.zeros((n, self.max_demos), dtype=np.int64)
+        self.shown_condition = np.zeros(n, dtype=np.int64)
         # privileged task descriptors b_i
         self.descriptors = np.zeros((n, self.descriptor_dim), dtype=f32)
 
@@ -206,6 +213,37 @@ class TaskBuffers:
         self.demo_return[task, slot] = float(ret)
         return True
 
+    def set_shown(self, task: int, demos: list[np.ndarray], condition: int) -> None:
+        """Keep ``demos`` (each ``[T, width]`` packed rows, at most ``max_demos``) as the demonstrations shown to
+        ``task`` under ``condition`` (a code > 0); ``condition`` 0 (exact) clears them."""
+        task = self._check_task(task)
+        self.shown_len[task] = 0
+        self.shown_condition[task] = int(condition) if demos else 0
+        if not self.shown_condition[task]:
+            return
+        for slot, rows in enumerate(demos[: self.max_demos]):
+            length = min(len(rows), self.horizon)
+            self.shown_context[task, slot, :length] = rows[:length]
+            self.shown_len[task, slot] = length
+
+    def shown_rows(self, task: int) -> np.ndarray:
+        """The rows of the demonstrations shown to ``task`` (``[n, width]``; empty when it has none)."""
+        task = self._check_task(task)
+        return np.concatenate([self.shown_context[task, slot, :length] for slot, length in enumerate(self.shown_len[task])])
+
+    def truncated_demos(self, task: int, n_demos: int, rng: np.random.Generator) -> list[np.ndarray]:
+        """``n_demos`` demonstrations of ``D_i``, each cut before its first rewarded row (the ``truncated``
+        condition; one never rewarded is kept whole, one rewarded from its first row keeps that row)."""
+        task = self._check_task(task)
+        chosen, exists = self._choose_demos(np.array([task]), min(int(n_demos), self.max_demos), rng)
+        reward_col = self.obs_dim + self.action_dim
+        demos = []
+        for slot in chosen[0][exists[0]]:
+            rows = self.demo_context[task, slot, : self.demo_len[task, slot]]
+            rewarded = np.flatnonzero(rows[:, reward_col] > 0)
+            demos.append(rows[: max(int(rewarded[0]), 1)] if len(rewarded) else rows)
+        return demos
+
     def demo_mean_return(self, task: int) -> float:
         """Mean return of the current demonstrations of ``task`` (``-inf`` if none)."""
         task = self._check_task(task)
@@ -279,6 +317,15 @@ class TaskBuffers:
         clone_mask[no_heldout, :split] = context_mask[no_heldout]
         return context, context_mask, clone, clone_mask
 
+    def shown_demo_rows(self, tasks: np.ndarray, n_demos: int) -> tuple[np.ndarray, np.ndarray]:
+        """The first ``n_demos`` demonstrations shown to each task under its training condition, as padded rows
+        ``[R, n_demos * H, width]`` and their mask (empty for a task without)."""
+        tasks = self._check_tasks(tasks)
+        n_demos = min(int(n_demos), self.max_demos)
+        rows = self.shown_context[tasks, :n_demos].reshape(len(tasks), -1, self.width)
+        lengths = np.where(self.shown_condition[tasks, None] > 0, self.shown_len[tasks, :n_demos], 0)
+        return rows, (np.arange(self.horizon)[None, None, :] < lengths[:, :, None]).reshape(len(tasks), -1)
+
     def sample_context(
         self, tasks: np.ndarray, n_demos: int, n_explore: int, rng: np.random.Generator, n_heldout: int = 0
     ) -> ContextSamples:
@@ -340,18 +387,30 @@ class TaskBuffers:
         idx = np.minimum(start[:, :, None] + steps, self.encoder_capacity - 1).reshape(n, -1)
         own_context = self.enc_context[tasks[:, None], idx]
         own_mask = (steps < length[:, :, None]).reshape(n, -1)
-        # 0: demonstrations only, 1: demonstrations and own, 2: own only
+        # 0: demonstrations only, 1: demonstrations and own, 2: own only (a task of a training condition keeps its
+        # demonstrations: its posterior is the target of L_infer)
         mode = rng.integers(0, 3, size=n) if n_demos > 0 else np.full(n, 2)
         has_own = own_mask.any(axis=1)
-        mode = np.where(has_own, mode, 0)
+        shown = (self.shown_condition[tasks] > 0) & has_own & (n_demos > 0)
+        mode = np.where(has_own, np.where(shown, np.minimum(mode, 1), mode), 0)
         use_demos = (mode < 2)[:, None] & demo_exists
         use_own = (mode > 0)[:, None] & own_mask
+        inference = None
+        if shown.any():  # the shown demonstrations and the own trajectories collected under them
+            shown_rows, shown_mask = self.shown_demo_rows(tasks, max(n_demos, 1))
+            inference = InferenceSamples(
+                context=self._tensor(np.concatenate([shown_rows, own_context], axis=1)),
+                mask=self._tensor(np.concatenate([shown_mask & shown[:, None], own_mask & shown[:, None]], axis=1)),
+                own=self._tensor(np.concatenate([np.zeros_like(shown_mask), own_mask], axis=1)),
+                tasks=self._tensor(shown),
+            )
         return ContextSamples(
             context=self._tensor(np.concatenate([demo_context, own_context], axis=1)),
             mask=self._tensor(np.concatenate([use_demos, use_own], axis=1)),
             demo_mask=self._tensor(np.concatenate([use_demos, np.zeros_like(own_mask)], axis=1)),
             clone_rows=self._tensor(clone),
             clone_mask=self._tensor(clone_mask),
+            inference=inference,
         )
 
     def sample_trajectories(self, tasks: np.ndarray, rng: np.random.Generator) -> TrajectorySamples:

@@ -2,7 +2,8 @@
 :mod:`sb3_peril.peril.losses`.
 
 In a training step the actor optimiser takes ``L_actor + w_bc L_bc``, the critic and encoder optimisers
-``L_critic + w_kl L_KL + w_mi L_info + w_aux L_aux`` (the critic optimiser holds ``theta_Q``, the encoder optimiser
+``L_critic + w_kl L_KL + w_mi L_info + w_aux L_aux + w_infer L_infer`` (the critic optimiser holds ``theta_Q``, the
+encoder optimiser
 ``phi`` and ``lambda``). The terms reach disjoint parameters, except ``L_critic``, which reaches the encoder through
 ``z``, and ``L_bc``, which also does with ``bc_to_encoder``: one backward pass serves all.
 """
@@ -140,7 +141,11 @@ def training_step(
     actor_term = losses["actor"] if actor_follows_critic else 0.0 * losses["actor"]
     actor_loss = actor_term + settings.w_bc * losses["bc"]
     encoder_loss = (
-        losses["critic"] + settings.w_kl * losses["kl"] + settings.w_mi * losses["info"] + settings.w_aux * losses["aux"]
+        losses["critic"]
+        + settings.w_kl * losses["kl"]
+        + settings.w_mi * losses["info"]
+        + settings.w_aux * losses["aux"]
+        + settings.w_infer * losses["infer"]
     )
     (actor_loss + encoder_loss).backward()
     for optimizer in optimizers:

@@ -37,12 +37,11 @@ class ResetRecorder(gym.Wrapper):
 
 
 def test_adapt_and_evaluate_tasks(model: PERIL) -> None:
-    result = model.adapt(model.test_tasks[0], n_rollouts=3)
+    result = model.adapt(model.test_tasks[0], n_rollouts=3, latent_schedule="mean")
     assert result.returns.shape == (3,) and result.successes.shape == (3,)
     assert result.latents.shape == (3, model.latent_dim)
-    # the K-shot is the index of the first solved rollout, infinite when none is
-    solved = np.flatnonzero(result.successes)
-    assert result.k_shot == (float(solved[0]) if len(solved) else float("inf"))
+    # each rollout joins the context, so the posterior mean the next one acts on moves (equal when frozen)
+    assert not np.allclose(result.latents[1:], result.latents[:1])
     metrics = model.evaluate_tasks(n_rollouts=2)
     for key in ("k_min", "k_mean", "k_max", "zero_shot_rate", "success_after_3", "success_rate_per_rollout"):
         assert key in metrics

@@ -10,12 +10,12 @@ import torch as th
 from point_tasks import tiny_peril
 
 from sb3_peril import PERIL
-from sb3_peril.peril.collection import CollectionSettings, GroupSteps, TaskCollector, transition_factors
+from sb3_peril.peril.collection import CollectionSettings, GroupSteps, TaskCollector, row_statistics
 
 
-@pytest.fixture(scope="module")
-def model() -> PERIL:
-    trained = tiny_peril()
+@pytest.fixture(scope="module", params=["product", "pooled"])
+def model(request: pytest.FixtureRequest) -> PERIL:
+    trained = tiny_peril(encoder_type=request.param)
     trained.learn()
     return trained
 
@@ -42,19 +42,21 @@ def test_next_latents_from_cached_factors_are_the_capped_contexts_posterior_samp
         own.append([th.as_tensor(t, dtype=th.float32) for t in trajectories])
     starts, steps_prior = [50, 50, 50], 40  # every trajectory starts in the posterior phase ...
     starts[0] = 10  # ... but the first, which draws from its demonstrations alone (all of them, uncapped)
-    cached: list[list[tuple[th.Tensor, th.Tensor]]] = [[] for _ in own]
+    cached: list[list[th.Tensor]] = [[] for _ in own]
     th.manual_seed(3)
-    z = collector._next_latents(transition_factors(policy, demo_rows), own, cached, starts, steps_prior)
+    z = collector._next_latents(row_statistics(policy, demo_rows, own=False), own, cached, starts, steps_prior)
     assert [len(c) for c in cached] == [0, 5, 0]  # encoded once, only where a posterior used them
     contexts = [demo_rows[0]] + [policy.cap_context(d, th.cat(o) if o else d[:0]) for d, o in zip(demo_rows[1:], own[1:])]
     assert len(contexts[2]) == 30 and len(contexts[1]) == cap
     n = max(len(c) for c in contexts)
     padded, mask = th.zeros((3, n, width)), th.zeros((3, n), dtype=th.bool)
+    own_rows = th.zeros((3, n), dtype=th.bool)  # the rows after each context's (capped) demonstrations are its own
     for i, c in enumerate(contexts):
         padded[i, : len(c)], mask[i, : len(c)] = c, True
+        own_rows[i, min(len(demo_rows[i]), cap) : len(c)] = i > 0
     th.manual_seed(3)
     with th.no_grad():
-        expected = policy.encoder.sample(*policy.encoder(padded, mask))
+        expected = policy.encoder.sample(*policy.encoder(padded, mask, own_rows))
     th.testing.assert_close(z, expected, rtol=1e-5, atol=1e-6)
 
 
