@@ -396,14 +396,8 @@ class TaskBuffers:
         use_demos = (mode < 2)[:, None] & demo_exists
         use_own = (mode > 0)[:, None] & own_mask
         inference = None
-        if shown.any():  # the shown demonstrations and the own trajectories collected under them
-            shown_rows, shown_mask = self.shown_demo_rows(tasks, max(n_demos, 1))
-            inference = InferenceSamples(
-                context=self._tensor(np.concatenate([shown_rows, own_context], axis=1)),
-                mask=self._tensor(np.concatenate([shown_mask & shown[:, None], own_mask & shown[:, None]], axis=1)),
-                own=self._tensor(np.concatenate([np.zeros_like(shown_mask), own_mask], axis=1)),
-                tasks=self._tensor(shown),
-            )
+        if shown.any():
+            inference = self._inference_samples(tasks, shown, max(n_demos, 1), own_context, own_mask, rng)
         return ContextSamples(
             context=self._tensor(np.concatenate([demo_context, own_context], axis=1)),
             mask=self._tensor(np.concatenate([use_demos, use_own], axis=1)),
@@ -411,6 +405,46 @@ class TaskBuffers:
             clone_rows=self._tensor(clone),
             clone_mask=self._tensor(clone_mask),
             inference=inference,
+        )
+
+    def _inference_samples(
+        self,
+        tasks: np.ndarray,
+        shown: np.ndarray,
+        n_demos: int,
+        own_context: np.ndarray,
+        own_mask: np.ndarray,
+        rng: np.random.Generator,
+    ) -> InferenceSamples:
+        """The contexts of ``L_infer`` for the tasks of ``shown``: the demonstrations shown under the task's condition,
+        then, half the time each, the own trajectories collected under them (``own_context``, which mostly failed)
+        or as many stretches of ``H`` transitions of the task's replay buffer (all its past rollouts, many of them
+        rewarded): the encoder learns both to leave the demonstrations' task after a failure and to follow a
+        rewarded row of its own."""
+        n, horizon = len(tasks), self.horizon
+        n_windows = own_context.shape[1] // horizon
+        sizes = self.replay_size[tasks]
+        starts = (rng.random((n, n_windows)) * np.maximum(sizes, 1)[:, None]).astype(np.int64)
+        idx = (starts[:, :, None] + np.arange(horizon)[None, None, :]) % np.maximum(sizes, 1)[:, None, None]
+        idx = idx.reshape(n, -1)
+        rows = tasks[:, None]
+        replay = self.pack(
+            self.observations[rows, idx],
+            self.actions[rows, idx],
+            self.sparse_rewards[rows, idx],
+            self.next_observations[rows, idx],
+        )
+        use_replay = (rng.random(n) < 0.5) & (sizes >= horizon)
+        context = np.where(use_replay[:, None, None], replay, own_context)
+        # as many whole replay stretches as own trajectories were drawn (1 to max_own)
+        replay_mask = np.repeat(own_mask.reshape(n, n_windows, horizon).any(2), horizon, axis=1)
+        mask = np.where(use_replay[:, None], replay_mask, own_mask)
+        shown_rows, shown_mask = self.shown_demo_rows(tasks, n_demos)
+        return InferenceSamples(
+            context=self._tensor(np.concatenate([shown_rows, context], axis=1)),
+            mask=self._tensor(np.concatenate([shown_mask & shown[:, None], mask & shown[:, None]], axis=1)),
+            own=self._tensor(np.concatenate([np.zeros_like(shown_mask), mask], axis=1)),
+            tasks=self._tensor(shown),
         )
 
     def sample_trajectories(self, tasks: np.ndarray, rng: np.random.Generator) -> TrajectorySamples:
