@@ -13,7 +13,9 @@ that what exploring adds is measured. ``noisy_bc`` fits Noisy-BC on the same dem
 Each run writes ``benchmarks/results/learning/<env>_<variant>_s<seed>_<budget>.json`` (config, commit, machine, date,
 wall-clock, the protocol's numbers and every trial's K-shot, and the run's curve), and its model to
 ``learning/models/`` (not committed);
-an existing JSON is skipped unless ``--force``. The
+an existing JSON is skipped unless ``--force``. The summary goes to
+``benchmarks/results/learning[_validation]_<budget>[_<condition>].md`` for the default folders and inside the folder
+of ``--out-dir`` when one is given: a run never writes outside its folder (:func:`summary_path`). The
 summary gives, per family and variant over seeds, 95% stratified-bootstrap intervals from ``rliable`` over a
 ``[seeds x tasks]`` score matrix (each task's mean over its trials).
 
@@ -396,6 +398,35 @@ def summarize(out_dir: Path, budget: str, split: str = "test", condition: str = 
     return "\n".join(lines)
 
 
+def _results_name(split: str) -> str:
+    return "learning" if split == "test" else "learning_validation"
+
+
+def default_out_dir(split: str) -> Path:
+    """The folder of a split's run JSONs without ``--out-dir``: ``results/learning/`` or ``results/learning_validation/``.
+
+    :param split: ``"test"`` or ``"validation"``
+    :return: the folder
+    """
+    return RESULTS / _results_name(split)
+
+
+def summary_path(out_dir: Path, budget: str, split: str, condition: str = "exact") -> Path:
+    """Where the summary of ``out_dir``'s JSONs goes: ``results/learning[_validation]_<budget>[_<condition>].md`` for the
+    default folder (the summaries the README quotes), else inside ``out_dir`` itself, so that a run with ``--out-dir``
+    writes nothing outside it.
+
+    :param out_dir: the folder of the run JSONs
+    :param budget: the budget's name
+    :param split: ``"test"`` or ``"validation"``
+    :param condition: the meta-test condition
+    :return: the summary's path
+    """
+    name = f"{_results_name(split)}_{budget}{_condition_suffix(condition)}.md"
+    default = default_out_dir(split)
+    return default.parent / name if out_dir.resolve() == default.resolve() else out_dir / name
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--env", nargs="+", default=["Reach2D-v0"])
@@ -416,16 +447,18 @@ def main() -> None:
         choices=[c for c in CONDITIONS if c != "oracle"],
         help="what the demonstrations show at meta-test (sb3_peril/meta_test_conditions.py); recorded in the JSON",
     )
-    parser.add_argument("--out-dir", type=Path, default=None, help="default: results/learning[_validation]")
+    parser.add_argument(
+        "--out-dir", type=Path, default=None, help="default: results/learning[_validation]; when given, the summary goes in it"
+    )
     parser.add_argument("--force", action="store_true", help="rerun runs whose JSON exists")
     parser.add_argument("--set", nargs="*", default=[], help="PERIL option overrides, name=value (YAML values)")
-    parser.add_argument("--summary", action="store_true", help="only aggregate the JSONs into results/learning.md")
+    parser.add_argument("--summary", action="store_true", help="only aggregate the JSONs into the summary (see summary_path)")
     parser.add_argument(
         "--reevaluate", action="store_true", help="measure the protocol again on every run's saved model (no training)"
     )
     args = parser.parse_args()
     if args.out_dir is None:
-        args.out_dir = RESULTS / ("learning" if args.split == "test" else "learning_validation")
+        args.out_dir = default_out_dir(args.split)
     th.set_num_threads(args.threads)
     overrides = {k: yaml.safe_load(v) for k, v in (pair.split("=", 1) for pair in args.set)}
     if args.reevaluate:
@@ -474,8 +507,9 @@ def main() -> None:
                     )
     report = summarize(args.out_dir, args.budget, args.split, args.condition)
     print(report)
-    name = "learning" if args.split == "test" else "learning_validation"
-    (args.out_dir.parent / f"{name}_{args.budget}{_condition_suffix(args.condition)}.md").write_text(report)
+    path = summary_path(args.out_dir, args.budget, args.split, args.condition)
+    path.write_text(report)
+    print(f"summary written to {path}")
 
 
 if __name__ == "__main__":

@@ -9,7 +9,10 @@ different tasks are, in posterior standard deviations. It is the ablation behind
     python benchmarks/bench_pretraining.py --env Peg2D-v0 --set normalize_context=false
     python benchmarks/bench_pretraining.py --env Reach3D-v0 --set n_train_tasks=40
 
-Each run appends what it printed to ``benchmarks/results/pretraining.txt``.
+Each run writes what it printed to a new file, ``--out`` or by default
+``benchmarks/results/pretraining/<env>_<variant>[+overrides]_s<seed>_<budget>.txt``; an existing file is refused
+unless ``--force``, and the committed ``benchmarks/results/pretraining.txt`` (the runs before this rule) is never
+written.
 """
 
 from __future__ import annotations
@@ -46,6 +49,44 @@ def parse_overrides(pairs: list[str]) -> dict[str, Any]:
     return overrides
 
 
+def default_output(env_id: str, variant: str, overrides: dict[str, Any], seed: int, budget: str) -> Path:
+    """The result file of a run without ``--out``: one file per env, variant, overrides, seed and budget.
+
+    :param env_id: the env id, e.g. ``"Peg2D-v0"``
+    :param variant: the PERIL variant
+    :param overrides: the ``--set`` overrides, in the file name as ``+name=value``
+    :param seed: the training seed
+    :param budget: the budget's name
+    :return: the path under ``benchmarks/results/pretraining/``
+    """
+    tag = "".join(f"+{k}={v}" for k, v in sorted(overrides.items()))
+    return RESULTS / "pretraining" / f"{env_id}_{variant}{tag}_s{seed}_{budget}.txt"
+
+
+def check_new(path: Path, force: bool) -> None:
+    """Refuse an existing result file unless ``force``.
+
+    :param path: the result file
+    :param force: allow replacing an existing file
+    :raises SystemExit: when ``path`` exists and ``force`` is not set
+    """
+    if path.exists() and not force:
+        raise SystemExit(f"{path} exists: pass --force to replace it, or --out to write elsewhere")
+
+
+def write_new(path: Path, report: str, force: bool) -> None:
+    """Write ``report`` to ``path``, a new file unless ``force`` (then an existing one is replaced, never appended to).
+
+    :param path: the result file
+    :param report: the text to write
+    :param force: replace an existing file instead of refusing
+    :raises SystemExit: when ``path`` exists and ``force`` is not set
+    """
+    check_new(path, force)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(report + "\n")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--env", default="Peg2D-v0")
@@ -55,7 +96,11 @@ def main() -> None:
     parser.add_argument("--n-validation", type=int, default=30)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--out", type=Path, default=None, help="result file (default: results/pretraining/<run>.txt)")
+    parser.add_argument("--force", action="store_true", help="replace the result file if it exists")
     args = parser.parse_args()
+    out = args.out or default_output(args.env, args.variant, parse_overrides(args.set), args.seed, args.budget)
+    check_new(out, args.force)  # refused before the run, not after it
     th.set_num_threads(args.threads)
     config = budget_config(args.env, args.variant, args.budget)
     config.pop("n_timesteps")
@@ -85,9 +130,8 @@ def main() -> None:
     ]
     report = "\n".join(lines)
     print(report)
-    RESULTS.mkdir(exist_ok=True)
-    with open(RESULTS / "pretraining.txt", "a") as f:
-        f.write(report + "\n")
+    write_new(out, report, args.force)
+    print(f"written to {out}")
 
 
 if __name__ == "__main__":
