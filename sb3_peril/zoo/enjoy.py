@@ -30,6 +30,20 @@ from sb3_peril.zoo.argv_rewriting import (
 )
 from sb3_peril.zoo.registration import register
 
+#: adaptation rollouts per test task of ``--meta-test`` without ``--n-rollouts``
+DEFAULT_N_ROLLOUTS = 3
+
+EXTRA_HELP = f"""sb3-peril enjoy: rl-zoo3's enjoy with the project's algorithms (peril, peril_a, metail, pearl) registered.
+  --algo defaults to peril and -f to logs; --gym-packages peril_envs and --no-render are implied (the envs render
+  rgb_array only: sb3-peril record_video makes videos). sb3-peril's own flags:
+  --meta-test           instead of watching, meta-test the model on the held-out test tasks: adaptation from
+                        demonstrations with the true sparse rewards in the context, K-shot metrics printed
+                        (PERIL.evaluate_tasks); reads --algo, --env, -f, --exp-id, --load-best, --load-checkpoint,
+                        --load-last-checkpoint, --device, --seed and --deterministic
+  --n-rollouts N        adaptation rollouts per test task of --meta-test (default {DEFAULT_N_ROLLOUTS})
+rl-zoo3's own flags follow.
+"""
+
 
 def prepare_argv(argv: Sequence[str]) -> list[str]:
     """The command line handed to ``rl_zoo3.enjoy`` for ``argv``.
@@ -111,11 +125,16 @@ def main(argv: Sequence[str] | None = None) -> None:
     :param argv: the arguments (default ``sys.argv[1:]``).
     """
     args = list(sys.argv[1:] if argv is None else argv)
+    wants_help = "-h" in args or "--help" in args
     run_meta_test = pop_switch(args, "--meta-test")
-    n_rollouts = int(pop_option(args, "--n-rollouts") or 3)
+    n_rollouts = int(pop_option(args, "--n-rollouts") or DEFAULT_N_ROLLOUTS)
     args = prepare_argv(args)
     register()
-    check_run_folder(flag_value(args, "-f", "--folder") or "logs", flag_value(args, "--algo") or "peril")
+    if wants_help:  # our flags, then the zoo's (its parser prints them and exits), wherever the runs are
+        print(EXTRA_HELP)
+        run_meta_test = False
+    else:
+        check_run_folder(flag_value(args, "-f", "--folder") or "logs", flag_value(args, "--algo") or "peril")
     if run_meta_test:
         meta_test(args, n_rollouts)
         return
