@@ -8,7 +8,7 @@ Every flag of ``python -m rl_zoo3.train`` works (``-n``, ``--eval-freq``, ``--ev
 - ``--gym-packages peril_envs`` is implied;
 - for those algorithms the hyperparameters come from the project's ``hyperparams/peril.yml`` (the paper's values)
   unless ``-conf`` is given; ``--budget cpu`` picks ``hyperparams/cpu/peril.yml`` instead (a budget that runs in
-  <= 30 min on 2 CPU cores);
+  minutes on 2 CPU cores: README.md, section "Set-up", has the measured time);
 - ``--eval-freq`` evaluates by meta-test adaptation on the held-out test tasks
   (:class:`sb3_peril.zoo.MetaTestEvalCallback`), and ``-optimize`` trials are scored the same way.
 
@@ -47,7 +47,8 @@ from sb3_peril.zoo.registration import register
 EXTRA_HELP = """sb3-peril train: rl-zoo3's train with the project's algorithms (peril, peril_a, metail, pearl) registered.
   --algo defaults to peril; --gym-packages peril_envs is implied; hyperparameters default to the project's
   hyperparams/peril.yml, and
-  --budget {paper,cpu}  pick hyperparams/peril.yml (paper, default) or hyperparams/cpu/peril.yml (<= 30 min on 2 cores)
+  --budget {paper,cpu}  pick hyperparams/peril.yml (paper, default) or hyperparams/cpu/peril.yml (minutes on 2 cores;
+                        the measured time: README.md, section "Set-up")
 rl-zoo3's own flags follow.
 """
 

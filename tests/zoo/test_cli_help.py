@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+import sys
 from pathlib import Path
 
 import pytest
@@ -41,3 +43,23 @@ def test_enjoy_help_with_meta_test_shows_help_instead_of_running(
     monkeypatch.chdir(tmp_path)
     text = command_help(["enjoy", "--meta-test", "--env", "Reach2D-v0", "--help"], capsys)
     assert "--n-rollouts N" in text and "Meta-test on" not in text
+
+
+REPO = Path(__file__).resolve().parents[2]
+#: a duration quoted in minutes or seconds ("<= 20 min", "206 s")
+DURATION = re.compile(r"\d+\s*(?:min|s)\b")
+POINTER = 'README.md, section "Set-up"'
+
+
+def test_the_cpu_budget_time_is_measured_in_the_readme_and_only_pointed_to_elsewhere(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    readme = (REPO / "README.md").read_text()
+    set_up = " ".join(readme.split("## Set-up", 1)[1].split("\n## ", 1)[0].split())
+    assert re.search(r"\d+ s wall-clock for the training command", set_up)  # the one measured figure
+    train_help = command_help(["train", "--help"], capsys).split("rl-zoo3's own flags follow.")[0]
+    budget_header = (REPO / "hyperparams" / "cpu" / "peril.yml").read_text().split("\nReach2D-v0:")[0]
+    train_doc = sys.modules["sb3_peril.zoo.train"].__doc__ or ""
+    for text in (train_help, budget_header, train_doc):
+        assert POINTER in " ".join(text.split())
+        assert not DURATION.search(text), DURATION.findall(text)
