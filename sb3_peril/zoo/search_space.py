@@ -12,19 +12,56 @@ from typing import Any
 
 import optuna
 
-#: the search space of :func:`sample_peril_params` (``w_bc``/``w_mi`` only for variants that use them,
-#: ``w_aux`` only for ``peril_a``)
+from sb3_peril.peril.presets import PRESETS, VARIANTS, get_preset
+
+#: the ranges of the budget's options, the same for every variant; each holds the value of both budget files
+#: (``hyperparams/peril.yml``, ``hyperparams/cpu/peril.yml``) and PERIL's defaults (``reward_scale`` 1)
+LEARNING_RATE_RANGE = (1e-4, 1e-3)
+GAMMAS = (0.95, 0.98, 0.99)
+BATCH_SIZE_POWS = (6, 8)  # batch_size 64 (cpu budget) to 256 (paper budget)
+ENT_COEFS = ("0.05", "0.1", "0.2", "auto")
+LATENT_DIMS = (4, 8, 16)
+REWARD_SCALES = (1.0, 5.0, 25.0)
+
+#: the preset weights that are searched, each log-uniform over ``[preset / spread, preset * spread]`` around the
+#: variant's own preset value (:data:`~sb3_peril.peril.presets.PRESETS`), and only where that preset turns it on
+#: (a value > 0: a weight that is off stays off, e.g. ``w_aux`` outside ``peril_a``)
+WEIGHT_SPREADS: dict[str, float] = {"w_kl": 10.0, "w_bc": 4.0, "w_mi": 4.0, "w_aux": 4.0}
+
+
+def weight_ranges(variant: str) -> dict[str, tuple[float, float]]:
+    """The log-uniform ranges of the preset weights that ``variant``'s search samples, derived from its preset.
+
+    :param variant: a preset's name (:data:`~sb3_peril.peril.presets.VARIANTS`).
+    :return: ``{weight: (low, high)}`` with the preset's value inside, for every weight of :data:`WEIGHT_SPREADS` that
+        the preset turns on.
+    :raises ValueError: for an unknown variant.
+    """
+    preset = get_preset(variant)
+    return {
+        name: (float(preset[name]) / spread, float(preset[name]) * spread)
+        for name, spread in WEIGHT_SPREADS.items()
+        if preset[name] > 0
+    }
+
+
+def _describe_weight(name: str) -> str:
+    """The line of :data:`SEARCH_SPACE` for the weight ``name``: its range in each variant that searches it."""
+    ranges = {variant: weight_ranges(variant) for variant in VARIANTS}
+    by_variant = [f"{variant} [{r[name][0]:g}, {r[name][1]:g}]" for variant, r in ranges.items() if name in r]
+    return f"log-uniform [preset / {WEIGHT_SPREADS[name]:g}, preset x {WEIGHT_SPREADS[name]:g}]: " + ", ".join(by_variant)
+
+
+#: the search space of :func:`sample_peril_params`, in words; the weights' ranges are those of :func:`weight_ranges`
 SEARCH_SPACE: dict[str, str] = {
-    "learning_rate": "log-uniform [1e-4, 1e-3]",
-    "gamma": "categorical 0.95, 0.98, 0.99",
-    "batch_size_pow": "int [7, 8] (batch_size 128 or 256)",
-    "ent_coef": "categorical 0.05, 0.1, 0.2, auto",
-    "latent_dim": "categorical 4, 8, 16",
-    "reward_scale": "categorical 1, 5, 25",
-    "w_kl": "log-uniform [1e-5, 1]",
-    "w_bc": "log-uniform [0.1, 2] (peril, peril_a)",
-    "w_mi": "log-uniform [0.05, 1] (peril, peril_a)",
-    "w_aux": "log-uniform [1, 8] (peril_a)",
+    "learning_rate": f"log-uniform [{LEARNING_RATE_RANGE[0]:g}, {LEARNING_RATE_RANGE[1]:g}]",
+    "gamma": "categorical " + ", ".join(f"{g:g}" for g in GAMMAS),
+    "batch_size_pow": f"int [{BATCH_SIZE_POWS[0]}, {BATCH_SIZE_POWS[1]}] (batch_size "
+    f"{2 ** BATCH_SIZE_POWS[0]} to {2 ** BATCH_SIZE_POWS[1]})",
+    "ent_coef": "categorical " + ", ".join(ENT_COEFS),
+    "latent_dim": "categorical " + ", ".join(str(d) for d in LATENT_DIMS),
+    "reward_scale": "categorical " + ", ".join(f"{r:g}" for r in REWARD_SCALES),
+    **{name: _describe_weight(name) for name in WEIGHT_SPREADS if any(PRESETS[v][name] > 0 for v in VARIANTS)},
 }
 
 
@@ -37,21 +74,17 @@ def sample_peril_params(
     :param n_actions: action dimension (unused).
     :param n_envs: number of envs (unused).
     :param additional_args: the zoo's extra arguments (unused).
-    :param variant: the preset whose weights are searched.
+    :param variant: the preset whose weights are searched, around its own values (:func:`weight_ranges`).
     :return: constructor arguments of :class:`~sb3_peril.PERIL`.
     """
-    trial.suggest_float("learning_rate", 1e-4, 1e-3, log=True)
-    trial.suggest_categorical("gamma", [0.95, 0.98, 0.99])
-    trial.suggest_int("batch_size_pow", 7, 8)
-    trial.suggest_categorical("ent_coef", ["0.05", "0.1", "0.2", "auto"])
-    trial.suggest_categorical("latent_dim", [4, 8, 16])
-    trial.suggest_categorical("reward_scale", [1.0, 5.0, 25.0])
-    trial.suggest_float("w_kl", 1e-5, 1.0, log=True)
-    if variant in ("peril", "peril_a"):
-        trial.suggest_float("w_bc", 0.1, 2.0, log=True)
-        trial.suggest_float("w_mi", 0.05, 1.0, log=True)
-    if variant == "peril_a":
-        trial.suggest_float("w_aux", 1.0, 8.0, log=True)
+    trial.suggest_float("learning_rate", *LEARNING_RATE_RANGE, log=True)
+    trial.suggest_categorical("gamma", list(GAMMAS))
+    trial.suggest_int("batch_size_pow", *BATCH_SIZE_POWS)
+    trial.suggest_categorical("ent_coef", list(ENT_COEFS))
+    trial.suggest_categorical("latent_dim", list(LATENT_DIMS))
+    trial.suggest_categorical("reward_scale", list(REWARD_SCALES))
+    for name, (low, high) in weight_ranges(variant).items():
+        trial.suggest_float(name, low, high, log=True)
     return convert_peril_params(dict(trial.params))
 
 

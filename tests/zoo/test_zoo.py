@@ -253,7 +253,7 @@ def test_sampler_and_converter_agree(variant: str) -> None:
     assert convert_peril_params(trial.params) == sampled
     accepted = set(inspect.signature(PERIL.__init__).parameters) | set(OPTION_NAMES)  # arguments and **options
     assert set(sampled) <= accepted, set(sampled) - accepted
-    assert sampled["batch_size"] in (128, 256)
+    assert sampled["batch_size"] in (64, 128, 256)
     assert ("w_bc" in sampled) == (variant in ("peril", "peril_a"))
     assert ("w_aux" in sampled) == (variant == "peril_a")
 
