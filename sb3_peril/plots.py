@@ -9,14 +9,23 @@
   during meta-test adaptation (every rollout of every test task), coloured by task (left) and by task family
   (right), one row per run; from ``latents.npz`` (written by the evaluation callback; ``--eval`` picks which
   evaluation, default the last) or, with ``--from-model`` or when it is missing, by adapting the run's saved model.
+- ``sb3-peril plot-train -a peril -e Reach2D-v0 -f logs -w 10 -o train.png``: rl-zoo3's ``plot_train`` (training
+  episodes), which only shows its figure, written to a PNG instead.
+
+Every command writes a PNG (``-o/--output``) with matplotlib's Agg backend and opens no window: they work on a
+headless machine. ``plot-curves`` names, on stderr (a :class:`MissingRunsWarning` from :func:`plot_curves`), every
+algorithm it left out for lack of runs with evaluations.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import re
-from collections.abc import Sequence
+import sys
+import warnings
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +41,10 @@ CURVE_KEYS = {
     "k_shots": "K-shot (mean over solved test tasks)",
     "ep_lengths": "mean rollout length",
 }
+
+
+class MissingRunsWarning(UserWarning):
+    """:func:`plot_curves` left out an (algorithm, env) because none of its runs has evaluations."""
 
 
 def _pyplot() -> Any:
@@ -115,6 +128,8 @@ def plot_curves(
     :param title: figure title.
     :return: the PNG path.
     :raises FileNotFoundError: if no run has evaluations.
+    :warns MissingRunsWarning: naming each (algo, env) left out because none of its runs has evaluations (the other
+        lines are drawn).
     """
     if key not in CURVE_KEYS:
         raise ValueError(f"key must be one of {', '.join(CURVE_KEYS)}, got {key!r}")
@@ -122,22 +137,36 @@ def plot_curves(
         raise ValueError(f"labels: expected one per log folder ({len(log_folders)}), got {len(labels)}")
     plt = _pyplot()
     fig, axes = plt.subplots(1, len(env_ids), figsize=(4.5 * len(env_ids), 3.6), squeeze=False)
-    n_lines = sum(_plot_panel(ax, env_id, log_folders, algos, key, labels) for ax, env_id in zip(axes[0], env_ids))
+    left_out: dict[str, list[str]] = {}
+    n_lines = sum(
+        _plot_panel(ax, env_id, log_folders, algos, key, labels, left_out.setdefault(env_id, []))
+        for ax, env_id in zip(axes[0], env_ids)
+    )
     if n_lines == 0:
         plt.close(fig)
         raise FileNotFoundError(
             f"no evaluations.npz for algos {list(algos)} and envs {list(env_ids)} under {[str(f) for f in log_folders]}"
         )
+    if any(left_out.values()):
+        missing = "; ".join(f"{', '.join(names)} on {env_id}" for env_id, names in left_out.items() if names)
+        message = f"left out for lack of runs (<folder>/<algo>/<env>_<n>/evaluations.npz): {missing}"
+        warnings.warn(message, MissingRunsWarning, stacklevel=2)
     if title:
         fig.suptitle(title)
     return _save_figure(plt, fig, output)
 
 
 def _plot_panel(
-    ax: Any, env_id: str, log_folders: Sequence[str | os.PathLike[str]], algos: Sequence[str], key: str, labels: Any
+    ax: Any,
+    env_id: str,
+    log_folders: Sequence[str | os.PathLike[str]],
+    algos: Sequence[str],
+    key: str,
+    labels: Any,
+    left_out: list[str],
 ) -> int:
     """One panel of :func:`plot_curves`: a line (mean and 95% interval over runs) per (folder, algo); the number of
-    lines drawn."""
+    lines drawn. The name of each (folder, algo) without a run with evaluations is appended to ``left_out``."""
     n_lines = 0
     for f, folder in enumerate(log_folders):
         for algo in algos:
@@ -147,10 +176,11 @@ def _plot_panel(
                     curves.append(curve_of(run, key))
                 except FileNotFoundError:
                     continue
+            name = algo if len(log_folders) == 1 and labels is None else f"{algo} ({(labels or log_folders)[f]})"
             if not curves:
+                left_out.append(name)
                 continue
             grid, mean, low, high = aggregate(curves)
-            name = algo if len(log_folders) == 1 and labels is None else f"{algo} ({(labels or log_folders)[f]})"
             line = ax.plot(grid, mean, label=f"{name}, {len(curves)} run{'s' if len(curves) > 1 else ''}")[0]
             if len(curves) > 1:
                 ax.fill_between(grid, low, high, color=line.get_color(), alpha=0.2)
@@ -335,8 +365,62 @@ def main_curves(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("-o", "--output", default="curves.png", help="PNG to write (default curves.png)")
     parser.add_argument("--title", default=None, help="figure title")
     args = parser.parse_args(argv)
-    path = plot_curves(args.log_folders, args.env, args.algos, args.output, key=args.key, labels=args.labels, title=args.title)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", MissingRunsWarning)
+        path = plot_curves(
+            args.log_folders, args.env, args.algos, args.output, key=args.key, labels=args.labels, title=args.title
+        )
+    for warning in caught:
+        if issubclass(warning.category, MissingRunsWarning):
+            print(f"sb3-peril plot-curves: {warning.message}", file=sys.stderr)
+        else:
+            warnings.showwarning(warning.message, warning.category, warning.filename, warning.lineno)
     print(f"Wrote {path}")
+    return 0
+
+
+@contextlib.contextmanager
+def _show_saves_to(output: Path) -> Iterator[list[Path]]:
+    """While open, ``pyplot.show()`` writes the current figure to ``output`` (Agg backend: nothing opens a window);
+    the paths written are appended to the list it yields."""
+    plt = _pyplot()
+    written: list[Path] = []
+
+    def save(*args: Any, **kwargs: Any) -> None:
+        output.parent.mkdir(parents=True, exist_ok=True)
+        plt.gcf().savefig(output, dpi=120)
+        plt.close(plt.gcf())
+        written.append(output)
+
+    shown = plt.show
+    plt.show = save
+    try:
+        yield written
+    finally:
+        plt.show = shown
+
+
+def main_train(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``sb3-peril plot-train``: rl-zoo3's ``plot_train`` (training episodes of the zoo's monitor
+    files), its figure written to ``-o`` instead of shown, so that it works on a headless machine.
+
+    :param argv: arguments (default ``sys.argv[1:]``): every flag of ``python -m rl_zoo3.plots.plot_train`` and
+        ``-o/--output`` (default ``train.png``).
+    :return: exit status.
+    """
+    from rl_zoo3.plots.plot_train import plot_train
+
+    from sb3_peril.zoo.argv_rewriting import patched_argv, pop_option
+
+    args = list(sys.argv[1:] if argv is None else argv)
+    output = Path(pop_option(args, "-o") or pop_option(args, "--output") or "train.png")
+    if "-h" in args or "--help" in args:
+        print("sb3-peril plot-train: rl-zoo3's plot_train, the figure written to -o/--output PNG (default train.png)")
+    with patched_argv(["sb3-peril plot-train", *args]), _show_saves_to(output) as written:
+        plot_train()
+    if not written:
+        raise FileNotFoundError(f"plot_train drew no figure for {' '.join(args)}")
+    print(f"Wrote {output}")
     return 0
 
 

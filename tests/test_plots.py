@@ -5,13 +5,23 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 from PIL import Image
 
-from sb3_peril.plots import aggregate, curve_of, embed_2d, plot_curves, plot_latents, run_folders
+from sb3_peril.plots import (
+    MissingRunsWarning,
+    aggregate,
+    curve_of,
+    embed_2d,
+    main_train,
+    plot_curves,
+    plot_latents,
+    run_folders,
+)
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -92,6 +102,47 @@ def test_plot_curves_without_evaluations_fails_clearly(tmp_path: Path) -> None:
         plot_curves([tmp_path / "logs"], ["Reach2D-v0"], ["peril"], tmp_path / "x.png")
     with pytest.raises(ValueError, match="key"):
         plot_curves([tmp_path / "logs"], ["Reach2D-v0"], ["peril"], tmp_path / "x.png", key="nope")
+
+
+def test_plot_curves_names_the_algorithms_it_left_out_for_lack_of_runs(tmp_path: Path) -> None:
+    log = tmp_path / "logs"
+    fake_run(log, "peril", "Reach2D-v0", 1, 0.9)
+    fake_run(log, "peril", "Peg2D-v0", 1, 0.9)
+    fake_run(log, "metail", "Reach2D-v0", 1, 0.5)
+    (log / "pearl" / "Peg2D-v0_1").mkdir(parents=True)  # a run folder without evaluations counts as no run
+    with pytest.warns(MissingRunsWarning) as caught:
+        plot_curves([log], ["Reach2D-v0", "Peg2D-v0"], ["peril", "metail", "pearl"], tmp_path / "x.png")
+    assert [str(w.message).split(": ", 1)[1] for w in caught] == ["pearl on Reach2D-v0; metail, pearl on Peg2D-v0"]
+    assert_png(tmp_path / "x.png")
+    proc = run_cli(["plot-curves", "-f", "logs", "-e", "Peg2D-v0", "-a", "peril", "pearl", "-o", "y.png"], tmp_path)
+    assert proc.stderr.strip().splitlines()[-1] == (
+        "sb3-peril plot-curves: left out for lack of runs (<folder>/<algo>/<env>_<n>/evaluations.npz): pearl on Peg2D-v0"
+    )
+    assert_png(tmp_path / "y.png")
+
+
+def test_plot_curves_warns_nothing_when_every_line_is_drawn(tmp_path: Path) -> None:
+    fake_run(tmp_path / "logs", "peril", "Reach2D-v0", 1, 0.9)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", MissingRunsWarning)
+        plot_curves([tmp_path / "logs"], ["Reach2D-v0"], ["peril"], tmp_path / "x.png")
+
+
+def fake_monitor(run: Path, n_episodes: int) -> None:
+    """A zoo run folder's ``0.monitor.csv`` (SB3's Monitor format) of ``n_episodes`` episodes of 60 steps."""
+    run.mkdir(parents=True, exist_ok=True)
+    rows = "".join(f"{-100.0 + i:.1f},60,{0.5 * i:.1f}\n" for i in range(n_episodes))
+    (run / "0.monitor.csv").write_text('#{"t_start": 0.0, "env_id": "Reach2D-v0"}\nr,l,t\n' + rows)
+
+
+def test_plot_train_writes_rl_zoo3_figure_to_a_png_without_a_display(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    fake_monitor(tmp_path / "logs" / "peril" / "Reach2D-v0_1", 30)
+    monkeypatch.delenv("DISPLAY", raising=False)
+    assert (
+        main_train(["-a", "peril", "-e", "Reach2D-v0", "-f", str(tmp_path / "logs"), "-w", "5", "-o", str(tmp_path / "t.png")])
+        == 0
+    )
+    assert_png(tmp_path / "t.png")
 
 
 def test_curves_read_and_aggregate_the_runs(tmp_path: Path) -> None:

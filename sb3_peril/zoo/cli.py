@@ -9,6 +9,7 @@ command            what it runs
 ``demos``          expert demonstrations to a local Minari dataset (:mod:`sb3_peril.minari_demos`)
 ``plot-curves``    learning curves of test-task success (paper Figure 4, :func:`sb3_peril.plots.plot_curves`)
 ``plot-latents``   t-SNE of adaptation latents (paper Figures 5-6, :func:`sb3_peril.plots.plot_latents`)
+``plot-train``     rl-zoo3's plot_train written to a PNG (``-o``), for headless machines (:mod:`sb3_peril.plots`)
 =================  ==========================================================================================
 
 ``sb3-peril <command> --help`` lists a command's flags.
@@ -68,6 +69,12 @@ def _plot_latents(argv: Sequence[str]) -> int | None:
     return main_latents(argv)
 
 
+def _plot_train(argv: Sequence[str]) -> int | None:
+    from sb3_peril.plots import main_train
+
+    return main_train(argv)
+
+
 #: the commands, with a one-line description
 COMMANDS: dict[str, tuple[Callable[[Sequence[str]], int | None], str]] = {
     "train": (_train, "train with rl-zoo3 (every rl_zoo3.train flag; --budget cpu for the CPU entries)"),
@@ -76,8 +83,14 @@ COMMANDS: dict[str, tuple[Callable[[Sequence[str]], int | None], str]] = {
     "demos": (_demos, "write expert demonstrations as a local Minari dataset"),
     "plot-curves": (_plot_curves, "learning curves: test-task success vs collected transitions (Figure 4)"),
     "plot-latents": (_plot_latents, "t-SNE of adaptation latents by task and family (Figures 5-6)"),
+    "plot-train": (_plot_train, "rl-zoo3's plot_train (training episodes) written to a PNG (-o)"),
 }
-_ALIASES = {"record-video": "record_video", "plot_curves": "plot-curves", "plot_latents": "plot-latents"}
+_ALIASES = {
+    "record-video": "record_video",
+    "plot_curves": "plot-curves",
+    "plot_latents": "plot-latents",
+    "plot_train": "plot-train",
+}
 
 
 def usage() -> str:
