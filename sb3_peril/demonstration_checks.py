@@ -10,6 +10,7 @@ A deliberate mismatch (demonstrations of another task on purpose) is asked for w
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from typing import Any
 
@@ -45,9 +46,18 @@ def demonstrations_by_task(demos: Any, tasks: Sequence[Any], name: str, what: st
     :param tasks: the tasks.
     :param name: how the caller's argument is named in messages (e.g. ``demos``).
     :param what: what a task is, for messages (e.g. ``training task``).
-    :raises TypeError: for a single ``Demonstrations`` or another container.
+    :raises TypeError: for a single ``Demonstrations``, a dataset id or path (naming how to load it), or another
+        container.
     :raises ValueError: for a task missing from a dict, or a list of another length.
     """
+    if isinstance(demos, (str, os.PathLike)):
+        raise TypeError(
+            f"{name} must hold Demonstrations objects, got the string {str(demos)!r}; for a Minari dataset, load it "
+            f"first: demos = sb3_peril.minari_demos.load_demonstrations({str(demos)!r}, env_id=<env id>) and pass "
+            f"{name}=demos with train_tasks=[d.task for d in demos] (for PERIL) or {name}=demos (for the tasks the "
+            "dataset holds); the zoo's classes (sb3_peril.zoo.ZOO_ALGOS, YAML key demonstrations: <dataset id>) load "
+            "the id themselves"
+        )
     if isinstance(demos, Demonstrations):
         raise TypeError(
             f"{name} must hold one Demonstrations per {what} ({len(tasks)} {what}s), as a list in the order of the "

@@ -132,3 +132,20 @@ def test_disk_cache_is_used_and_checked_against_what_it_was_made_from(
     assert len(rollouts) == 16 + 6
     generate()  # rewritten whole by the regeneration: trusted again after its check
     assert len(rollouts) == 22 + 2
+
+
+@pytest.mark.parametrize("dataset", ["peril/Point/expert-k3-train-v0", pathlib.Path("datasets/mine")])
+def test_a_dataset_id_as_demonstrations_says_how_to_load_it(dataset: str | pathlib.Path) -> None:
+    from point_tasks import tiny_peril
+
+    with pytest.raises(TypeError) as error:
+        tiny_peril(demonstrations=dataset)
+    message = str(error.value)
+    assert f"got the string {str(dataset)!r}" in message
+    assert (
+        f"load_demonstrations({str(dataset)!r}, env_id=<env id>)" in message
+        and "train_tasks=[d.task for d in demos]" in message
+    )
+    model = tiny_peril(n_test_tasks=2)
+    with pytest.raises(TypeError, match="load it first"):
+        model.evaluate_tasks(model.test_tasks, demos=str(dataset), n_rollouts=1)

@@ -22,7 +22,7 @@ with that evaluation), and the command line: :mod:`~sb3_peril.zoo.cli` (``sb3-pe
 """
 
 from sb3_peril.zoo.algorithms import PEARL, PERILA, ZOO_ALGOS, MetaIL, ZooPERIL
-from sb3_peril.zoo.configs import BUDGETS, default_config, hyperparams_dir
+from sb3_peril.zoo.configs import BUDGETS, budget_kwargs, default_config, hyperparams_dir
 from sb3_peril.zoo.evaluation import MetaTestEvalCallback, MetaTestTrialEvalCallback, meta_test_score
 from sb3_peril.zoo.experiment import PERILExperimentManager
 from sb3_peril.zoo.registration import register
@@ -39,6 +39,7 @@ __all__ = [
     "MetaTestTrialEvalCallback",
     "PERILExperimentManager",
     "ZooPERIL",
+    "budget_kwargs",
     "convert_peril_params",
     "default_config",
     "hyperparams_dir",

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 #: budgets with their own hyperparameter files: ``paper`` is ``hyperparams/peril.yml``, ``cpu``
 #: ``hyperparams/cpu/peril.yml`` (every variant shares its budget's file)
@@ -43,3 +44,28 @@ def default_config(algo: str, budget: str = "paper") -> Path:
     folder = hyperparams_dir() if budget == "paper" else hyperparams_dir() / budget
     own = folder / f"{algo}.yml"
     return own if own.is_file() else folder / "peril.yml"
+
+
+#: keys of a hyperparameter file's entry that are the zoo's, not constructor arguments of :class:`~sb3_peril.PERIL`
+ZOO_ONLY_KEYS = ("n_timesteps", "policy")
+
+
+def budget_kwargs(env_id: str, budget: str = "cpu", algo: str = "peril") -> dict[str, Any]:
+    """The constructor arguments of :class:`~sb3_peril.PERIL` that ``budget``'s hyperparameter file gives ``env_id``,
+    for the Python API: ``PERIL(env_id, **budget_kwargs(env_id, "cpu"))`` trains what ``sb3-peril train --budget cpu``
+    trains (``learn()`` runs the file's ``n_timesteps``: its ``n_epochs`` after the initial collection).
+
+    :param env_id: an env id with an entry in the file (e.g. ``"Reach2D-v0"``).
+    :param budget: ``paper`` or ``cpu`` (see :data:`BUDGETS`).
+    :param algo: the zoo algorithm whose file is read (every variant shares its budget's file).
+    :return: the entry without the zoo's own keys (:data:`ZOO_ONLY_KEYS`).
+    :raises ValueError: for an unknown budget, or an env without an entry (naming the envs that have one).
+    """
+    import yaml
+
+    path = default_config(algo, budget)
+    entries = yaml.safe_load(path.read_text())
+    key = env_id.split(":")[-1]
+    if key not in entries:
+        raise ValueError(f"{path} has no entry for {env_id!r}; it has {', '.join(entries)}")
+    return {name: value for name, value in entries[key].items() if name not in ZOO_ONLY_KEYS}
