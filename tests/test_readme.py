@@ -4,7 +4,17 @@ from __future__ import annotations
 
 import configparser
 import re
+import sys
+import types
 from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import pytest
+from point_tasks import TINY_CONFIG
+
+import sb3_peril
+from sb3_peril import PERIL
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -39,3 +49,76 @@ def test_readme_gives_the_cpu_build_of_torch_beside_the_first_command() -> None:
     pin = re.search(r"pip install torch==([\d.]+) && pip install -e \"\.\[tests\]\"", text)
     assert pin is not None  # the first command, as it was
     assert f"pip install torch=={pin.group(1)} --index-url https://download.pytorch.org/whl/cpu" in text
+
+
+# ------------------------------------------------------------------------------- the pages' python blocks run
+#: the documents whose ``python`` blocks must run as pasted
+DOCUMENTS = ("README.md", "docs/guide.md")
+#: a budget that trains in about a second (the tests' tiny PERIL), forced over what a snippet asks for (the snippets
+#: stay as users see them); the snippet's own expert and seed are kept
+TINY_BUDGET: dict[str, Any] = {name: value for name, value in TINY_CONFIG.items() if name not in ("expert", "seed")}
+#: at most this many trials and rollouts in an evaluation of a snippet
+TINY_TRIALS, TINY_ROLLOUTS = 1, 2
+
+
+def python_blocks(document: str) -> list[str]:
+    """The ``python`` fenced code blocks of ``document`` (a path relative to the repository), in order.
+
+    :param document: e.g. ``README.md``.
+    """
+    text = (REPO / document).read_text()
+    return [match.group(1) for match in re.finditer(r"^```python\n(.*?)^```$", text, flags=re.DOTALL | re.MULTILINE)]
+
+
+class TinyPERIL(PERIL):
+    """PERIL at :data:`TINY_BUDGET`, whatever budget a snippet gives, with evaluations of at most
+    :data:`TINY_TRIALS` trials of :data:`TINY_ROLLOUTS` rollouts."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        if kwargs.get("_init_setup_model", True):  # not SB3's load, which restores the saved values itself
+            kwargs.update(TINY_BUDGET)
+            if kwargs.get("train_tasks") is not None:  # a snippet's own task list: a few of its tasks
+                kwargs["train_tasks"] = list(kwargs["train_tasks"])[: TINY_BUDGET["n_train_tasks"]]
+                if isinstance(kwargs.get("demonstrations"), list):
+                    kwargs["demonstrations"] = kwargs["demonstrations"][: TINY_BUDGET["n_train_tasks"]]
+            if kwargs.get("test_tasks") is not None:
+                kwargs["test_tasks"] = list(kwargs["test_tasks"])[: TINY_BUDGET["n_test_tasks"]]
+        super().__init__(*args, **kwargs)
+
+    def evaluate_tasks(self, tasks: Any = None, *args: Any, **kwargs: Any) -> dict[str, Any]:
+        kwargs["n_trials"] = min(kwargs.get("n_trials", 1), TINY_TRIALS)
+        kwargs["n_rollouts"] = min(kwargs.get("n_rollouts", 10), TINY_ROLLOUTS)
+        return super().evaluate_tasks(tasks, *args, **kwargs)
+
+
+def test_the_documents_have_the_blocks_users_paste() -> None:
+    readme, guide = (python_blocks(name) for name in DOCUMENTS)
+    assert len(readme) >= 3 and len(guide) >= 4
+    api = next(block for block in readme if "model.learn()" in block)
+    assert 'budget_kwargs("Reach2D-v0", "cpu")' in api  # the cpu budget beside the call
+    online = next(block for block in readme if "model.observe(" in block)
+    assert re.search(r"^env = ", online, re.MULTILINE) and re.search(r"^demos = ", online, re.MULTILINE)
+    assert "docs/guide.md" in (REPO / "README.md").read_text()
+
+
+@pytest.mark.parametrize("document", DOCUMENTS)
+def test_the_python_blocks_run_as_pasted_at_a_tiny_budget(
+    document: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)  # what the snippets save lands here
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "minari"))
+    monkeypatch.setattr(sb3_peril, "PERIL", TinyPERIL)  # `from sb3_peril import PERIL` in a snippet
+    session = types.ModuleType("pasted_snippets")  # one session: later blocks use what earlier ones made
+    monkeypatch.setitem(sys.modules, session.__name__, session)  # as __main__ is for a user (dataclasses look it up)
+    namespace = session.__dict__
+    registered = set(gym.registry)
+    try:
+        for i, block in enumerate(python_blocks(document)):
+            try:
+                exec(compile(block, f"{document}, python block {i + 1}", "exec"), namespace)
+            except Exception as error:
+                raise AssertionError(f"{document}, python block {i + 1} failed:\n{block}") from error
+    finally:
+        for env_id in set(gym.registry) - registered:  # the guide's own family
+            del gym.registry[env_id]
+    assert isinstance(namespace.get("model"), TinyPERIL)  # every block ran, on the tiny budget
