@@ -40,6 +40,7 @@ import peril_envs
 from sb3_peril import PERIL, Demonstrations
 from sb3_peril.peril import losses
 from sb3_peril.peril.context_encoder import PRECISIONS, autocast_dtype
+from sb3_peril.peril.presets import ENCODER_TYPES
 from sb3_peril.peril.task_setup import build_task_buffers
 
 #: the parts of one PERIL update the breakdown times (module, function name, label)
@@ -218,6 +219,9 @@ def main() -> None:
     parser.add_argument(
         "--encoder-precision", default="auto", choices=PRECISIONS, help="PERIL's encoder_precision (auto: PERIL's default)"
     )
+    parser.add_argument(
+        "--encoder-type", default="product", choices=ENCODER_TYPES, help="PERIL's encoder_type (default: the paper's product)"
+    )
     parser.add_argument("--note", default="", help="a line for the results file, e.g. what else ran")
     parser.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results", "bench_train.txt"))
     args = parser.parse_args()
@@ -244,10 +248,12 @@ def main() -> None:
         device=args.device,
         seed=0,
         encoder_precision=args.encoder_precision,
+        encoder_type=args.encoder_type,
     )
     resolved = autocast_dtype(args.encoder_precision, th.device(args.device))
     lines.append(
-        f"encoder precision: {args.encoder_precision} ({'float32' if resolved is None else 'bfloat16'} here; SAC float32)"
+        f"encoder precision: {args.encoder_precision} ({'float32' if resolved is None else 'bfloat16'} here; SAC float32), "
+        f"encoder type: {args.encoder_type}"
     )
     fill_peril(peril, rng, per_task=1200)
     peril.set_logger(configure(None, []))

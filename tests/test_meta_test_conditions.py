@@ -3,6 +3,8 @@ demonstrations' cuts, the success that must hold, and the protocol running under
 
 from __future__ import annotations
 
+from typing import Any
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -81,6 +83,15 @@ def test_success_must_hold_under_the_new_conditions() -> None:
         check_condition("moved")
 
 
+class WithoutAlteration(gym.Wrapper):
+    """An env whose task family has no ``altered_task``."""
+
+    def get_wrapper_attr(self, name: str) -> Any:
+        if name == "altered_task":
+            raise AttributeError(name)
+        return super().get_wrapper_attr(name)
+
+
 def test_protocol_under_each_condition() -> None:
     env_id = "Reach2D-v0"
     model = tiny_peril(env_id, expert=None, n_train_tasks=6, n_test_tasks=2, max_episode_steps=20)
@@ -104,5 +115,6 @@ def test_protocol_under_each_condition() -> None:
     summary = bc.evaluate_tasks(model.test_tasks, None, n_rollouts=1, condition="altered")
     assert summary["condition"] == "altered"
     assert all(r.demonstrated_task != r.task for r in summary["results"])
+    toy = tiny_peril()
     with pytest.raises(TypeError, match="altered_task"):
-        tiny_peril().adapt(tiny_peril().test_tasks[0], None, n_rollouts=1, condition="altered")
+        toy.adapt(toy.test_tasks[0], None, n_rollouts=1, condition="altered", env=WithoutAlteration(toy.make_single_env()))

@@ -5,8 +5,9 @@ rewarded row of the true task.
 The toy's ``altered`` move is deterministic (the goal turned 0.9 rad along its half circle, 0.61 away, 4 success
 radii), so the test knows where the demonstrations point. Each posterior is read through the policy: where a
 deterministic rollout acting on its mean ends. Measured on this training (8 test tasks, medians): the demonstrations'
-posterior ends 0.03 from the demonstrated goal, the failed rollout's 0.33 from it, and one rewarded row's 0.10 from
-the true goal. With the agent's rows ignored (the posterior of the demonstrations alone) both later checks fail.
+posterior ends 0.04 from the demonstrated goal, the failed rollout's 0.31 from it, and one rewarded row's 0.12 from
+the true goal. With the agent's rows ignored (``PERILPolicy.posterior`` patched to drop them, checked once) the
+failure leaves it at 0.04 and the test fails.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ def model() -> PERIL:
         w_infer=4.0,
         n_train_tasks=30,
         n_test_tasks=8,
-        n_epochs=20,
+        n_epochs=16,
         tasks_per_epoch=10,
         meta_batch_size=8,
         pretraining_steps=500,
