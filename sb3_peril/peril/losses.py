@@ -266,9 +266,7 @@ def inference_loss(policy: PERILPolicy, ctx: ContextSamples, settings: LossSetti
     inference = ctx.inference
     assert inference is not None
     encoder = policy.encoder
-    # the per-transition features are detached: L_infer trains how the posterior reads the pooled evidence, never what
-    # a demonstration's row means (the demonstrations-only posterior is then L_bc's alone)
-    stats = encoder.masked_statistics(inference.context, inference.mask, inference.own).detach()
+    stats = encoder.masked_statistics(inference.context, inference.mask, inference.own)
     z = encoder.sample(*encoder.posterior_from(encoder.pool(stats, inference.mask)))
     obs_d, act_d, valid = sample_bc_rows(policy, ctx.clone_rows, ctx.clone_mask, settings.bc_batch_size, rng)
     valid = valid & inference.tasks.unsqueeze(1)
