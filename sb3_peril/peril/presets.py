@@ -78,7 +78,11 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   ``z`` of the true task's context, so that a ``z`` keeps meaning one task. Only then does the encoder have to read
   the agent's own rows. (A forward KL to the true context's posterior, tried first, lets the encoder lower it by
   making every posterior alike: Reach2D's zero-shot on validation tasks fell from 80% to 10-30% in the first RL
-  epoch at every weight tried, ``benchmarks/results/learning_validation/beyond/infer/``.)
+  epoch at every weight tried, ``benchmarks/results/learning_validation/beyond/infer/``.) Off in every preset: with
+  ``encoder_type="pooled"``, ``condition_share`` 0.5, ``w_infer`` 4 and ``w_mi`` 0 the contact families adapt on
+  validation tasks (Peg2D truncated 96% within 3 rollouts against 24% frozen; Stick2D 76% against 46% truncated and
+  42% against 22% altered), but the exact condition loses what they gain (Stick2D zero-shot 94% -> 70%, Reach3D
+  96% -> 28%, Reach2D 100% -> 68%; one seed each, ``beyond/infer_bc/``, README "Meta-test conditions").
 
 At meta-test, actions are stochastic by default (``deterministic=False`` in ``adapt`` / ``evaluate_tasks``), as they
 were in training and collection: in the contact families the mean action jams at the mouth where the stochastic
