@@ -17,6 +17,7 @@ import numpy as np
 import pymunk
 
 from peril_envs.driven_effector import DrivenEffector
+from peril_envs.overlap import convex_penetration, touching_pairs, union_penetration, world_polygon
 from peril_envs.planar_arm import BASE, DOMAIN, clamp_to_workspace, is_reachable, turn_room
 from peril_envs.planar_family import Obstacles, PlanarFamily
 from peril_envs.planar_render import PlanarRenderer
@@ -55,6 +56,16 @@ DAMPING = 0.95
 #: solver iterations and the fraction of an overlap left uncorrected after one second
 SOLVER_ITERATIONS = 10
 COLLISION_BIAS = 1e-4
+
+
+def _part_groups(polygons: list[np.ndarray]) -> list[tuple[int, ...]]:
+    """The parts of a body, alone and by touching pairs (which share a seam), by index into ``polygons``.
+
+    :param polygons: the world vertices of the body's convex parts.
+    """
+    groups: list[tuple[int, ...]] = [(i,) for i in range(len(polygons))]
+    groups.extend(touching_pairs(polygons))
+    return groups
 
 
 class PlanarTaskEnv(TaskEnv):
@@ -364,16 +375,30 @@ class PlanarTaskEnv(TaskEnv):
         return 0.0 if handle is None else float(handle.angle)
 
     def penetration(self) -> float:
-        """Deepest overlap (pixels) between the effector and the task geometry now; 0 when nothing overlaps."""
+        """Deepest overlap (pixels) between the effector and the task geometry now; 0 when nothing overlaps.
+
+        Measured geometrically (:mod:`peril_envs.overlap`), not from the physics engine's contacts: for every part of
+        the effector, or two touching parts, against every part of an obstacle body (static geometry, the handle), or
+        two touching parts, the shortest translation that separates them, so the seams between the parts of a body
+        (the three convex parts of Key2D's handle) are not taken for faces.
+        """
         if self._effector is None or self._space is None:
             return 0.0
-        obstacles = set(self._obstacles.shapes)
+        effector = [world_polygon(shape) for shape in self._effector.shapes if isinstance(shape, pymunk.Poly)]
+        bodies: dict[int, list[np.ndarray]] = {}
+        for shape in self._obstacles.shapes:
+            if isinstance(shape, pymunk.Poly):
+                bodies.setdefault(id(shape.body), []).append(world_polygon(shape))
         deepest = 0.0
-        for shape in self._effector.shapes:
-            for hit in self._space.shape_query(shape):
-                if hit.shape in obstacles:
-                    for point in hit.contact_point_set.points:
-                        deepest = max(deepest, -point.distance)
+        for parts in bodies.values():
+            overlaps = [[convex_penetration(a, b) > 0.0 for b in parts] for a in effector]
+            if not any(map(any, overlaps)):
+                continue
+            for group_a in _part_groups(effector):
+                for group_b in _part_groups(parts):
+                    if any(overlaps[i][j] for i in group_a for j in group_b):
+                        polygons, others = [effector[i] for i in group_a], [parts[j] for j in group_b]
+                        deepest = max(deepest, union_penetration(polygons, others))
         return deepest
 
     # -------------------------------------------------------------- rendering
