@@ -73,10 +73,15 @@ def truncated_before_reward(demos: Demonstrations) -> Demonstrations:
     rewarded is kept whole, and one rewarded from its first row keeps that row alone (a demonstration has at least
     one)."""
     assert demos.lengths is not None
-    rewarded = demos.sparse_rewards > 0
-    steps = np.arange(demos.horizon)[None, :] < demos.lengths[:, None]
-    first = np.where((rewarded & steps).any(axis=1), np.argmax(rewarded & steps, axis=1), demos.lengths)
-    return dataclasses.replace(demos, lengths=np.maximum(first, 1))
+    return dataclasses.replace(demos, lengths=truncated_lengths(demos.sparse_rewards, demos.lengths))
+
+
+def truncated_lengths(sparse_rewards: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """The lengths ``[n]`` of ``n`` demonstrations (sparse rewards ``[n, H]``, ``lengths`` ``[n]``) cut before their
+    first rewarded row: a demonstration never rewarded keeps its length, one rewarded from its first row keeps 1."""
+    rewarded = (np.asarray(sparse_rewards) > 0) & (np.arange(sparse_rewards.shape[1])[None, :] < lengths[:, None])
+    first = np.where(rewarded.any(axis=1), np.argmax(rewarded, axis=1), lengths)
+    return np.maximum(first, 1)
 
 
 def altered_task(env: gym.Env, task: Any, seed: int) -> Any:

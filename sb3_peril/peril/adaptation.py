@@ -152,9 +152,14 @@ def adapt(
             if schedule == "explore_keep" and solved:
                 z = latent_of_success  # act again on the belief that last succeeded
             else:
-                n_demo, kept = policy.capped_rows(len(demo_rows), explore_rows)
-                context = (demo_rows[:n_demo], explore_rows[kept])
-                z = _episode_latent(policy, context, schedule, r > 0 and not solved, generator, float(std_scale))
+                z = _episode_latent(
+                    policy,
+                    policy.cap_context(demo_rows, explore_rows),
+                    schedule,
+                    r > 0 and not solved,
+                    generator,
+                    float(std_scale),
+                )
         rows, total, success = _rollout(model, env, z, seed, deterministic, r, hold)
         if not frozen:  # context update c <- c U tau (Algorithm 3, line 5)
             explore_rows = th.cat([explore_rows, policy.as_context(rows)])

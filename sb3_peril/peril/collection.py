@@ -325,8 +325,9 @@ class TaskCollector:
         if not self.settings.use_demo_context or buffers.demo_count[task_index] == 0:
             return th.zeros((0, buffers.width), device=self.device)
         if buffers.shown_condition[task_index] > 0:
-            return self._tensor(buffers.shown_rows(task_index))
-        rows, mask = buffers.demo_rows(np.array([task_index]), self.settings.n_demos, self.rng)
+            rows, mask = buffers.shown_demo_rows(np.array([task_index]), buffers.max_demos)
+        else:
+            rows, mask = buffers.demo_rows(np.array([task_index]), self.settings.n_demos, self.rng)
         return self._tensor(rows[0][mask[0]])
 
     def _store(self, task_index: int, trajectory: tuple[np.ndarray, ...], latent: th.Tensor, prior_phase: bool) -> th.Tensor:

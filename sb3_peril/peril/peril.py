@@ -283,9 +283,7 @@ class PERIL(SAC, PERILSettings):
         env, seed = self.make_single_env(), int(self._rng.integers(2**31))
         shown = altered_task(env, self.train_tasks[task_index], seed)
         expert = default_expert_factory if self.expert is None else self.expert  # not kept in the in-memory cache
-        demos = generate_demonstrations(env, [shown], self.n_demos, expert=expert, seed=seed)[0]
-        scale = self.policy.scale_action
-        return [np.concatenate([o, scale(a), r[:, None], o2], axis=1) for o, a, r, o2 in demos.trajectories()]
+        return self.policy.demonstration_rows(generate_demonstrations(env, [shown], self.n_demos, expert=expert, seed=seed)[0])
 
     def learn(  # type: ignore[override]
         self: SelfPERIL,

@@ -214,10 +214,7 @@ class PERILPolicy(SACPolicy):
         if context is None:
             return th.zeros((0, self.transition_dim), device=self.device)
         if hasattr(context, "trajectories") and callable(context.trajectories):
-            # a Demonstrations: actions into the policy's [-1, 1] scale, as stored in the buffers
-            context = np.concatenate(
-                [np.concatenate([o, self.scale_action(a), r[:, None], o2], axis=1) for o, a, r, o2 in context.trajectories()]
-            )
+            context = np.concatenate(self.demonstration_rows(context))
         tensor = th.as_tensor(np.asarray(context, dtype=np.float32), device=self.device)
         if tensor.dim() != 2 or tensor.shape[1] != self.transition_dim:
             raise ValueError(
@@ -226,11 +223,20 @@ class PERILPolicy(SACPolicy):
             )
         return tensor
 
-    def cap_context(self, demo_rows: th.Tensor, explore_rows: th.Tensor) -> th.Tensor:
-        """The context kept, at most ``max_context_size`` transitions: the demonstration rows first, then the
-        exploration rows with sparse reward (a success is never dropped for a failure), then the most recent others."""
+    def demonstration_rows(self, demos: Any) -> list[np.ndarray]:
+        """Each trajectory of a ``Demonstrations`` as packed rows ``(o, a, r_sparse, o')`` (float32), its actions in
+        the policy's [-1, 1] scale, as the buffers store them."""
+        return [
+            np.concatenate([o, self.scale_action(a), np.asarray(r)[:, None], o2], axis=1, dtype=np.float32)
+            for o, a, r, o2 in demos.trajectories()
+        ]
+
+    def cap_context(self, demo_rows: th.Tensor, explore_rows: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """The context kept, at most ``max_context_size`` transitions, as its demonstration rows and its own rows: the
+        demonstration rows first, then the exploration rows with sparse reward (a success is never dropped for a
+        failure), then the most recent others."""
         n_demo, kept = self.capped_rows(len(demo_rows), explore_rows)
-        return th.cat([demo_rows[:n_demo], explore_rows[kept]], dim=0)
+        return demo_rows[:n_demo], explore_rows[kept]
 
     def capped_rows(self, n_demo: int, explore_rows: th.Tensor) -> tuple[int, th.Tensor]:
         """Which rows :meth:`cap_context` keeps: the number of leading demonstration rows, and the indices of the

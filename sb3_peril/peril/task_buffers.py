@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 import torch as th
 
+from sb3_peril.meta_test_conditions import truncated_lengths
 from sb3_peril.peril.samples import ContextSamples, InferenceSamples, ReplaySamples, TrajectorySamples
 
 
@@ -226,23 +227,15 @@ class TaskBuffers:
             self.shown_context[task, slot, :length] = rows[:length]
             self.shown_len[task, slot] = length
 
-    def shown_rows(self, task: int) -> np.ndarray:
-        """The rows of the demonstrations shown to ``task`` (``[n, width]``; empty when it has none)."""
-        task = self._check_task(task)
-        return np.concatenate([self.shown_context[task, slot, :length] for slot, length in enumerate(self.shown_len[task])])
-
     def truncated_demos(self, task: int, n_demos: int, rng: np.random.Generator) -> list[np.ndarray]:
         """``n_demos`` demonstrations of ``D_i``, each cut before its first rewarded row (the ``truncated``
         condition; one never rewarded is kept whole, one rewarded from its first row keeps that row)."""
         task = self._check_task(task)
         chosen, exists = self._choose_demos(np.array([task]), min(int(n_demos), self.max_demos), rng)
-        reward_col = self.obs_dim + self.action_dim
-        demos = []
-        for slot in chosen[0][exists[0]]:
-            rows = self.demo_context[task, slot, : self.demo_len[task, slot]]
-            rewarded = np.flatnonzero(rows[:, reward_col] > 0)
-            demos.append(rows[: max(int(rewarded[0]), 1)] if len(rewarded) else rows)
-        return demos
+        slots = chosen[0][exists[0]]
+        rewards = self.demo_context[task, slots, :, self.obs_dim + self.action_dim]
+        lengths = truncated_lengths(rewards, self.demo_len[task, slots])
+        return [self.demo_context[task, slot, :length] for slot, length in zip(slots, lengths)]
 
     def demo_mean_return(self, task: int) -> float:
         """Mean return of the current demonstrations of ``task`` (``-inf`` if none)."""

@@ -242,8 +242,8 @@ def build_task_buffers(policy: PERILPolicy, settings: PERILSettings, buffer_size
     )
     if demonstrations is not None:
         for i, demos in enumerate(demonstrations):
-            for obs, actions, sparse, next_obs in demos.trajectories():
-                buffers.add_demo(i, buffers.pack(obs, policy.scale_action(actions), sparse, next_obs), 0.0)
+            for rows in policy.demonstration_rows(demos):
+                buffers.add_demo(i, rows, 0.0)
             buffers.demo_return[i, : demos.n_demos] = demos.returns
         if settings.normalize_context:
             demo_rows = buffers.demo_context[buffers.demo_len[:, :, None] > np.arange(buffers.horizon)]

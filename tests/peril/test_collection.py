@@ -46,7 +46,9 @@ def test_next_latents_from_cached_factors_are_the_capped_contexts_posterior_samp
     th.manual_seed(3)
     z = collector._next_latents(row_statistics(policy, demo_rows, own=False), own, cached, starts, steps_prior)
     assert [len(c) for c in cached] == [0, 5, 0]  # encoded once, only where a posterior used them
-    contexts = [demo_rows[0]] + [policy.cap_context(d, th.cat(o) if o else d[:0]) for d, o in zip(demo_rows[1:], own[1:])]
+    contexts = [demo_rows[0]] + [
+        th.cat(policy.cap_context(d, th.cat(o) if o else d[:0])) for d, o in zip(demo_rows[1:], own[1:])
+    ]
     assert len(contexts[2]) == 30 and len(contexts[1]) == cap
     n = max(len(c) for c in contexts)
     padded, mask = th.zeros((3, n, width)), th.zeros((3, n), dtype=th.bool)

@@ -77,7 +77,7 @@ def test_context_cap_keeps_demonstrations_and_rewarded_rows(model: PERIL) -> Non
     reward_col = policy.obs_dim + policy.action_dim
     own[:, reward_col] = 0.0
     own[5, reward_col] = 1.0  # an early success, far outside the window of the most recent rows
-    capped = policy.cap_context(demo_rows, th.as_tensor(own, dtype=th.float32))
+    capped = th.cat(policy.cap_context(demo_rows, th.as_tensor(own, dtype=th.float32)))
     assert capped.shape == (cap, width)
     np.testing.assert_array_equal(capped[:40].numpy(), demo_rows.numpy())  # demonstrations first, all kept
     assert (capped[:, reward_col] == 1.0).sum() == 1  # the rewarded row survived the cap

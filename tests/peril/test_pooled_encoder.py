@@ -16,6 +16,12 @@ from sb3_peril.peril.context_encoder import ContextEncoder, PooledContextEncoder
 from sb3_peril.peril.task_buffers import TaskBuffers
 
 
+def shown_rows(buffers: TaskBuffers, task: int) -> np.ndarray:
+    """The real rows of the demonstrations shown to ``task``."""
+    rows, mask = buffers.shown_demo_rows(np.array([task]), buffers.max_demos)
+    return rows[0][mask[0]]
+
+
 def pooled(latent_dim: int = 3) -> PooledContextEncoder:
     th.manual_seed(0)
     encoder = make_encoder("pooled", 2, 2, latent_dim=latent_dim, feature_dim=8, transition_arch=[16], factor_arch=[8])
@@ -77,7 +83,7 @@ def test_collection_under_a_condition_shows_other_demonstrations_and_keeps_them_
     assert len(shown) == conditioned.tasks_per_epoch  # condition_share 1: every task of the last epoch
     reward_col = buffers.obs_dim + buffers.action_dim
     for task in shown:
-        demos = buffers.shown_rows(task)
+        demos = shown_rows(buffers, task)
         assert len(demos) > 0
         if buffers.shown_condition[task] == 2:  # truncated: cut before their reward (a row kept if rewarded at once)
             assert int((demos[:, reward_col] > 0).sum()) <= conditioned.n_demos
@@ -106,7 +112,7 @@ def test_inference_contexts_hold_the_shown_demonstrations_and_own_rows_and_l_inf
     assert ctx.inference is not None and bool(ctx.inference.tasks.all())
     n_shown = conditioned.n_demos * buffers.horizon
     shown_part = ctx.inference.context[:, :n_shown][ctx.inference.mask[:, :n_shown]]
-    expected = np.concatenate([buffers.shown_rows(t)[: ctx.inference.mask[i, :n_shown].sum()] for i, t in enumerate(tasks)])
+    expected = np.concatenate([shown_rows(buffers, t)[: ctx.inference.mask[i, :n_shown].sum()] for i, t in enumerate(tasks)])
     np.testing.assert_array_equal(shown_part.numpy(), expected)
     assert bool(ctx.inference.own[:, n_shown:][ctx.inference.mask[:, n_shown:]].all())
     assert not bool(ctx.inference.own[:, :n_shown].any())
