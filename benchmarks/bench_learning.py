@@ -429,7 +429,9 @@ def summary_path(out_dir: Path, budget: str, split: str, condition: str = "exact
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--env", nargs="+", default=["Reach2D-v0"])
+    parser.add_argument(
+        "--env", nargs="+", default=None, help="families (default Reach2D-v0; with --reevaluate: only these, default all)"
+    )
     parser.add_argument("--variant", nargs="+", default=["peril"], choices=VARIANTS)
     parser.add_argument("--seed", nargs="+", type=int, default=[0])
     parser.add_argument("--budget", default="cpu", choices=("cpu", "paper"))
@@ -463,6 +465,8 @@ def main() -> None:
     overrides = {k: yaml.safe_load(v) for k, v in (pair.split("=", 1) for pair in args.set)}
     if args.reevaluate:
         for path in sorted(args.out_dir.glob(f"*_{args.budget}.json")):
+            if args.env is not None and not path.name.startswith(tuple(f"{env_id}_" for env_id in args.env)):
+                continue
             record = json.loads(path.read_text())
             model_path = args.out_dir / "models" / path.with_suffix(".zip").name
             if record["variant"] == "noisy_bc" or not model_path.is_file():
@@ -473,7 +477,7 @@ def main() -> None:
             print(f"{out.name}: evaluated {'again' if out == path else 'under ' + args.condition}", flush=True)
     elif not args.summary:
         args.out_dir.mkdir(parents=True, exist_ok=True)
-        for env_id in args.env:
+        for env_id in args.env or ["Reach2D-v0"]:
             for variant in args.variant:
                 for seed in args.seed:
                     path = result_path(args.out_dir, env_id, variant + _tag(overrides), seed, args.budget, args.condition)

@@ -3,8 +3,8 @@
 ===============  ============  ======  =====  =====  =====  ============  ============  ==============  ==========
 variant          demo context  w_kl    w_bc   w_mi   w_aux  augmentation  pre-training  task inference  paper
 ===============  ============  ======  =====  =====  =====  ============  ============  ==============  ==========
-``peril``        yes           0.0001  4.0    0.2    0.0    yes           4000          fixed (below)   PERIL
-``peril_a``      yes           0.0001  4.0    0.2    4.0    yes           4000          fixed (below)   PERIL-A
+``peril``        yes           0.0001  4.0    0.0    0.0    yes           4000          fixed (below)   PERIL
+``peril_a``      yes           0.0001  4.0    0.0    4.0    yes           4000          fixed (below)   PERIL-A
 ``peril_paper``  yes           0.1     0.5    0.2    0.0    yes           1000          as written      PERIL
 ``metail``       yes           0.1     0.0    0.0    0.0    no            0             as written      MetaIL
 ``pearl``        no            0.1     0.0    0.0    0.0    no            0             as written      PEARL
@@ -28,7 +28,14 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   test split) of the two families that fell short with 1: Key2D (one seed, before the 2D env fixes) 42% zero-shot /
   78% within 3 rollouts against 34% / 70% (8 gave 40% / 80%), Reach3D 95% zero-shot against 3% in ad-hoc runs.
   Imitation carries the cloned policy through the RL phase, where the critic's early targets would otherwise pull it
-  away.
+  away. Remade on Reach3D's validation tasks at ``w_mi`` 0 (two seeds): 1 gave 96% / 98% and 96% / 100%, 4 gave
+  98% / 98% and 100% / 100%, and 1 let zero-shot fall 35 and 30 points below its value after pre-training in the
+  first RL epochs against 15 and 10 (``benchmarks/results/learning_validation/w_bc_reach3d/``).
+- ``w_mi`` 0 (paper 0.2, Eq. 14 off): ``L_info`` maximises ``log q(z_b | the agent's own trajectory)`` and so trains
+  a failed rollout to confirm the ``z`` it was collected with; on the validation tasks of every family (two seeds,
+  ``benchmarks/results/learning_validation/l_info/`` against ``l_info_preset/``) 0 gave Key2D 50% / 90% and
+  60% / 94% (zero-shot / within 3 rollouts) against 38% / 72% and 34% / 76%, and took Reach3D's fall of zero-shot in
+  the first RL epochs from 70 and 55 points to 15 and 10; the other families moved by at most 10 points either way.
 - ``w_kl`` 0.0001 (paper 0.1): the KL of a product of ~200 factors to the prior is large against a BC loss of ~0.1;
   at 0.1 it squeezes the posterior means of all tasks together.
 - ``pretraining_steps`` 4000 at ``pretraining_learning_rate`` 1e-3 (paper 1000 at 3e-4): pre-training is where the
@@ -95,7 +102,7 @@ from typing import Any
 
 #: accepted values of the string options
 BC_LOSSES = ("nll", "mse")
-ENCODER_TYPES = ("product", "pooled")
+ENCODER_TYPES = ("product", "pooled", "corrected")
 TRAINING_CONTEXTS = ("demos", "mixed")
 LATENT_SCHEDULES = ("sample", "mean", "explore", "explore_keep")
 
@@ -136,7 +143,7 @@ _PERIL_FIXED: dict[str, Any] = {
     "use_demo_context": True,
     "w_kl": 1e-4,
     "w_bc": 4.0,
-    "w_mi": 0.2,
+    "w_mi": 0.0,
     "w_aux": 0.0,
     "demo_augmentation": True,
     "pretraining_steps": 4000,

@@ -13,7 +13,8 @@ from sb3_peril.peril.collection import action_and_log_prob
 
 @pytest.fixture(scope="module")
 def model() -> PERIL:
-    model = tiny_peril(variant="peril_a", gradient_steps=0, pretraining_steps=0)
+    # L_info on (w_mi > 0, the paper's Eq. 14) so that its gradient can be checked; the presets have it off
+    model = tiny_peril(variant="peril_a", w_mi=0.2, gradient_steps=0, pretraining_steps=0)
     model.learn()
     return model
 

@@ -27,7 +27,7 @@ def test_each_preset_runs_one_tiny_epoch(variant: str) -> None:
 
 def test_explicit_weights_override_the_preset() -> None:
     model = tiny_peril(variant="peril", w_aux=1.5, w_bc=0.0)
-    assert model.w_aux == 1.5 and model.w_bc == 0.0 and model.w_mi == 0.2
+    assert model.w_aux == 1.5 and model.w_bc == 0.0 and model.w_mi == PRESETS["peril"]["w_mi"]
 
 
 def test_learn_total_timesteps_counts_env_steps_and_callbacks() -> None:
