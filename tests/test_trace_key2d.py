@@ -1,0 +1,31 @@
+"""``benchmarks/trace_key2d.py``: the phase a Key2D rollout fails in, from its distances and handle angles."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+from trace_key2d import phase_of
+
+FAR, IN = np.full(6, 100.0), np.array([100.0, 50.0, 5.0, 5.0, 5.0, 5.0])
+
+
+@pytest.mark.parametrize(
+    ("distances", "angles", "phase"),
+    [
+        (FAR, np.zeros(6), "not inserted"),
+        (IN, np.zeros(6), "not turned"),
+        (IN, np.array([0, 0, 0, 0.1, 0.2, 0.3]), "wrong way"),  # alpha is negative below
+        (IN, np.array([0, 0, 0, -0.1, -0.2, -0.3]), "short"),
+        (IN, np.array([0, 0, 0, -0.2, -0.5, -0.9]), "jumped"),
+        (IN, np.array([0, 0, 0, -0.2, -0.42, -0.9]), "passed"),
+        (IN, np.array([0, 0, 0, -0.2, -0.38, -0.41]), "solved"),
+        (np.array([100.0, 5.0, 5.0, 5.0, 5.0, 60.0]), np.array([0, 0, -0.2, -0.4, -0.4, -0.4]), "passed"),  # pulled out
+    ],
+)
+def test_a_rollout_is_put_in_the_first_phase_it_never_completes(distances: np.ndarray, angles: np.ndarray, phase: str) -> None:
+    assert phase_of(distances, angles, alpha=-0.4) == phase
