@@ -8,9 +8,9 @@ Terms (the equation numbers are the paper's):
 - :func:`truncated_importance_weights` and :func:`info_loss`, Eq. 17 with ``w = min(exp(log pi - log pi_b), 1)``;
 - :func:`kl_loss`, the KL of the posterior to the prior;
 - :func:`aux_loss`, Eq. 8 (the belief module's negative log-likelihood of the task descriptor);
-- :func:`inference_loss` (ours, no equation in the paper): under a training condition, ``L_bc`` of the true task's
-  demonstrations with ``z`` drawn from the posterior of the shown demonstrations plus the agent's own rows, reaching
-  the encoder only;
+- :func:`inference_loss` (ours, no equation in the paper): with training conditions, ``L_bc`` of the true task's
+  demonstrations with ``z`` drawn from the posterior of demonstrations (those shown under a condition, else the
+  task's own) plus the agent's own rows, reaching the encoder only;
 - :func:`entropy_coef_loss`, SAC's temperature loss.
 
 :func:`training_losses` computes every term for one update over ``R`` tasks in one forward pass over
@@ -259,10 +259,12 @@ def _demo_latent(
 
 
 def inference_loss(policy: PERILPolicy, ctx: ContextSamples, settings: LossSettings, rng: np.random.Generator) -> th.Tensor:
-    """``L_infer``: for the tasks of a training condition (``ctx.inference``), ``L_bc`` (Eq. 15's form) of the true
-    task's demonstrations (``ctx.clone_rows``) with ``z ~ q(z | shown demonstrations + own rows)``, through the actor
+    """``L_infer``: for the tasks with own rows (``ctx.inference``), ``L_bc`` (Eq. 15's form) of the true task's
+    held-out demonstrations (``ctx.clone_rows``) with ``z ~ q(z | demonstrations + own rows)``, the demonstrations
+    being those shown under the task's training condition where it has one and its own otherwise, through the actor
     with its weights frozen: it trains the encoder alone to infer, from the agent's own rows, the task the
-    demonstrations got wrong, while the actor keeps one meaning of ``z``. Zero for the other tasks."""
+    demonstrations got wrong, and to keep the task they got right, while the actor keeps one meaning of ``z``.
+    Zero for the tasks without own rows."""
     inference = ctx.inference
     assert inference is not None
     encoder = policy.encoder

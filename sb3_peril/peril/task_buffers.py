@@ -389,8 +389,8 @@ class TaskBuffers:
         use_demos = (mode < 2)[:, None] & demo_exists
         use_own = (mode > 0)[:, None] & own_mask
         inference = None
-        if shown.any():
-            inference = self._inference_samples(tasks, shown, max(n_demos, 1), own_context, own_mask, rng)
+        if n_demos > 0 and has_own.any() and bool((self.shown_condition > 0).any()):  # training conditions in use
+            inference = self._inference_samples(tasks, shown, has_own, demo_context, demo_exists, own_context, own_mask, rng)
         return ContextSamples(
             context=self._tensor(np.concatenate([demo_context, own_context], axis=1)),
             mask=self._tensor(np.concatenate([use_demos, use_own], axis=1)),
@@ -404,16 +404,23 @@ class TaskBuffers:
         self,
         tasks: np.ndarray,
         shown: np.ndarray,
-        n_demos: int,
+        has_own: np.ndarray,
+        demo_context: np.ndarray,
+        demo_exists: np.ndarray,
         own_context: np.ndarray,
         own_mask: np.ndarray,
         rng: np.random.Generator,
     ) -> InferenceSamples:
-        """The contexts of ``L_infer`` for the tasks of ``shown``: the demonstrations shown under the task's condition,
-        then, half the time each, the own trajectories collected under them (``own_context``, which mostly failed)
-        or as many stretches of ``H`` transitions of the task's replay buffer (all its past rollouts, many of them
-        rewarded): the encoder learns both to leave the demonstrations' task after a failure and to follow a
-        rewarded row of its own."""
+        """The contexts of ``L_infer`` for the tasks with own rows (``has_own``): demonstrations, then the agent's own
+        rows.
+
+        The demonstrations are those shown under the task's condition for the tasks of ``shown``, the task's own
+        (``demo_context``, as in its training context) for the others: the encoder must learn when its own rows
+        contradict the demonstrations, not that they always do (at meta-test, most demonstrations are right). The
+        own rows are, half the time each, the trajectories of ``own_context`` (for a task of ``shown``, collected
+        under the shown demonstrations, which mostly failed) or as many stretches of ``H`` transitions of the
+        task's replay buffer (all its past rollouts, many of them rewarded): the encoder learns both to leave the
+        demonstrations' task after a failure and to follow a rewarded row of its own."""
         n, horizon = len(tasks), self.horizon
         n_windows = own_context.shape[1] // horizon
         sizes = self.replay_size[tasks]
@@ -432,12 +439,14 @@ class TaskBuffers:
         # as many whole replay stretches as own trajectories were drawn (1 to max_own)
         replay_mask = np.repeat(own_mask.reshape(n, n_windows, horizon).any(2), horizon, axis=1)
         mask = np.where(use_replay[:, None], replay_mask, own_mask)
-        shown_rows, shown_mask = self.shown_demo_rows(tasks, n_demos)
+        shown_rows, shown_mask = self.shown_demo_rows(tasks, demo_context.shape[1] // horizon)
+        demo_rows = np.where(shown[:, None, None], shown_rows, demo_context)
+        demo_mask = np.where(shown[:, None], shown_mask, demo_exists)
         return InferenceSamples(
-            context=self._tensor(np.concatenate([shown_rows, context], axis=1)),
-            mask=self._tensor(np.concatenate([shown_mask & shown[:, None], mask & shown[:, None]], axis=1)),
-            own=self._tensor(np.concatenate([np.zeros_like(shown_mask), mask], axis=1)),
-            tasks=self._tensor(shown),
+            context=self._tensor(np.concatenate([demo_rows, context], axis=1)),
+            mask=self._tensor(np.concatenate([demo_mask & has_own[:, None], mask & has_own[:, None]], axis=1)),
+            own=self._tensor(np.concatenate([np.zeros_like(demo_mask), mask], axis=1)),
+            tasks=self._tensor(has_own),
         )
 
     def sample_trajectories(self, tasks: np.ndarray, rng: np.random.Generator) -> TrajectorySamples:

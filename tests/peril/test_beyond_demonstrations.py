@@ -84,3 +84,19 @@ def test_a_failure_moves_the_belief_away_and_one_rewarded_row_to_the_true_goal(m
     assert np.median(at_demonstrated) < AT_DEMONSTRATED_GOAL  # the demonstrations are read
     assert np.median(after_failure) > np.median(at_demonstrated) + AWAY_AFTER_FAILURE
     assert np.median(after_reward) < AT_TRUE_GOAL
+
+
+def test_own_rows_that_agree_with_the_demonstrations_leave_the_belief_there(model: PERIL) -> None:
+    env, policy = model.make_single_env(), model.policy
+    before, after = [], []
+    for i, task in enumerate(model.test_tasks):
+        demo_rows = policy.as_context(generate_demonstrations(env, [task], model.n_demos, expert=point_expert, seed=i)[0])
+        with th.no_grad():
+            z_demos, _ = policy.posterior(demo_rows)
+            end, rows = _rollout(model, task, z_demos, seed=i)
+            z_own, _ = policy.posterior(demo_rows, rows)
+        before.append(np.linalg.norm(end - np.asarray(task.goal)))
+        after.append(np.linalg.norm(_rollout(model, task, z_own, seed=i)[0] - np.asarray(task.goal)))
+    print(f"exact, medians: {np.median(before):.3f} from the goal, after the own rollout {np.median(after):.3f}")
+    assert np.median(before) < AT_DEMONSTRATED_GOAL
+    assert np.median(after) < AT_DEMONSTRATED_GOAL  # a rollout that did what the demonstrations said changes nothing

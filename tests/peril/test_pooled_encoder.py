@@ -80,7 +80,8 @@ def test_collection_under_a_condition_shows_other_demonstrations_and_keeps_them_
     buffers = conditioned.task_buffers
     assert buffers is not None
     shown = np.flatnonzero(buffers.shown_condition > 0)
-    assert len(shown) == conditioned.tasks_per_epoch  # condition_share 1: every task of the last epoch
+    # condition_share 1: every task of the last epoch, and those of earlier epochs not collected since
+    assert conditioned.tasks_per_epoch <= len(shown) <= conditioned.n_epochs_done * conditioned.tasks_per_epoch
     reward_col = buffers.obs_dim + buffers.action_dim
     for task in shown:
         demos = shown_rows(buffers, task)
@@ -127,6 +128,21 @@ def test_inference_contexts_hold_the_shown_demonstrations_and_own_rows_and_l_inf
         name: any(p.grad is not None and bool(p.grad.abs().sum() > 0) for p in m.parameters()) for name, m in modules.items()
     }
     assert reached == {"actor": False, "critic": False, "encoder": True}
+
+
+def test_inference_contexts_of_tasks_without_a_condition_hold_their_own_demonstrations(conditioned: PERIL) -> None:
+    # L_infer must also see demonstrations that are right, or the encoder learns that own rows always contradict them
+    buffers = conditioned.task_buffers
+    assert buffers is not None
+    exact = (buffers.shown_condition == 0) & (buffers.enc_traj_count > 0)
+    tasks = np.concatenate([np.flatnonzero(exact)[:3], np.flatnonzero(buffers.shown_condition > 0)[:3]])
+    assert exact[tasks].sum() == 3
+    ctx = buffers.sample_mixed_context(tasks, conditioned.n_demos, 3, np.random.default_rng(1), conditioned.n_heldout_demos)
+    assert ctx.inference is not None and bool(ctx.inference.tasks.all())
+    n_demo_rows = conditioned.n_demos * buffers.horizon
+    th.testing.assert_close(ctx.inference.context[:3, :n_demo_rows], ctx.context[:3, :n_demo_rows])
+    assert not th.equal(ctx.inference.context[3:, :n_demo_rows], ctx.context[3:, :n_demo_rows])  # the shown ones
+    assert bool(ctx.inference.mask[:, :n_demo_rows].any(1).all()) and bool(ctx.inference.mask[:, n_demo_rows:].any(1).all())
 
 
 def test_predict_and_observe_follow_the_pooled_posterior(conditioned: PERIL) -> None:
