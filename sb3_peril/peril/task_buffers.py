@@ -383,7 +383,7 @@ class TaskBuffers:
         # 0: demonstrations only, 1: demonstrations and own, 2: own only (a task of a training condition keeps its
         # demonstrations: its posterior is the target of L_infer)
         mode = rng.integers(0, 3, size=n) if n_demos > 0 else np.full(n, 2)
-        has_own = own_mask.any(axis=1)
+        has_own = np.asarray(own_mask.any(axis=1), dtype=bool)
         shown = (self.shown_condition[tasks] > 0) & has_own & (n_demos > 0)
         mode = np.where(has_own, np.where(shown, np.minimum(mode, 1), mode), 0)
         use_demos = (mode < 2)[:, None] & demo_exists
