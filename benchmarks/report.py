@@ -16,6 +16,7 @@ import argparse
 from collections.abc import Sequence
 from pathlib import Path
 
+from report_beyond import beyond_section
 from report_claims import claims_section
 from report_runs import Group, Run, group_runs, load_runs, missing_lines, unused_lines
 from report_speed import speed_section
@@ -26,6 +27,7 @@ from report_tables import (
     held_out_section,
     k_section,
     multi2d_section,
+    seeds_section,
     table1_section,
 )
 
@@ -60,7 +62,8 @@ def header(runs: Sequence[Run], budget: str) -> list[str]:
         out.append(f"- runs: none yet at the `{budget}` budget")
     out += [
         "",
-        "Contents: Table 1 (K-shot, zero-shot, success within 3), frozen-posterior ablation, Figure 4 curves, Multi2D "
+        "Contents: Table 1 (K-shot, zero-shot, success within 3), every family on every seed, frozen-posterior "
+        "ablation, beyond the demonstrations (the altered and truncated meta-test conditions), Figure 4 curves, Multi2D "
         "(Figure 5), out of family (Figure 6), k study (Figure 7), where ours differs from the paper, speed and "
         "memory, runs not run yet.",
         "",
@@ -82,7 +85,8 @@ def render(runs: Sequence[Run], budget: str, bench_dir: Path) -> str:
     """The whole RESULTS.md."""
     groups = group_runs(runs)
     lines = header(runs, budget)
-    for section in (table1_section, frozen_section, figure4_section, multi2d_section, held_out_section, k_section):
+    sections = (table1_section, seeds_section, frozen_section, beyond_section, figure4_section, multi2d_section)
+    for section in (*sections, held_out_section, k_section):
         lines += section(groups)
     lines += claims_section(groups)
     lines += speed_section(bench_dir, groups)
@@ -104,9 +108,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.out.write_text(render(runs, args.budget, args.bench_dir))
     print(f"wrote {args.out} from {len(runs)} runs")
     if not args.no_figures:
+        from report_beyond import write_beyond_figures
         from report_figures import write_figures
 
-        for path in write_figures(group_runs(runs), args.out.parent / FIGURES):
+        groups = group_runs(runs)
+        for path in [
+            *write_figures(groups, args.out.parent / FIGURES),
+            *write_beyond_figures(groups, args.out.parent / FIGURES),
+        ]:
             print(f"wrote {path}")
     return 0
 

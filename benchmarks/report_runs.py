@@ -31,6 +31,9 @@ K_VALUES = (1, 3, 5)
 DEFAULT_K = 3
 LABELS = {"peril": "PERIL", "peril_a": "PERIL-A", "metail": "MetaIL", "pearl": "PEARL", "noisy_bc": "Noisy-BC"}
 
+#: the tag of the runs made under a meta-test condition other than exact (``reproduce.py --condition altered``)
+CONDITION_TAG = "+condition="
+
 Group = tuple[str, str, str]  # (env, method, tag)
 
 
@@ -122,7 +125,8 @@ def missing_lines(groups: dict[Group, list[Run]]) -> list[str]:
 def unused_lines(groups: dict[Group, list[Run]]) -> list[str]:
     """One line per group of runs that no part of the report uses."""
     known = {group for group, _ in expected_groups()}
-    return [f"- {group_name(g)}: {len(runs)} run(s), not used here" for g, runs in groups.items() if g not in known]
+    used = [g for g in groups if g in known or g[2].startswith(CONDITION_TAG)]  # those in "Beyond the demonstrations"
+    return [f"- {group_name(g)}: {len(runs)} run(s), not used here" for g, runs in groups.items() if g not in used]
 
 
 # ------------------------------------------------------------------------------------- scores

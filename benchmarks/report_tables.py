@@ -261,3 +261,37 @@ def k_section(groups: dict[Group, list[Run]]) -> list[str]:
     if any(groups.get((env, "peril", k_tag(k))) for env in K_ENVS for k in K_VALUES):
         out += [f"![Figure 7]({FIGURES}/fig7_k_study.png)", ""]
     return out
+
+
+#: the bars of a single seed (issue "every family on every seed"): the worst seed's zero-shot and success within 3
+WORST_SEED_BARS = (0.5, 0.8)
+
+
+def seeds_section(groups: dict[Group, list[Run]]) -> list[str]:
+    """PERIL and PERIL-A per seed: a user runs one seed, so the worst one is what they get."""
+    zs_bar, w3_bar = WORST_SEED_BARS
+    out = [
+        "## Every family on every seed",
+        "",
+        "Zero-shot / success within 3 rollouts of each seed (test tasks, %), the mean over seeds and the worst seed "
+        f"(the seed with the lowest zero-shot). The bar of one seed: zero-shot >= {zs_bar * 100:.0f}% and within 3 >= "
+        f"{w3_bar * 100:.0f}%.",
+        "",
+        "| method | family | per seed | mean | worst seed | every seed meets the bar |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for method in ("peril", "peril_a"):
+        for env in FAMILIES:
+            runs = groups.get((env, method, ""), [])
+            if not runs:
+                out.append(f"| {LABELS[method]} | {env} | {NOT_RUN} | | | |")
+                continue
+            rates = [
+                (run.seed, run.record["adaptive"]["zero_shot_rate"], run.record["adaptive"]["success_after_3"]) for run in runs
+            ]
+            per_seed = ", ".join(f"s{seed} {zs * 100:.0f}/{w3 * 100:.0f}" for seed, zs, w3 in rates)
+            mean = f"{np.mean([r[1] for r in rates]) * 100:.0f}/{np.mean([r[2] for r in rates]) * 100:.0f}"
+            seed, zs, w3 = min(rates, key=lambda r: (r[1], r[2]))
+            meets = "yes" if zs >= zs_bar and min(r[2] for r in rates) >= w3_bar else "no"
+            out.append(f"| {LABELS[method]} | {env} | {per_seed} | {mean} | s{seed} {zs * 100:.0f}/{w3 * 100:.0f} | {meets} |")
+    return [*out, ""]

@@ -18,9 +18,12 @@ estimate of its wall-clock.
     python benchmarks/reproduce.py --families Multi2D-v0 --methods peril --held-out Stick2D   # out-of-family
     python benchmarks/reproduce.py --families Peg2D-v0 --methods peril --set n_demos=1        # the k study
     python benchmarks/reproduce.py --families Reach2D-v0 --methods peril --condition altered  # meta-test condition
+    python benchmarks/reproduce.py --families Peg2D-v0 --methods peril --condition exact altered truncated
 
 ``--condition`` (``exact``, ``altered``, ``truncated``: ``sb3_peril/meta_test_conditions.py``) sets what the test
-tasks' demonstrations show, along the curve and at the end; it is recorded in the JSON and tags the file name.
+tasks' demonstrations show, along the curve and at the end; it is recorded in the JSON and tags the file name. More
+than one (``--condition exact altered truncated``) evaluates the final model under each of the others too, in the
+JSON's ``conditions``: one training serves every condition's table.
 """
 
 from __future__ import annotations
@@ -59,7 +62,8 @@ def planned_runs(args: argparse.Namespace) -> list[dict[str, Any]]:
     overrides = {k: yaml.safe_load(v) for k, v in (pair.split("=", 1) for pair in args.set)}
     tag = "".join(f"+{k}={v}" for k, v in sorted(overrides.items()))
     tag += f"+held_out={args.held_out}" if args.held_out else ""
-    tag += "" if args.condition == "exact" else f"+condition={args.condition}"
+    condition, *extra_conditions = args.condition
+    tag += "" if condition == "exact" else f"+condition={condition}"
     return [
         {
             "env_id": env_id,
@@ -72,7 +76,8 @@ def planned_runs(args: argparse.Namespace) -> list[dict[str, Any]]:
             "n_timesteps": args.n_timesteps,
             "overrides": overrides,
             "held_out": args.held_out,
-            "condition": args.condition,
+            "condition": condition,
+            "extra_conditions": extra_conditions,
             "path": str(args.out_dir / f"{run_name(env_id, method, seed, args.budget, tag)}.json"),
             "command": "python " + " ".join(sys.argv),
         }
@@ -173,9 +178,11 @@ def main() -> None:
     )
     parser.add_argument(
         "--condition",
-        default="exact",
+        nargs="+",
+        default=["exact"],
         choices=("exact", "altered", "truncated"),
-        help="what the test tasks' demonstrations show (sb3_peril/meta_test_conditions.py)",
+        help="what the test tasks' demonstrations show (sb3_peril/meta_test_conditions.py): the first along the curve "
+        "and in the run's rows and file name, every other one on the final model, in the JSON's 'conditions'",
     )
     parser.add_argument("--out-dir", type=Path, default=RESULTS)
     parser.add_argument("--address", default=None, help="a running Ray cluster (default: a local Ray)")

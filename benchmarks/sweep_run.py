@@ -72,8 +72,9 @@ class EpochTimes(KVWriter):
 def measure_run(config: dict[str, Any]) -> dict[str, Any]:
     """The record of one run (see ``reproduce.py``) for ``config``: ``env_id``, ``method``, ``seed``, ``budget``,
     ``eval_freq``, ``n_trials``, ``n_rollouts``, ``n_timesteps`` (``None``: the budget's), ``overrides``, ``command``,
-    and ``held_out`` (``None``, or a 2D family left out of Multi2D's meta-training and evaluated on: its own family's
-    test tasks, the same as its in-family runs')."""
+    ``condition`` (of the curve and the record's rows), ``extra_conditions`` (the final model's protocol under each,
+    in ``record["conditions"]``), and ``held_out`` (``None``, or a 2D family left out of Multi2D's meta-training and
+    evaluated on: its own family's test tasks, the same as its in-family runs')."""
     env_id, method, seed = config["env_id"], config["method"], int(config["seed"])
     variant = method if method != "noisy_bc" else "peril"
     settings = budget_config(env_id, variant, config["budget"])
@@ -135,6 +136,9 @@ def measure_run(config: dict[str, Any]) -> dict[str, Any]:
     evaluated = time.perf_counter()
     rows, adaptive = protocol(model, test_tasks, test_demos, n_rollouts, n_trials, condition)
     record.update(rows)
+    extra = [c for c in config.get("extra_conditions", []) if c != condition]
+    if extra:  # the same model under the other meta-test conditions
+        record["conditions"] = {c: protocol(model, test_tasks, test_demos, n_rollouts, n_trials, c)[0] for c in extra}
     final_s = time.perf_counter() - evaluated
     final_point = {key: record["adaptive"][key] for key in ("zero_shot_rate", "success_after_3", "k_mean_capped")}
     record["curve"].append({"timesteps": float(record.get("num_timesteps", 0)), **final_point})

@@ -87,3 +87,31 @@ def test_dry_run_names_the_out_of_family_and_k_study_runs(tmp_path: Path) -> Non
     assert "Peg2D-v0_peril+n_demos=1_s0_cpu" in k_study.stdout
     refused = subprocess.run([*base, "--families", "Peg2D-v0", "--held-out", "Stick2D"], capture_output=True, text=True)
     assert refused.returncode != 0 and "--held-out needs --families Multi2D-v0" in refused.stderr
+
+
+def test_one_run_evaluates_its_final_model_under_every_condition_asked() -> None:
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    from sweep_run import measure_run
+
+    config = {
+        "env_id": "Reach2D-v0",
+        "method": "peril",
+        "seed": 0,
+        "budget": "cpu",
+        "eval_freq": 10_000,
+        "n_trials": 1,
+        "n_rollouts": 2,
+        "n_timesteps": 200,
+        "overrides": {k: int(v) for k, v in (pair.split("=") for pair in TINY)},
+        "held_out": None,
+        "condition": "exact",
+        "extra_conditions": ["altered", "truncated"],
+        "command": "test",
+    }
+    record = measure_run(config)
+    assert record["condition"] == "exact" and record["adaptive"]["condition"] == "exact"
+    assert set(record["conditions"]) == {"altered", "truncated"}
+    for condition, rows in record["conditions"].items():
+        assert set(rows) == {"adaptive", "frozen", "frozen_wide", "oracle"}
+        assert rows["adaptive"]["condition"] == condition and rows["oracle"]["condition"] == "oracle"
+        assert len(rows["adaptive"]["per_task_success_per_rollout"]) == 2  # n_test_tasks
