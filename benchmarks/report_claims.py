@@ -4,6 +4,7 @@ cannot be checked yet because its runs are not run yet)."""
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 
 import numpy as np
@@ -34,6 +35,8 @@ from report_tables import PAPER_TABLE1
 #: those where a few contact-rich interactions decipher the task and it helps less
 EXPLORATION = ("Peg2D-v0", "Reach2D-v0", "Reach3D-v0")
 CONTACT = ("Stick2D-v0", "Key2D-v0")
+#: the zero-shot rate a family needs for the zero-shot claim (with the interval above Noisy-BC's)
+ZERO_SHOT_BAR = 0.5
 #: a success rate from which a method has no room left to improve
 CEILING = 0.95
 #: a difference of success rates under which two final levels count as the same
@@ -50,6 +53,11 @@ def diffs(groups: dict[Group, list[Run]], a: str, b: str, envs: Sequence[str]) -
         if d is not None:
             out.append((env, d))
     return out
+
+
+def above(low: float) -> bool:
+    """An interval's lower bound above 0 (with one seed there is no interval, so nothing is above)."""
+    return not np.isnan(low) and low > 0
 
 
 def families(n: int) -> str:
@@ -76,11 +84,11 @@ def ahead_claim(groups: dict[Group, list[Run]], baseline: str) -> str:
         absent = _absent(groups, ["peril", baseline])
         return f"- **{name}** (4.1, Table 1): cannot be checked yet: no family has both runs ({absent})."
     means = [estimate(d) for _, d in items]
-    ahead, clear = sum(m > 0 for m, _, _ in means), sum(lo > 0 for _, lo, _ in means)
+    ahead, clear = sum(m > 0 for m, _, _ in means), sum(above(lo) for _, lo, _ in means)
     return (
-        f"- **{name}** (4.1, Table 1): {verdict(ahead, len(items), len(FAMILIES))}. PERIL is ahead of "
-        f"{LABELS[baseline]} on {ahead} of {families(len(items))} in success within 3 rollouts (interval of the "
-        f"difference above 0 on {clear}): {diff_list(items)}."
+        f"- **{name}** (4.1, Table 1): {verdict(clear, len(items), len(FAMILIES))}. PERIL is ahead of "
+        f"{LABELS[baseline]} in success within 3 rollouts with the interval of the difference above 0 on {clear} of "
+        f"{families(len(items))} (ahead in the mean on {ahead}): {diff_list(items)}."
     )
 
 
@@ -95,20 +103,25 @@ def pearl_claim(groups: dict[Group, list[Run]]) -> str:
     """PEARL (no demonstrations) the weakest method on each family."""
     lowest, run_on = [], 0
     for env in FAMILIES:
-        rates = {m: r for m in METHODS if (r := rate(groups.get((env, m, ""), []))) is not None}
-        if "pearl" not in rates or len(rates) < 2:
+        others = [m for m in METHODS if m != "pearl" and groups.get((env, m, ""))]
+        gaps = [paired(groups.get((env, m, ""), []), groups.get((env, "pearl", ""), []), "within_3") for m in others]
+        if not groups.get((env, "pearl", "")) or not others or any(g is None for g in gaps):
             continue
         run_on += 1
-        lowest += [env] if rates["pearl"] <= min(rates.values()) else []
+        lowest += [env] if all(above(estimate(g)[1]) for g in gaps if g is not None) else []
     head = "- **PEARL, without demonstrations, is the weakest** (4.1)"
     if not run_on:
-        return f"{head}: cannot be checked yet (no family has PEARL and another method)."
-    text = f"PEARL has the lowest success within 3 rollouts of the methods run on {len(lowest)} of {families(run_on)}"
-    return f"{head}: {verdict(len(lowest), run_on, len(FAMILIES))}. {text}."
+        return f"{head}: cannot be checked yet (no family has PEARL and another method on a common seed)."
+    text = (
+        f"every other method run is ahead of PEARL in success within 3 rollouts, with the interval of the difference "
+        f"above 0, on {len(lowest)} of {families(run_on)}"
+    )
+    return f"{head}: {verdict(len(lowest), run_on, len(FAMILIES))}: {text}."
 
 
 def auxiliary_claim(groups: dict[Group, list[Run]]) -> str:
-    """PERIL-A against PERIL on the exploration families and on the contact-rich ones."""
+    """PERIL-A against PERIL, family by family: ahead (interval above 0) on every exploration family, and not ahead
+    on the contact-rich ones."""
     explore, contact = diffs(groups, "peril_a", "peril", EXPLORATION), diffs(groups, "peril_a", "peril", CONTACT)
     head = (
         "- **The auxiliary module (PERIL-A) helps most where the agent must explore (Peg2D, Reach2D, Reach3D), less on "
@@ -116,13 +129,19 @@ def auxiliary_claim(groups: dict[Group, list[Run]]) -> str:
     )
     if not explore or not contact:
         return f"{head}: cannot be checked yet ({_absent(groups, ['peril', 'peril_a'])})."
-    e, c = float(np.mean([estimate(d)[0] for _, d in explore])), float(np.mean([estimate(d)[0] for _, d in contact]))
-    holds = e > 0 and e > c
+    helps = [env for env, d in explore if above(estimate(d)[1])]
+    not_more = [env for env, d in contact if not above(estimate(d)[1])]
     complete = len(explore) == len(EXPLORATION) and len(contact) == len(CONTACT)
-    state = ("holds" if complete else "holds so far") if holds else "does not hold"
+    if len(helps) == len(explore) and len(not_more) == len(contact):
+        state = "holds" if complete else "holds so far"
+    else:
+        state = "does not hold" if not helps else "holds in part"
+    worse = [env for env, d in [*explore, *contact] if estimate(d)[2] < 0]
     return (
-        f"{head}: {state}. PERIL-A - PERIL, success within 3: {rounded(100 * e)} points on average on the exploration "
-        f"families ({diff_list(explore)}) against {rounded(100 * c)} on the contact-rich ones ({diff_list(contact)})."
+        f"{head}: {state}. PERIL-A - PERIL, success within 3, interval above 0 on {len(helps)} of the "
+        f"{families(len(explore))} of exploration ({diff_list(explore)}) and on {len(contact) - len(not_more)} of the "
+        f"{families(len(contact))} of contact ({diff_list(contact)})"
+        + (f"; PERIL-A is worse than PERIL, interval below 0, on {', '.join(worse)}." if worse else ".")
     )
 
 
@@ -138,9 +157,17 @@ def order_claim(groups: dict[Group, list[Run]]) -> str:
         return f"- **Table 1's order** (K-Mean): cannot be checked yet ({_absent(groups, METHODS)})."
     ours = sorted(means, key=lambda m: (means[m], m))
     paper = [m for m in PAPER_ORDER if m in means]
-    same = ours == paper
+    steps = [(a, b, order_gap(groups, a, b)) for a, b in itertools.pairwise(paper)]
+    separated = [(a, b) for a, b, gap in steps if gap is not None and above(estimate(gap)[1])]
+    same = len(separated) == len(steps)
     text = " < ".join(f"{LABELS[m]} {means[m]:.2f}" for m in ours)
     state = ("holds" if len(means) == len(METHODS) else "holds so far") if same else "does not hold"
+    state += (
+        f" ({len(separated)} of the {len(steps)} steps of the paper's order have an interval of the K-Mean difference "
+        "above 0: "
+        + "; ".join(f"{LABELS[b]} - {LABELS[a]} {cell(gap, percent=False, signed=True)}" for a, b, gap in steps)
+        + ")"
+    )
     scope = "" if len(means) == len(METHODS) else f", among the {len(means)} of {len(METHODS)} methods run on every family"
     against = ", ".join(f"{LABELS[m]} {means[m]:.2f} against {PAPER_TABLE1[m][1]}" for m in ours)
     return (
@@ -150,20 +177,35 @@ def order_claim(groups: dict[Group, list[Run]]) -> str:
     )
 
 
+def order_gap(groups: dict[Group, list[Run]], better: str, worse: str) -> np.ndarray | None:
+    """``worse - better`` K-Mean (capped), paired per seed and task, over the five families (on the seeds both ran on
+    every family)."""
+    per_family = [groups.get((env, m, ""), []) for m in (better, worse) for env in FAMILIES]
+    seeds = set.intersection(*({r.seed for r in runs} for runs in per_family)) if all(per_family) else set()
+    if not seeds:
+        return None
+    a = common_seed_matrix([[r for r in groups[(env, better, "")] if r.seed in seeds] for env in FAMILIES], "k_capped")
+    b = common_seed_matrix([[r for r in groups[(env, worse, "")] if r.seed in seeds] for env in FAMILIES], "k_capped")
+    return None if a is None or b is None else b - a
+
+
 def zero_shot_claim(groups: dict[Group, list[Run]]) -> str:
-    """PERIL's and PERIL-A's zero-shot rate over the families."""
-    parts, rates = [], []
-    for method in ("peril", "peril_a"):
-        per_family = [groups.get((env, method, ""), []) for env in FAMILIES]
-        scores = common_seed_matrix(per_family, "zero_shot") if all(per_family) else None
-        if scores is not None:
-            parts.append(f"{LABELS[method]} {cell(scores)}")
-            rates.append(estimate(scores)[0])
-    head = "- **PERIL is capable of zero-shot adaptation** (Table 1, K-Min 0)"
+    """PERIL's zero-shot rate, family by family: at least :data:`ZERO_SHOT_BAR`, and above Noisy-BC's with the
+    interval of the paired difference above 0."""
+    head = f"- **PERIL is capable of zero-shot adaptation** (Table 1, K-Min 0; here: >= {100 * ZERO_SHOT_BAR:.0f}% zero-shot"
+    head += " on a family, above Noisy-BC with the interval)"
+    parts, good = [], []
+    for env in FAMILIES:
+        peril, bc = groups.get((env, "peril", ""), []), groups.get((env, "noisy_bc", ""), [])
+        gap = paired(peril, bc, "zero_shot") if peril and bc else None
+        if gap is None:
+            continue
+        level = estimate(common_seed_matrix([peril], "zero_shot"))[0]  # type: ignore[arg-type]
+        good += [env] if level >= ZERO_SHOT_BAR and above(estimate(gap)[1]) else []
+        parts.append(f"{env} {100 * level:.0f}%, - Noisy-BC {cell(gap, signed=True)}")
     if not parts:
-        return f"{head}: cannot be checked yet ({_absent(groups, ['peril', 'peril_a'])})."
-    state = "holds" if all(rate > 0 for rate in rates) else "does not hold"
-    return f"{head}: {state}. Zero-shot rate over the five families: {'; '.join(parts)}."
+        return f"{head}: cannot be checked yet ({_absent(groups, ['peril', 'noisy_bc'])})."
+    return f"{head}: {verdict(len(good), len(parts), len(FAMILIES))}. Zero-shot: {'; '.join(parts)}."
 
 
 def exploration_claim(groups: dict[Group, list[Run]]) -> str:
@@ -209,7 +251,7 @@ def multi_claims(groups: dict[Group, list[Run]]) -> list[str]:
     if d is None:
         out.append(f"{head}: cannot be checked yet (Multi2D PERIL and MetaIL runs not run yet).")
     else:
-        state = "holds" if estimate(d)[0] > 0 else "does not hold"
+        state = "holds" if above(estimate(d)[1]) else "does not hold"
         out.append(f"{head}: {state}. PERIL - MetaIL on Multi2D, success within 3: {cell(d, signed=True)}.")
     d = paired(groups.get((MULTI, "peril_a", ""), []), peril, "within_3")
     head = "- **The auxiliary module adds little on Multi2D** (4.2)"
@@ -249,16 +291,15 @@ def held_out_claims(groups: dict[Group, list[Run]]) -> list[str]:
     for family in HELD_OUT:
         held, own = groups.get((MULTI, "peril", held_out_tag(family)), []), groups.get((f"{family}-v0", "peril", ""), [])
         head = f"- **PERIL adapts to a family held out of meta-training ({family})** (Figure 6)"
-        held_rate, bc_rate = rate(held), rate(groups.get((f"{family}-v0", "noisy_bc", ""), []))
-        if held_rate is None or not own:
-            out.append(f"{head}: cannot be checked yet (held-out or in-family PERIL runs not run yet).")
+        bc = groups.get((f"{family}-v0", "noisy_bc", ""), [])
+        held_rate, floor = rate(held), paired(held, bc, "within_3") if held and bc else None
+        if held_rate is None or not own or floor is None:
+            out.append(f"{head}: cannot be checked yet (held-out, in-family PERIL or Noisy-BC runs not run yet).")
             continue
-        state = "holds" if bc_rate is None or held_rate > bc_rate else "does not hold"
+        state = "holds" if above(estimate(floor)[1]) else "does not hold"
         out.append(
-            f"{head}: {state}{' (no Noisy-BC floor to compare with yet)' if bc_rate is None else ''}. Within 3 on "
-            f"{family}'s test tasks: held out {100 * held_rate:.0f}%, held-out - in-family "
-            f"{cell(paired(held, own, 'within_3'), signed=True)}"
-            + (f", Noisy-BC {100 * bc_rate:.0f}%." if bc_rate is not None else ".")
+            f"{head}: {state}. Within 3 on {family}'s test tasks: held out {100 * held_rate:.0f}%, held-out - Noisy-BC "
+            f"{cell(floor, signed=True)}, held-out - in-family {cell(paired(held, own, 'within_3'), signed=True)}."
         )
     return out
 

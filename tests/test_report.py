@@ -162,7 +162,7 @@ def test_a_synthetic_sweep_gives_its_numbers_and_lists_the_missing_runs(sweep: P
     assert "- `Reach2D-v0` PERIL (Table 1 / Figure 4): partly run, seeds 2 missing" in text
     assert "- `Multi2D-v0` PERIL-A (Multi2D (Figure 5)): not run yet, seeds 0, 1, 2 missing" in text
     # PERIL is ahead of MetaIL on the one family both ran: within 3, 75% - 25%
-    assert "PERIL is ahead of MetaIL on 1 of 1 family in success within 3 rollouts" in text
+    assert "ahead of MetaIL in success within 3 rollouts with the interval of the difference above 0 on 1 of 1 family" in text
     assert "Reach2D-v0 +50% [+50, +50]" in text
     # PERIL's synthetic latents are apart by family (every nearest neighbour of the same family), MetaIL's are not
     multi = text.split("## Multi2D")[1].split("##")[0]
