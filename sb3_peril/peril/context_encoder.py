@@ -241,10 +241,6 @@ class ContextEncoder(nn.Module):
         """The number of rows ``[..., 1]`` behind pooled statistics."""
         return pooled[..., -1:]
 
-    def for_inference(self, pooled: th.Tensor) -> th.Tensor:
-        """Pooled statistics as ``L_infer`` reads them: the parts it may not train detached (here none)."""
-        return pooled
-
     def posterior_from(self, pooled: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """Posterior mean and variance from pooled statistics; the prior N(0, I) where they hold no row."""
         zd = self.latent_dim
@@ -340,86 +336,7 @@ class PooledContextEncoder(ContextEncoder):
         return th.where(empty, th.zeros_like(mu), mu), th.where(empty, th.ones_like(var), var)
 
 
-class CorrectedContextEncoder(ContextEncoder):
-    """The paper's product of Gaussians over every row, plus a correction read from the agent's own rows alone.
-
-    A second per-transition MLP (``own_net``, same layers as ``transition_net``) maps each of the agent's own rows to
-    ``d`` features, pooled apart over all own rows and over their rewarded rows; a head maps the product's
-    posterior (mean and log-variance), the two means and ``log(1 + count)`` of each group to a shift of the mean and
-    of the log-variance::
-
-        mu = mu_prod + g * dmu,    log sigma^2 = log sigma_prod^2 + g * dlogvar,    g = [own rows > 0]
-
-    Without own rows (zero-shot, from demonstrations only) the posterior is exactly the product's, and the head's
-    last layer starts at zero, so the encoder starts as the paper's. ``L_infer`` reaches the correction only
-    (:meth:`for_inference` detaches the product's statistics): what it learns from contexts whose demonstrations got
-    the task wrong cannot change what the demonstrations alone say. The parameters are those of
-    :class:`ContextEncoder`, ``factor_arch`` also being the hidden layers of the correction head.
-    """
-
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        self.own_net = nn.Sequential(
-            *create_mlp(self.transition_dim, self.feature_dim, self.transition_arch, self.activation_fn), self.activation_fn()
-        )
-        # [2|z| + 2 (d + 1), 64, 64, 2|z|]: shifts of the posterior mean and log-variance
-        self.correction_head = nn.Sequential(
-            *create_mlp(
-                2 * self.latent_dim + 2 * (self.feature_dim + 1), 2 * self.latent_dim, self.factor_arch, self.activation_fn
-            )
-        )
-        last = self.correction_head[-1]
-        assert isinstance(last, nn.Linear)
-        nn.init.zeros_(last.weight)
-        nn.init.zeros_(last.bias)
-
-    @property
-    def product_dim(self) -> int:
-        """Width of the product of Gaussians' part of a row's statistics (``1/var, mu/var, 1``)."""
-        return 2 * self.latent_dim + 1
-
-    @property
-    def statistics_dim(self) -> int:
-        """Width of one row's statistics: the product's ``1/var, mu/var, 1``, then, for own rows and their rewarded
-        rows, the own features and ``1`` when the row is in the group (zeros when not)."""
-        return self.product_dim + 2 * (self.feature_dim + 1)
-
-    def row_statistics(self, context: th.Tensor, own: th.Tensor | bool = False) -> th.Tensor:
-        product = super().row_statistics(context)
-        own_t = th.as_tensor(own, device=context.device).to(product.dtype).expand(product.shape[:-1])
-        features = product.new_zeros((*product.shape[:-1], self.feature_dim))
-        is_own = own_t.reshape(-1) > 0
-        if bool(is_own.any()):  # the own network on the agent's rows only
-            own_rows = context.reshape(-1, context.shape[-1])[is_own]
-            flat = features.reshape(-1, self.feature_dim).index_put(
-                (is_own,), self._standardised_through(self.own_net, own_rows)
-            )
-            features = flat.reshape(features.shape)
-        rewarded = own_t * (context[..., self.obs_dim + self.action_dim] > 0).to(product.dtype)
-        groups = [th.cat([features * m.unsqueeze(-1), m.unsqueeze(-1)], dim=-1) for m in (own_t, rewarded)]
-        return th.cat([product, *groups], dim=-1)
-
-    def count_of(self, pooled: th.Tensor) -> th.Tensor:
-        return pooled[..., self.product_dim - 1 : self.product_dim]
-
-    def for_inference(self, pooled: th.Tensor) -> th.Tensor:
-        pd = self.product_dim
-        return th.cat([pooled[..., :pd].detach(), pooled[..., pd:]], dim=-1)
-
-    def posterior_from(self, pooled: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-        pd = self.product_dim
-        mu, var = super().posterior_from(pooled[..., :pd])
-        groups = pooled[..., pd:].unflatten(-1, (2, self.feature_dim + 1))
-        sums, counts = groups[..., :-1], groups[..., -1:]
-        means = sums / counts.clamp_min(1.0)
-        inputs = th.cat([mu, var.log(), means.flatten(-2), th.log1p(counts.flatten(-2))], dim=-1)
-        d_mu, d_log_var = self.correction_head(inputs).split(self.latent_dim, dim=-1)
-        gate = (counts[..., 0, :] > 0).to(mu.dtype)
-        return mu + gate * d_mu, (var.log() + gate * d_log_var).exp().clamp_min(MIN_VARIANCE)
-
-
 def make_encoder(encoder_type: str, *args: Any, **kwargs: Any) -> ContextEncoder:
     """The encoder of ``encoder_type`` (:data:`ENCODER_TYPES`) with the constructor arguments of :class:`ContextEncoder`."""
     kind = check_choice("encoder_type", encoder_type, ENCODER_TYPES)
-    classes = {"product": ContextEncoder, "pooled": PooledContextEncoder, "corrected": CorrectedContextEncoder}
-    return classes[kind](*args, **kwargs)
+    return (PooledContextEncoder if kind == "pooled" else ContextEncoder)(*args, **kwargs)

@@ -269,7 +269,7 @@ def inference_loss(policy: PERILPolicy, ctx: ContextSamples, settings: LossSetti
     assert inference is not None
     encoder = policy.encoder
     stats = encoder.masked_statistics(inference.context, inference.mask, inference.own)
-    z = encoder.sample(*encoder.posterior_from(encoder.for_inference(encoder.pool(stats, inference.mask))))
+    z = encoder.sample(*encoder.posterior_from(encoder.pool(stats, inference.mask)))
     obs_d, act_d, valid = sample_bc_rows(policy, ctx.clone_rows, ctx.clone_mask, settings.bc_batch_size, rng)
     valid = valid & inference.tasks.unsqueeze(1)
     policy.actor.requires_grad_(False)

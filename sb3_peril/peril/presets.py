@@ -102,7 +102,7 @@ from typing import Any
 
 #: accepted values of the string options
 BC_LOSSES = ("nll", "mse")
-ENCODER_TYPES = ("product", "pooled", "corrected")
+ENCODER_TYPES = ("product", "pooled")
 TRAINING_CONTEXTS = ("demos", "mixed")
 LATENT_SCHEDULES = ("sample", "mean", "explore", "explore_keep")
 

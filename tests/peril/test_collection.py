@@ -13,7 +13,7 @@ from sb3_peril import PERIL
 from sb3_peril.peril.collection import CollectionSettings, GroupSteps, TaskCollector, row_statistics
 
 
-@pytest.fixture(scope="module", params=["product", "pooled", "corrected"])
+@pytest.fixture(scope="module", params=["product", "pooled"])
 def model(request: pytest.FixtureRequest) -> PERIL:
     trained = tiny_peril(encoder_type=request.param)
     trained.learn()
