@@ -80,16 +80,19 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   rewarded row (``"truncated"``), half each. The rollouts are collected in the true task under that belief, with
   its true rewards; the task's training contexts then hold those demonstrations and the agent's own trajectories,
   ``L_info`` never uses them (they were collected with a ``z`` of the wrong task). ``L_infer`` (weight ``w_infer``)
-  is ``L_bc`` of the true task's demonstrations with ``z`` inferred from those demonstrations plus the trajectories,
-  through the frozen actor, so that it trains the encoder alone; the actor and the critics keep learning with the
-  ``z`` of the true task's context, so that a ``z`` keeps meaning one task. Only then does the encoder have to read
-  the agent's own rows. (A forward KL to the true context's posterior, tried first, lets the encoder lower it by
-  making every posterior alike: Reach2D's zero-shot on validation tasks fell from 80% to 10-30% in the first RL
-  epoch at every weight tried, ``benchmarks/results/learning_validation/beyond/infer/``.) Off in every preset: with
+  is ``L_bc`` of the true task's held-out demonstrations with ``z`` inferred from demonstrations plus the agent's own
+  rows, the shown demonstrations for a task under a condition and its own for every other task with own rows (with
+  wrong ones only, the encoder learns that its own rows always contradict the demonstrations), through the frozen
+  actor, so that it trains the encoder alone; the actor and the critics keep learning with the ``z`` of the true
+  task's context, so that a ``z`` keeps meaning one task. Only then does the encoder have to read the agent's own
+  rows. (A forward KL to the true context's posterior, tried first, lets the encoder lower it by making every
+  posterior alike: Reach2D's zero-shot on validation tasks fell from 80% to 10-30% in the first RL epoch at every
+  weight tried, ``benchmarks/results/learning_validation/beyond/infer/``.) Off in every preset: with
   ``encoder_type="pooled"``, ``condition_share`` 0.5, ``w_infer`` 4 and ``w_mi`` 0 the contact families adapt on
-  validation tasks (Peg2D truncated 96% within 3 rollouts against 24% frozen; Stick2D 76% against 46% truncated and
-  42% against 22% altered), but the exact condition loses what they gain (Stick2D zero-shot 94% -> 70%, Reach3D
-  96% -> 28%, Reach2D 100% -> 68%; one seed each, ``beyond/infer_bc/``, README "Meta-test conditions").
+  validation tasks and keep their exact figures (truncated within 3 rollouts: Peg2D 94% against 54% frozen, Stick2D
+  80% against 16%; exact Peg2D 92% / 100%, Stick2D 98% / 100%, Key2D 64% / 92%), but the pooled encoder loses the
+  reaching families' exact figures (Reach3D 42% / 56% with or without the conditions, Reach2D 82% / 94%; one seed
+  each, ``beyond/infer_all/`` and ``beyond/isolate/``, README "Meta-test conditions").
 
 At meta-test, actions are stochastic by default (``deterministic=False`` in ``adapt`` / ``evaluate_tasks``), as they
 were in training and collection: in the contact families the mean action jams at the mouth where the stochastic

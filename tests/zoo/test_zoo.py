@@ -34,6 +34,7 @@ from sb3_peril.zoo import (
     register,
     sample_peril_params,
 )
+from sb3_peril.zoo.search_space import weight_ranges
 
 REPO = Path(__file__).resolve().parents[2]
 ENV_ID = "Reach2D-v0"
@@ -199,7 +200,8 @@ def test_optimize_runs_trials_with_two_workers_on_a_shared_journal_storage(tmp_p
     assert len({t.params["learning_rate"] for t in study.trials}) == 3
     for trial in study.trials:  # the objective is the meta-test score: success after 3 rollouts (+ a return tie-break)
         assert trial.value is not None and -0.01 <= trial.value <= 1.01
-        assert set(trial.params) >= {"w_bc", "w_mi", "w_kl", "latent_dim", "learning_rate"}
+        # the preset's weights that are on (w_mi is off in the peril preset, so it is not searched)
+        assert set(trial.params) >= {*weight_ranges("peril"), "latent_dim", "learning_rate"} >= {"w_bc", "w_kl"}
     reports = list((tmp_path / "logs" / "peril").glob("report_*.csv"))
     assert len(reports) == 2  # each worker writes the zoo's report of the study
 
