@@ -95,7 +95,9 @@ def wall_section(groups: dict[Group, list[Run]]) -> list[str]:
         return ["Wall-clock split of a run: no runs yet.", ""]
     out = [
         "Wall-clock of one run (mean over its runs of every family; `other` is the demonstrations, the initial "
-        "collection and pre-training; evaluation includes the curve's):",
+        "collection and pre-training; evaluation includes the curve's). The sweep's runs are Ray trials at 1 thread, "
+        "two at a time on the 2-core machine and at times beside other work, so these are figures of a loaded machine, "
+        "and runs of different sessions were not equally loaded; a quiet-machine comparison is the table below:",
         "",
         "| method | runs | total s | " + " | ".join(f"{p} s (share)" for p in WALL_PARTS) + " |",
         "| --- | --- | --- | " + " | ".join("---" for _ in WALL_PARTS) + " |",
