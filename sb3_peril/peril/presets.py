@@ -91,8 +91,8 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   ``encoder_type="pooled"``, ``condition_share`` 0.5, ``w_infer`` 4 and ``w_mi`` 0 the contact families adapt on
   validation tasks and keep their exact figures (truncated within 3 rollouts: Peg2D 94% against 54% frozen, Stick2D
   80% against 16%; exact Peg2D 92% / 100%, Stick2D 98% / 100%, Key2D 64% / 92%), but the pooled encoder loses the
-  reaching families' exact figures (Reach3D 42% / 56% with or without the conditions, Reach2D 82% / 94%; one seed
-  each, ``beyond/infer_all/`` and ``beyond/isolate/``, README "Meta-test conditions").
+  reaching families' exact figures (Reach3D 42% / 56% with or without the conditions; Reach2D 82% / 94% on seed 0,
+  98% / 100% on seed 1; ``beyond/infer_all/`` and ``beyond/isolate/``, README "Meta-test conditions").
 
 At meta-test, actions are stochastic by default (``deterministic=False`` in ``adapt`` / ``evaluate_tasks``), as they
 were in training and collection: in the contact families the mean action jams at the mouth where the stochastic
