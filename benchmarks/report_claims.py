@@ -26,6 +26,7 @@ from report_runs import (
     estimate,
     held_out_tag,
     k_tag,
+    matrix,
     paired,
     rounded,
 )
@@ -200,7 +201,7 @@ def zero_shot_claim(groups: dict[Group, list[Run]]) -> str:
         gap = paired(peril, bc, "zero_shot") if peril and bc else None
         if gap is None:
             continue
-        level = estimate(common_seed_matrix([peril], "zero_shot"))[0]  # type: ignore[arg-type]
+        level = estimate(matrix(peril, "zero_shot"))[0]
         good += [env] if level >= ZERO_SHOT_BAR and above(estimate(gap)[1]) else []
         parts.append(f"{env} {100 * level:.0f}%, - Noisy-BC {cell(gap, signed=True)}")
     if not parts:
