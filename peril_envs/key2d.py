@@ -64,6 +64,8 @@ class Key2D(PlanarFamily):
     tool_length = KEY_LENGTH
     effector_friction = 0.2
     goal_name = "the hinge"
+    #: the handle can be swept through alpha's tolerance and past it
+    success_passes_through = True
 
     #: the ``altered`` condition redraws the handle's goal angle alpha at least this far from the task's (radians)
     alteration_angle = 0.3

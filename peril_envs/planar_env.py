@@ -124,6 +124,9 @@ class PlanarTaskEnv(TaskEnv):
     def _draw_task(self, rng: np.random.Generator, index: int | None = None) -> Task:
         return self._default_family.sample_task(rng)
 
+    def success_passes_through(self, task: Task | None = None) -> bool:
+        return self.family_of(self.get_task() if task is None else self._check_task(task)).success_passes_through
+
     def altered_task(self, task: Task, rng: np.random.Generator) -> Task:
         """A valid task of ``task``'s family moved from it by the family's alteration (the ``altered`` meta-test
         condition: demonstrations of this task, the agent in ``task``), drawn from ``rng``."""

@@ -95,6 +95,9 @@ class PlanarFamily(ABC):
     #: the wall (``y``, either way) or in any direction
     alteration_distance: float = 0.0
     alteration_along_wall: bool = True
+    #: whether the task's success can be passed through on the way to leaving it (Key2D: the handle swept past
+    #: ``alpha``); where it can, the ``altered`` and ``truncated`` meta-test conditions want the success to hold
+    success_passes_through: bool = False
 
     #: what the goal ``G`` of a task of the family is, for messages
     goal_name: str = "the goal"

@@ -14,9 +14,11 @@ The evaluation protocol (``PERIL.evaluate_tasks``, ``PERIL.adapt``, ``NoisyBC.ev
 - ``"truncated"``: each demonstration is cut before its first rewarded row: it shows the approach, not where it ends.
 - ``"oracle"``: the reference of the two: demonstrations of the test task itself, as ``exact``, judged as they are.
 
-Under ``altered``, ``truncated`` and ``oracle`` a rollout counts as solved only when the success holds for :data:`HOLD_STEPS`
-consecutive steps, for every method alike: passing through the goal (Key2D's handle sweeping past alpha) is not
-solving it.
+Under ``altered``, ``truncated`` and ``oracle``, in a family whose success can be passed through on the way to leaving
+it (the env's ``success_passes_through(task)``: Key2D, whose handle can be swept past alpha), a rollout counts as
+solved only when the success holds for :data:`HOLD_STEPS` consecutive steps, for every method alike: sweeping
+through the goal is not solving it. Elsewhere a goal reached is the task done (a reach touches its goal, an inserted
+peg stays in), and the first step of success solves the rollout, as under ``exact``.
 """
 
 from __future__ import annotations
@@ -33,7 +35,8 @@ from sb3_peril.task_interface import is_success
 
 #: the accepted values of ``condition``
 CONDITIONS = ("exact", "altered", "truncated", "oracle")
-#: under ``altered``, ``truncated`` and ``oracle``, the consecutive steps of success that solve a rollout
+#: under ``altered``, ``truncated`` and ``oracle``, the consecutive steps of success that solve a rollout of a task
+#: whose success can be passed through
 HOLD_STEPS = 5
 
 
@@ -50,9 +53,17 @@ def check_condition(condition: Any, demos: Any = None) -> str:
     return condition
 
 
-def hold_steps(condition: str) -> int:
-    """The consecutive steps of success that solve a rollout under ``condition`` (1: any step)."""
-    return 1 if check_condition(condition) == "exact" else HOLD_STEPS
+def hold_steps(condition: str, env: gym.Env, task: Any) -> int:
+    """The consecutive steps of success that solve a rollout of ``task`` in ``env`` under ``condition`` (1: any step):
+    :data:`HOLD_STEPS` under the conditions other than ``exact`` where the env says that the task's success can be
+    passed through (``success_passes_through(task)``; an env without it: it cannot), else 1."""
+    if check_condition(condition) == "exact":
+        return 1
+    try:
+        passes_through = env.get_wrapper_attr("success_passes_through")
+    except AttributeError:
+        return 1
+    return HOLD_STEPS if passes_through(task) else 1
 
 
 class SuccessTracker:

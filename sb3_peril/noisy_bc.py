@@ -146,7 +146,7 @@ class NoisyBC:
             raise ValueError(f"n_rollouts must be a positive integer, got {n_rollouts!r}")
         env = self.env if env is None else env
         base = 0 if seed is None else int(seed)
-        hold = hold_steps(condition)
+        hold = hold_steps(condition, env, task)
         if demos is not None:
             check_demonstrations_for(demos, task, "demos", env_id_of(env), env.action_space, allow_task_mismatch)
         demos, shown = trial_demonstrations(

@@ -18,6 +18,7 @@ from sb3_peril.meta_test_conditions import (
     SuccessTracker,
     altered_task,
     check_condition,
+    hold_steps,
     trial_demonstrations,
     truncated_before_reward,
 )
@@ -81,6 +82,24 @@ def test_success_must_hold_under_the_new_conditions() -> None:
     assert solved_held.index(True) == 2 + HOLD_STEPS and held.solved
     with pytest.raises(ValueError, match="condition must be one of 'exact', 'altered', 'truncated', 'oracle', got 'moved'"):
         check_condition("moved")
+
+
+def test_only_a_success_that_can_be_passed_through_must_hold() -> None:
+    multi = gym.make("Multi2D-v0")
+    by_family = {task.family: task for task in multi.unwrapped.sample_tasks(40, np.random.default_rng(0))}
+    for env_id in ("Reach2D-v0", "Peg2D-v0", "Stick2D-v0", "Key2D-v0", "Reach3D-v0"):
+        env = gym.make(env_id)
+        task = peril_envs.task_split(env_id, 0, 1)[1][0]
+        key = env_id == "Key2D-v0"  # its handle can be swept past alpha; a reached goal or an inserted peg is done
+        assert env.get_wrapper_attr("success_passes_through")(task) is key
+        assert [hold_steps(c, env, task) for c in ("exact", "altered", "truncated", "oracle")] == [
+            1,
+            *[HOLD_STEPS if key else 1] * 3,
+        ]
+        member = by_family.get(task.family)
+        if member is not None:  # the multi-family env asks the task's own family
+            assert hold_steps("altered", multi, member) == hold_steps("altered", env, task)
+    assert hold_steps("altered", tiny_peril().make_single_env(), None) == 1  # an env that does not say: any step
 
 
 class WithoutAlteration(gym.Wrapper):

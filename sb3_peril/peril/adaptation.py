@@ -137,11 +137,12 @@ def adapt(
         raise ValueError(f"n_rollouts must be a positive integer, got {n_rollouts!r}")
     if not (isinstance(std_scale, (int, float)) and 0 < std_scale < np.inf):
         raise ValueError(f"std_scale must be a positive number, got {std_scale!r}")
-    hold = hold_steps(condition)
+    check_condition(condition)
     schedule = check_choice(
         "latent_schedule", model.latent_schedule if latent_schedule is None else latent_schedule, LATENT_SCHEDULES
     )
     env, policy = model.make_single_env() if env is None else env, model.policy
+    hold = hold_steps(condition, env, task)
     demo_rows, generator, shown = _start_trial(model, env, task, demos, seed, allow_task_mismatch, condition)
     explore_rows = demo_rows[:0]
     latent_of_success = th.zeros(policy.latent_dim, device=policy.device)

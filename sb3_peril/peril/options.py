@@ -44,14 +44,16 @@ _COUNT_ARGUMENTS = ("steps_prior", "steps_posterior", "initial_steps", "context_
 OPTION_NAMES = tuple(PRESETS["peril"])
 
 
-def resolve_options(variant: str, given: Mapping[str, Any]) -> dict[str, Any]:
+def resolve_options(variant: str, given: Mapping[str, Any], family: str | None = None) -> dict[str, Any]:
     """The options of ``variant``'s preset, with each value of ``given`` that is not ``None`` over it, typed and checked.
 
     :param variant: a preset name (:data:`~sb3_peril.peril.presets.VARIANTS`).
     :param given: explicit values by option name (``None``: the preset's).
+    :param family: the env's task family, for the options the preset sets per family
+        (:data:`~sb3_peril.peril.presets.FAMILY_OPTIONS`); ``None``: the preset as it is.
     :raises ValueError: for an unknown variant or option, or a value out of range.
     """
-    preset = get_preset(variant)
+    preset = get_preset(variant, family)
     unknown = sorted(set(given) - set(preset))
     if unknown:
         raise ValueError(f"unknown PERIL options {unknown}; the options are {', '.join(OPTION_NAMES)}")
@@ -212,13 +214,13 @@ class PERILSettings:
     pretraining_steps_done: int
     _initial_collection_done: bool
 
-    def _configure(self, variant: str, arguments: dict[str, Any], options: dict[str, Any]) -> None:
-        """Resolve the options (``options`` over the variant's preset) and check and keep the other ``arguments`` of
-        ``__init__`` (by name)."""
+    def _configure(self, variant: str, arguments: dict[str, Any], options: dict[str, Any], family: str | None = None) -> None:
+        """Resolve the options (``options`` over the variant's preset for the env's task family ``family``) and check
+        and keep the other ``arguments`` of ``__init__`` (by name)."""
         unknown = sorted(set(options) - set(OPTION_NAMES))
         if unknown:
             raise TypeError(f"PERIL got unexpected arguments {unknown}; its options are {', '.join(OPTION_NAMES)}")
-        for name, value in resolve_options(variant, options).items():
+        for name, value in resolve_options(variant, options, family).items():
             setattr(self, name, value)
         self.variant = variant.lower()
         self.env_id = None

@@ -45,6 +45,7 @@ from sb3_peril.peril.task_setup import (
     make_task_env,
     setup_tasks,
     single_env_like,
+    task_family_of,
     training_demonstrations,
 )
 from sb3_peril.peril.updates import run_pretraining, training_step
@@ -171,7 +172,7 @@ class PERIL(SAC, PERILSettings):
     ) -> None:
         env, policy = _env_and_policy(env, policy, self.policy_aliases)
         arguments = locals()
-        self._configure(variant, arguments, options)
+        self._configure(variant, arguments, options, task_family_of(env))
         # a loaded model takes its precision from its saved policy_kwargs; one saved before the option existed: float32
         self.encoder_precision = check_precision(encoder_precision, "encoder_precision") if _init_setup_model else "float32"
         if not _init_setup_model:  # likewise the encoder of a model saved before encoder_type existed

@@ -175,15 +175,27 @@ PRESETS: dict[str, dict[str, Any]] = {
 #: variant names
 VARIANTS = tuple(PRESETS)
 
+#: the variants whose options differ per task family (:data:`FAMILY_OPTIONS`)
+FAMILY_VARIANTS = ("peril", "peril_a")
+#: per task family (an env id's name, ``"Peg2D"`` for ``Peg2D-v0``), the options of :data:`FAMILY_VARIANTS` that
+#: differ from their presets, each chosen on validation tasks (see the module's docstring, ``encoder_type``)
+FAMILY_OPTIONS: dict[str, dict[str, Any]] = {
+    family: {"encoder_type": "pooled", "condition_share": 0.5, "w_infer": 4.0} for family in ("Peg2D", "Stick2D", "Key2D")
+}
 
-def get_preset(variant: str) -> dict[str, Any]:
-    """The flags and weights of ``variant`` (a copy).
+
+def get_preset(variant: str, family: str | None = None) -> dict[str, Any]:
+    """The flags and weights of ``variant`` (a copy), for the task family ``family`` where :data:`FAMILY_OPTIONS`
+    has options of its own (``None``: the variant's preset as it is).
 
     :raises ValueError: for an unknown variant, listing the accepted ones.
     """
     if not isinstance(variant, str) or variant.lower() not in PRESETS:
         raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {variant!r}")
-    return dict(PRESETS[variant.lower()])
+    preset = dict(PRESETS[variant.lower()])
+    if variant.lower() in FAMILY_VARIANTS and family is not None:
+        preset.update(FAMILY_OPTIONS.get(family, {}))
+    return preset
 
 
 def check_choice(name: str, value: Any, accepted: tuple[str, ...]) -> str:

@@ -61,6 +61,25 @@ def make_task_env(env: GymEnv | str, n_envs: int) -> tuple[GymEnv, str | None]:
     return env, env_id
 
 
+def task_family_of(env: Any) -> str | None:
+    """The task family of ``env`` as the per-family presets name it: the name of its registered id (``"Peg2D"`` for
+    ``"Peg2D-v0"``, a ``gym.Env`` made from it, or a ``VecEnv`` of such); ``None`` for an env without a registered id."""
+    spec: Any = None
+    if isinstance(env, str):
+        try:
+            spec = gym.spec(env)
+        except gym.error.Error:
+            return None
+    elif isinstance(env, VecEnv):
+        try:
+            spec = env.get_attr("spec", [0])[0]
+        except Exception:  # pragma: no cover - a VecEnv that cannot tell
+            return None
+    elif isinstance(env, gym.Env):
+        spec = env.spec
+    return None if spec is None else str(spec.name)
+
+
 def env_has(env: GymEnv, name: str) -> bool:
     """Whether a (vectorised or wrapped) env has the attribute ``name``."""
     if isinstance(env, VecEnv):

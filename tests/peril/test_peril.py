@@ -8,7 +8,7 @@ from point_tasks import ENV_ID, tiny_peril
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 
-from sb3_peril import PRESETS, VARIANTS
+from sb3_peril import PERIL, PRESETS, VARIANTS
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
@@ -23,6 +23,33 @@ def test_each_preset_runs_one_tiny_epoch(variant: str) -> None:
     preset = PRESETS[variant]
     assert model.w_bc == preset["w_bc"] and model.w_aux == preset["w_aux"]
     assert (model.demonstrations is None) == (not preset["use_demo_context"])
+
+
+def test_the_fixed_presets_take_their_family_options_from_the_env() -> None:
+    import gymnasium as gym
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_peril.peril.presets import FAMILY_OPTIONS
+
+    sizes = {"n_train_tasks": 4, "n_test_tasks": 2, "meta_batch_size": 2, "tasks_per_epoch": 2}
+    assert FAMILY_OPTIONS["Peg2D"]["encoder_type"] == "pooled" and "Reach2D" not in FAMILY_OPTIONS
+    for env in ("Peg2D-v0", gym.make("Peg2D-v0"), make_vec_env("Peg2D-v0", n_envs=2)):
+        model = PERIL(env, n_envs=2 if not isinstance(env, (str, gym.Env)) else 1, **sizes)
+        assert {name: getattr(model, name) for name in FAMILY_OPTIONS["Peg2D"]} == FAMILY_OPTIONS["Peg2D"]
+    assert PERIL("Peg2D-v0", variant="peril_a", **sizes).encoder_type == "pooled"
+    for variant, env_id in (
+        ("metail", "Peg2D-v0"),
+        ("pearl", "Peg2D-v0"),
+        ("peril_paper", "Peg2D-v0"),
+        ("peril", "Reach2D-v0"),
+    ):
+        model = PERIL(env_id, variant=variant, **sizes)
+        assert (model.encoder_type, model.condition_share) == (
+            PRESETS[variant]["encoder_type"],
+            PRESETS[variant]["condition_share"],
+        )
+    explicit = PERIL("Peg2D-v0", encoder_type="product", condition_share=0.0, **sizes)
+    assert (explicit.encoder_type, explicit.condition_share, explicit.w_infer) == ("product", 0.0, 4.0)
 
 
 def test_explicit_weights_override_the_preset() -> None:
