@@ -19,6 +19,7 @@ from stable_baselines3.common.logger import KVWriter, Logger
 
 import peril_envs
 from sb3_peril import PERIL, NoisyBC
+from sb3_peril.peril.options import OPTION_NAMES
 
 
 class MetaTestCurve(BaseCallback):
@@ -119,6 +120,7 @@ def measure_run(config: dict[str, Any]) -> dict[str, Any]:
     else:
         model = PERIL(env_id if held_out is None else env, variant=method, seed=seed, device="cpu", **settings)
         record["config"] = {**settings, "n_timesteps": total}
+        record["options"] = {name: getattr(model, name) for name in OPTION_NAMES}  # the preset as the family resolved it
         epoch_times = EpochTimes()
         model.set_logger(Logger(None, [epoch_times]))
         curve = MetaTestCurve(
