@@ -48,7 +48,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 import peril_envs
 from sb3_peril import PERIL, PRESETS, NoisyBC
 from sb3_peril.demonstrations import generate_demonstrations
-from sb3_peril.meta_test_conditions import CONDITIONS
+from sb3_peril.meta_test_conditions import CONDITIONS, HOLD_STEPS
 from sb3_peril.zoo import default_config
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -348,8 +348,9 @@ def summarize(out_dir: Path, budget: str, split: str = "test", condition: str = 
         + (
             ""
             if condition == "exact"
-            else f" Condition `{condition}` (sb3_peril/meta_test_conditions.py): a rollout is solved when its success "
-            f"holds for 5 consecutive steps; 'frozen, std x{WIDE_STD:.0f}' draws the frozen posterior's latents with its "
+            else f" Condition `{condition}` (sb3_peril/meta_test_conditions.py): a Key2D rollout is solved when its "
+            f"success holds for {HOLD_STEPS} consecutive steps (its handle can be swept past alpha), another family's at its "
+            f"first success; 'frozen, std x{WIDE_STD:.0f}' draws the frozen posterior's latents with its "
             "std widened; 'oracle' has demonstrations of the true task, judged by the same rule."
         ),
         "",

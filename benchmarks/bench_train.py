@@ -220,7 +220,11 @@ def main() -> None:
         "--encoder-precision", default="auto", choices=PRECISIONS, help="PERIL's encoder_precision (auto: PERIL's default)"
     )
     parser.add_argument(
-        "--encoder-type", default="product", choices=ENCODER_TYPES, help="PERIL's encoder_type (default: the paper's product)"
+        "--encoder-type",
+        default=None,
+        choices=ENCODER_TYPES,
+        help="PERIL's encoder_type (default: the preset's for --env's family, with its other family options, e.g. the "
+        "pooled encoder and L_infer of Peg2D-v0)",
     )
     parser.add_argument("--note", default="", help="a line for the results file, e.g. what else ran")
     parser.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results", "bench_train.txt"))
@@ -253,7 +257,7 @@ def main() -> None:
     resolved = autocast_dtype(args.encoder_precision, th.device(args.device))
     lines.append(
         f"encoder precision: {args.encoder_precision} ({'float32' if resolved is None else 'bfloat16'} here; SAC float32), "
-        f"encoder type: {args.encoder_type}"
+        f"encoder type: {peril.encoder_type}, condition_share {peril.condition_share:g}, w_infer {peril.w_infer:g}"
     )
     fill_peril(peril, rng, per_task=1200)
     peril.set_logger(configure(None, []))

@@ -23,6 +23,8 @@ from typing import Any
 import numpy as np
 from report_runs import CONDITION_TAG, FAMILIES, LABELS, Group, Run, cell, estimate
 
+from sb3_peril.meta_test_conditions import HOLD_STEPS
+
 CONDITIONS = ("altered", "truncated")
 #: the issue's bars: (least adaptive - frozen within 3, families that must reach it), and within 10 on the reaching families
 GAIN_BAR, FAMILIES_NEEDED = 0.15, {"altered": 3, "truncated": 2}
@@ -162,9 +164,10 @@ def beyond_section(groups: dict[Group, list[Run]]) -> list[str]:
         "",
         "The meta-test conditions where the demonstrations do not show the task as it is (`sb3_peril/"
         'meta_test_conditions.py`, README "Meta-test conditions"): `altered`, demonstrations of the task moved after '
-        "the fact; `truncated`, demonstrations cut before their first rewarded row. A rollout counts as solved only "
-        "when its success holds for 5 consecutive steps, for every method alike. Cells: mean over seeds and test "
-        "tasks with its 95% stratified-bootstrap interval (rliable).",
+        "the fact; `truncated`, demonstrations cut before their first rewarded row. A Key2D rollout counts as solved "
+        f"only when its success holds for {HOLD_STEPS} consecutive steps (its handle can be swept past alpha), for every "
+        "method alike; another family's at its first success. Cells: mean over seeds and test tasks with its 95% "
+        "stratified-bootstrap interval (rliable).",
         "",
     ]
     if not any(runs_under(groups, env, "peril", c) for env in FAMILIES for c in CONDITIONS):

@@ -5,8 +5,8 @@ out the policy ``pi(a|o, z)`` for one episode, add the trajectory to the context
 of the task is the (0-based) index of its first successful rollout, ``inf`` if none; ``K = 0`` is zero-shot.
 
 A rollout succeeds when ``info["is_success"]`` (or ``info["sparse_reward"] > 0``) holds at any step; under the
-``altered`` and ``truncated`` meta-test conditions (:mod:`sb3_peril.meta_test_conditions`), when it holds for 5
-consecutive steps.
+``altered`` and ``truncated`` meta-test conditions (:mod:`sb3_peril.meta_test_conditions`), in a family whose success
+can be passed through (Key2D), when it holds for 5 consecutive steps.
 """
 
 from __future__ import annotations

@@ -10,6 +10,10 @@ variant          demo context  w_kl    w_bc   w_mi   w_aux  augmentation  pre-tr
 ``pearl``        no            0.1     0.0    0.0    0.0    no            0             as written      PEARL
 ===============  ============  ======  =====  =====  =====  ============  ============  ==============  ==========
 
+In the task families Peg2D, Stick2D and Key2D, ``peril`` and ``peril_a`` also read the agent's own rollouts
+(:data:`FAMILY_OPTIONS`: ``encoder_type="pooled"``, ``condition_share`` 0.5, ``w_infer`` 4, below); an env of another
+family, or one without a registered id, gets the preset as the table has it.
+
 "demo context" means the context starts from the task's demonstrations (at collection, in training and at meta-test);
 without it (PEARL) the prior context is empty and no demonstration is used anywhere. Any value given explicitly to
 :class:`~sb3_peril.PERIL` overrides its preset.
@@ -87,12 +91,16 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   task's context, so that a ``z`` keeps meaning one task. Only then does the encoder have to read the agent's own
   rows. (A forward KL to the true context's posterior, tried first, lets the encoder lower it by making every
   posterior alike: Reach2D's zero-shot on validation tasks fell from 80% to 10-30% in the first RL epoch at every
-  weight tried, ``benchmarks/results/learning_validation/beyond/infer/``.) Off in every preset: with
-  ``encoder_type="pooled"``, ``condition_share`` 0.5, ``w_infer`` 4 and ``w_mi`` 0 the contact families adapt on
-  validation tasks and keep their exact figures (truncated within 3 rollouts: Peg2D 94% against 54% frozen, Stick2D
-  80% against 16%; exact Peg2D 92% / 100%, Stick2D 98% / 100%, Key2D 64% / 92%), but the pooled encoder loses the
-  reaching families' exact figures (Reach3D 42% / 56% with or without the conditions; Reach2D 82% / 94% on seed 0,
-  98% / 100% on seed 1; ``beyond/infer_all/`` and ``beyond/isolate/``, README "Meta-test conditions").
+  weight tried, ``benchmarks/results/learning_validation/beyond/infer/``.) On per family (:data:`FAMILY_OPTIONS`),
+  where the validation tasks chose it: with ``encoder_type="pooled"``, ``condition_share`` 0.5, ``w_infer`` 4 and
+  ``w_mi`` 0 the contact families adapt and keep their exact figures (truncated, within 3 rollouts: Peg2D 94%
+  against 54% frozen, Stick2D 80% against 16%; exact zero-shot / within 3: Peg2D 92% / 100% against the preset's
+  90% / 100%, Stick2D 98% / 100% and 94% / 100% against 90% / 100% and 94% / 100%, Key2D 64% / 92% against 50% /
+  90%; ``beyond/infer_all/`` against ``l_info/``). The reaching families keep the product encoder without the
+  conditions: the pooled encoder loses their exact figures (Reach3D 42% / 56% with or without the conditions against
+  98% / 98%, ``beyond/isolate/``; Reach2D 82% / 94% and 98% / 100% against 100% / 100% and 98% / 100%), though
+  Reach2D then adapts (truncated 48% within 3 against 13% frozen, two seeds), and the product encoder with the
+  conditions adapts nowhere (Reach3D, README "Meta-test conditions").
 
 At meta-test, actions are stochastic by default (``deterministic=False`` in ``adapt`` / ``evaluate_tasks``), as they
 were in training and collection: in the contact families the mean action jams at the mouth where the stochastic
