@@ -25,11 +25,18 @@ from sb3_peril.peril.options import OPTION_NAMES
 class MetaTestCurve(BaseCallback):
     """Evaluates with ``evaluate`` after the first collection that reaches each multiple of ``every`` steps, short of
     ``total`` (the final evaluation follows the last update). ``seconds`` / ``epoch_seconds``: time spent evaluating
-    in all / in the timed collection epochs (not in the initial collection)."""
+    in all / in the timed collection epochs (not in the initial collection). ``on_point``, if given, receives each
+    point as it is added (``benchmarks/tune.py`` reports it to ASHA)."""
 
-    def __init__(self, every: int, total: int, evaluate: Callable[[], dict[str, Any]]) -> None:
+    def __init__(
+        self,
+        every: int,
+        total: int,
+        evaluate: Callable[[], dict[str, Any]],
+        on_point: Callable[[dict[str, float]], None] | None = None,
+    ) -> None:
         super().__init__()
-        self.every, self.total, self.evaluate = every, total, evaluate
+        self.every, self.total, self.evaluate, self.on_point = every, total, evaluate, on_point
         self.next_at, self.seconds, self.epoch_seconds = every, 0.0, 0.0
         self.points: list[dict[str, float]] = []
 
@@ -52,6 +59,8 @@ class MetaTestCurve(BaseCallback):
                 "k_mean_capped": summary["k_mean_capped"],
             }
         )
+        if self.on_point is not None:
+            self.on_point(self.points[-1])
         while self.next_at <= self.num_timesteps:
             self.next_at += self.every
 
