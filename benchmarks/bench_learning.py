@@ -131,6 +131,17 @@ def _commit() -> str:
         return "unknown"
 
 
+def provenance(command: str) -> dict[str, str]:
+    """What made a result file: ``command``, the commit (``+dirty`` with uncommitted library changes), the date and the
+    machine (host, CPUs, torch and its threads)."""
+    return {
+        "command": command,
+        "commit": _commit(),
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "machine": f"{platform.node()}, {os.cpu_count()} cpus, torch {th.__version__} with {th.get_num_threads()} threads",
+    }
+
+
 def _strip(summary: dict[str, Any], n_tasks: int, n_trials: int) -> dict[str, Any]:
     """The summary without its result objects, with each task's success within 3 rollouts (mean over trials)."""
     out = {k: v for k, v in summary.items() if k != "results"}
@@ -174,10 +185,7 @@ def run_one(
         "split": split,
         "n_trials": n_trials,
         "n_rollouts": n_rollouts,
-        "command": "python " + " ".join(sys.argv),
-        "commit": _commit(),
-        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "machine": f"{platform.node()}, {os.cpu_count()} cpus, torch {th.__version__} with {th.get_num_threads()} threads",
+        **provenance("python " + " ".join(sys.argv)),
     }
     start = time.perf_counter()
     if variant == "noisy_bc":

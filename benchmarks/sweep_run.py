@@ -3,17 +3,13 @@ test tasks with the evaluation protocol every ``eval_freq`` environment steps an
 
 from __future__ import annotations
 
-import datetime
-import os
-import platform
 import time
 from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import torch as th
-from bench_learning import EVAL_SEED, _commit, budget_config, meta_test_tasks, protocol
+from bench_learning import EVAL_SEED, budget_config, meta_test_tasks, protocol, provenance
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import KVWriter, Logger
 
@@ -112,10 +108,7 @@ def measure_run(config: dict[str, Any]) -> dict[str, Any]:
         "condition": condition,
         "n_trials": n_trials,
         "n_rollouts": n_rollouts,
-        "command": config["command"],
-        "commit": _commit(),
-        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "machine": f"{platform.node()}, {os.cpu_count()} cpus, torch {th.__version__} with {th.get_num_threads()} threads",
+        **provenance(config["command"]),
     }
     start = time.perf_counter()
     model: Any

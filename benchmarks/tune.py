@@ -24,11 +24,8 @@ searches its own fit (noise, learning rate, steps).
 from __future__ import annotations
 
 import argparse
-import datetime
 import json
 import math
-import os
-import platform
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -155,8 +152,7 @@ def run_tuning_trial(config: dict[str, Any], report: Callable[[dict[str, Any]], 
     the validation tasks every ``eval_freq`` env steps and at the end, ``report`` each evaluation (with ``rung``, the
     evaluations so far) and write the JSON at each; return the final record."""
     import gymnasium as gym
-    import torch as th
-    from bench_learning import EVAL_SEED, _commit, budget_config, meta_test_tasks
+    from bench_learning import EVAL_SEED, budget_config, meta_test_tasks, provenance
     from sweep_run import MetaTestCurve
 
     from sb3_peril import PERIL, NoisyBC
@@ -183,10 +179,7 @@ def run_tuning_trial(config: dict[str, Any], report: Callable[[dict[str, Any]], 
         "overrides": config["overrides"],
         "n_trials": n_trials,
         "n_rollouts": n_rollouts,
-        "command": config["command"],
-        "commit": _commit(),
-        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "machine": f"{platform.node()}, {os.cpu_count()} cpus, torch {th.__version__} with {th.get_num_threads()} threads",
+        **provenance(config["command"]),
         "curve": [],
         "finished": False,
     }
