@@ -49,7 +49,7 @@ import peril_envs
 from sb3_peril import PERIL, PRESETS, NoisyBC
 from sb3_peril.demonstrations import generate_demonstrations
 from sb3_peril.meta_test_conditions import CONDITIONS, HOLD_STEPS
-from sb3_peril.zoo import default_config
+from sb3_peril.zoo import BUDGETS, default_config
 
 RESULTS = Path(__file__).resolve().parent / "results"
 #: seed of the test tasks' demonstrations and of the trials' start poses: the same for every variant and seed
@@ -443,7 +443,7 @@ def main() -> None:
     )
     parser.add_argument("--variant", nargs="+", default=["peril"], choices=VARIANTS)
     parser.add_argument("--seed", nargs="+", type=int, default=[0])
-    parser.add_argument("--budget", default="cpu", choices=("cpu", "paper"))
+    parser.add_argument("--budget", default="cpu", choices=BUDGETS)
     parser.add_argument("--n-trials", type=int, default=5)
     parser.add_argument("--n-rollouts", type=int, default=10)
     parser.add_argument("--n-timesteps", type=int, default=None, help="override the budget's n_timesteps (smoke runs)")

@@ -29,6 +29,7 @@ import peril_envs
 from sb3_peril import PERIL
 from sb3_peril.peril.task_buffers import TaskBuffers
 from sb3_peril.peril.task_setup import build_task_buffers
+from sb3_peril.zoo import BUDGETS
 
 #: the buffers an array of :class:`TaskBuffers` belongs to, by its name's prefix (the rest is the replay buffer)
 PARTS = (("enc_", "encoder X"), ("demo_", "demonstrations D"), ("descriptors", "descriptors b"))
@@ -68,7 +69,7 @@ def main() -> int:
     """Write ``bench_memory.txt``; the exit status."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--families", nargs="+", default=list(peril_envs.ENV_IDS))
-    parser.add_argument("--budget", default="paper", choices=("paper", "cpu"))
+    parser.add_argument("--budget", default="paper", choices=BUDGETS)
     parser.add_argument("--output", type=Path, default=Path(__file__).parent / "results" / "bench_memory.txt")
     args = parser.parse_args()
     th.set_num_threads(1)

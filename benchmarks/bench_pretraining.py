@@ -34,6 +34,7 @@ from bench_learning import VALIDATION_DEMO_SEED, VALIDATION_SEED, budget_config
 
 from sb3_peril import PERIL
 from sb3_peril.demonstrations import generate_demonstrations
+from sb3_peril.zoo import BUDGETS
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -91,7 +92,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--env", default="Peg2D-v0")
     parser.add_argument("--variant", default="peril")
-    parser.add_argument("--budget", default="cpu", choices=("cpu", "paper"))
+    parser.add_argument("--budget", default="cpu", choices=BUDGETS)
     parser.add_argument("--set", nargs="*", default=[], help="option overrides, name=value")
     parser.add_argument("--n-validation", type=int, default=30)
     parser.add_argument("--seed", type=int, default=0)

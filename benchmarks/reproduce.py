@@ -41,6 +41,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from sb3_peril.zoo.configs import BUDGETS
+
 BENCHMARKS = Path(__file__).resolve().parent
 RESULTS = BENCHMARKS / "results" / "reproduce"
 FAMILIES = ("Reach2D-v0", "Peg2D-v0", "Stick2D-v0", "Key2D-v0", "Reach3D-v0")
@@ -164,7 +166,7 @@ def main() -> None:
     parser.add_argument("--families", nargs="+", default=list(FAMILIES))
     parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    parser.add_argument("--budget", default="cpu", choices=("cpu", "paper"))
+    parser.add_argument("--budget", default="cpu", choices=BUDGETS)
     parser.add_argument("--eval-freq", type=int, default=10_000, help="environment steps between evaluations")
     parser.add_argument("--n-trials", type=int, default=5)
     parser.add_argument("--n-rollouts", type=int, default=10)

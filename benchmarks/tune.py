@@ -35,6 +35,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from sb3_peril.zoo.configs import BUDGETS
+
 BENCHMARKS = Path(__file__).resolve().parent
 RESULTS = BENCHMARKS / "results" / "tuning"
 
@@ -290,7 +292,7 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=8, help="configurations per method (the same for every method)")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0])
     parser.add_argument("--search-seed", type=int, default=0, help="seeds the configurations drawn")
-    parser.add_argument("--budget", default="cpu", choices=("cpu", "paper"))
+    parser.add_argument("--budget", default="cpu", choices=BUDGETS)
     parser.add_argument(
         "--eval-freq", type=int, default=7_680, help="env steps between ASHA rungs (4 epochs of the cpu budget)"
     )

@@ -8,8 +8,9 @@ from pathlib import Path
 from typing import Any
 
 #: budgets with their own hyperparameter files: ``paper`` is ``hyperparams/peril.yml``, ``cpu``
-#: ``hyperparams/cpu/peril.yml`` (every variant shares its budget's file)
-BUDGETS = ("paper", "cpu")
+#: ``hyperparams/cpu/peril.yml``, ``cpu5x`` (the cpu budget with five times its env steps, for learning curves)
+#: ``hyperparams/cpu5x/peril.yml`` (every variant shares its budget's file)
+BUDGETS = ("paper", "cpu", "cpu5x")
 
 
 def hyperparams_dir() -> Path:
@@ -37,7 +38,7 @@ def default_config(algo: str, budget: str = "paper") -> Path:
     compare at equal cost).
 
     :param algo: a zoo algorithm of :data:`sb3_peril.zoo.ZOO_ALGOS`.
-    :param budget: ``paper`` (the paper's A.4 values) or ``cpu`` (a small budget for 2 CPU cores).
+    :param budget: ``paper`` (the paper's A.4 values), ``cpu`` (a small budget for 2 CPU cores) or ``cpu5x``.
     """
     if budget not in BUDGETS:
         raise ValueError(f"budget must be one of {', '.join(BUDGETS)}, got {budget!r}")
@@ -56,7 +57,7 @@ def budget_kwargs(env_id: str, budget: str = "cpu", algo: str = "peril") -> dict
     trains (``learn()`` runs the file's ``n_timesteps``: its ``n_epochs`` after the initial collection).
 
     :param env_id: an env id with an entry in the file (e.g. ``"Reach2D-v0"``).
-    :param budget: ``paper`` or ``cpu`` (see :data:`BUDGETS`).
+    :param budget: one of :data:`BUDGETS`.
     :param algo: the zoo algorithm whose file is read (every variant shares its budget's file).
     :return: the entry without the zoo's own keys (:data:`ZOO_ONLY_KEYS`).
     :raises ValueError: for an unknown budget, or an env without an entry (naming the envs that have one).

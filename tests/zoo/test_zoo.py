@@ -24,6 +24,7 @@ import peril_envs
 from sb3_peril import PERIL, PRESETS
 from sb3_peril.peril.options import OPTION_NAMES
 from sb3_peril.zoo import (
+    BUDGETS,
     ZOO_ALGOS,
     MetaTestEvalCallback,
     ZooPERIL,
@@ -265,7 +266,7 @@ def _paper_steps(entry: dict[str, Any]) -> int:
     return entry["initial_steps"] * entry["n_train_tasks"] + entry["n_epochs"] * per_epoch
 
 
-@pytest.mark.parametrize("budget", ["paper", "cpu"])
+@pytest.mark.parametrize("budget", BUDGETS)
 @pytest.mark.parametrize("algo", list(ZOO_ALGOS))
 def test_hyperparameter_files_have_valid_entries_for_every_env(algo: str, budget: str) -> None:
     path = default_config(algo, budget)
