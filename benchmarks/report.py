@@ -18,6 +18,7 @@ from pathlib import Path
 
 from report_beyond import beyond_section
 from report_claims import claims_section
+from report_presets import presets_section
 from report_runs import Group, Run, group_runs, load_runs, missing_lines, unused_lines
 from report_speed import speed_section
 from report_tables import (
@@ -64,8 +65,8 @@ def header(runs: Sequence[Run], budget: str) -> list[str]:
         "",
         "Contents: Table 1 (K-shot, zero-shot, success within 3), every family on every seed, frozen-posterior "
         "ablation, beyond the demonstrations (the altered and truncated meta-test conditions), Figure 4 curves, Multi2D "
-        "(Figure 5), out of family (Figure 6), k study (Figure 7), where ours differs from the paper, speed and "
-        "memory, runs not run yet.",
+        "(Figure 5), out of family (Figure 6), k study (Figure 7), where ours differs from the paper, where each preset "
+        "value comes from, speed and memory, runs not run yet.",
         "",
     ]
     return out
@@ -89,6 +90,7 @@ def render(runs: Sequence[Run], budget: str, bench_dir: Path) -> str:
     for section in (*sections, held_out_section, k_section):
         lines += section(groups)
     lines += claims_section(groups)
+    lines += presets_section()
     lines += speed_section(bench_dir, groups)
     lines += runs_section(groups)
     return "\n".join(lines).rstrip("\n") + "\n"

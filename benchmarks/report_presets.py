@@ -1,0 +1,117 @@
+"""The section "Where each preset value comes from" of ``benchmarks/RESULTS.md``: for every option where a shipped
+preset departs from the paper's recipe as written, the committed validation runs that chose its value, or "not
+validated".
+
+A preset value counts as validated only when its record (:data:`VALIDATION_RUNS`) names folders under
+``benchmarks/results/`` that hold at least one run JSON made with the option set explicitly (``+<option>=`` in the
+file name, as ``bench_learning.py --set`` names them; a tuning trial's JSON holds it in ``overrides``): the runs a
+value was chosen against. A
+record whose folders hold no such run is reported as broken, not as a validation. Values equal to the paper's
+(``peril_paper`` for PERIL and PERIL-A; the baselines are the paper's recipe as written until their tuning) need no
+record. Family options (``FAMILY_OPTIONS``) are checked like the preset's own.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from sb3_peril.peril.presets import FAMILY_OPTIONS, FAMILY_VARIANTS, PRESETS
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+#: the recipe each shipped variant departs from: the paper's as written
+PAPER_RECIPE = {"peril": "peril_paper", "peril_a": "peril_paper", "metail": "metail", "pearl": "pearl"}
+
+#: (variant, option) -> the folders of ``benchmarks/results/`` whose validation runs chose the preset's value
+VALIDATION_RUNS: dict[tuple[str, str], tuple[str, ...]] = {
+    ("peril", "w_bc"): ("learning_validation", "learning_validation/w_bc_reach3d"),
+    ("peril", "w_mi"): ("learning_validation/l_info",),
+    ("peril", "pretraining_steps"): ("learning_validation",),
+    ("peril", "encoder_type"): ("learning_validation/beyond/infer_all", "learning_validation/beyond/isolate"),
+    ("peril", "condition_share"): ("learning_validation/beyond/infer_all", "learning_validation/beyond/infer_bc_share"),
+    ("peril", "w_infer"): ("learning_validation/beyond/infer", "learning_validation/beyond/infer_bc"),
+}
+
+
+def departures(variant: str) -> dict[str, tuple[Any, Any]]:
+    """The options where ``variant``'s preset (with its family options, for any family) departs from the paper's
+    recipe: ``{option: (ours, the paper's)}``; a family option shows the family's value. PERIL-A lists only what it
+    does not share with PERIL (whose record covers the rest)."""
+    ours, paper = PRESETS[variant], PRESETS[PAPER_RECIPE[variant]]
+    out = {name: (value, paper[name]) for name, value in ours.items() if value != paper[name]}
+    if variant in FAMILY_VARIANTS:
+        for options in FAMILY_OPTIONS.values():
+            out.update({name: (value, paper[name]) for name, value in options.items() if value != paper[name]})
+    if variant == "peril_a":
+        out = {name: pair for name, pair in out.items() if PRESETS["peril"][name] != PRESETS["peril_a"][name]}
+    return out
+
+
+def runs_varying(folder: Path, option: str) -> list[Path]:
+    """The run JSONs of ``folder`` (not its subfolders) made with ``option`` set: ``+option=`` in the name, or in a
+    tuning trial's ``overrides``."""
+    found = []
+    for path in sorted(folder.glob("*.json")):
+        if f"+{option}=" in path.name:
+            found.append(path)
+            continue
+        try:
+            record = json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(record, dict) and option in (record.get("overrides") or {}):
+            found.append(path)
+    return found
+
+
+def record_of(variant: str, option: str, results: Path = RESULTS) -> tuple[str, list[Path]]:
+    """``("validated" | "broken record" | "not validated", the runs found)`` for ``variant``'s value of ``option``."""
+    folders = VALIDATION_RUNS.get((variant, option))
+    if folders is None:
+        return "not validated", []
+    runs = [path for folder in folders for path in runs_varying(results / folder, option)]
+    return ("validated" if runs else "broken record"), runs
+
+
+def not_validated(results: Path = RESULTS) -> list[tuple[str, str]]:
+    """Every ``(variant, option)`` of the shipped presets that departs from the paper without a validation record."""
+    return [
+        (variant, option)
+        for variant in PAPER_RECIPE
+        for option in departures(variant)
+        if record_of(variant, option, results)[0] != "validated"
+    ]
+
+
+def presets_section(results: Path = RESULTS) -> list[str]:
+    """The section's markdown lines."""
+    out = [
+        "## Where each preset value comes from",
+        "",
+        "Every option where a shipped preset departs from the paper's recipe as written (`peril_paper` for PERIL and "
+        "PERIL-A), with the committed validation runs that chose its value: folders of `benchmarks/results/` holding "
+        "runs made with the option set explicitly (`benchmarks/report_presets.py`). MetaIL and PEARL run the paper's recipe "
+        "as written until their tuning (`benchmarks/tune.py`) has chosen theirs; PERIL-A is PERIL's preset with "
+        "the rows of its own. Family options (Peg2D, Stick2D and Key2D) are marked so.",
+        "",
+        "| preset | option | value (paper's) | validation runs |",
+        "| --- | --- | --- | --- |",
+    ]
+    family_names = {name for options in FAMILY_OPTIONS.values() for name in options}
+    for variant in PAPER_RECIPE:
+        for option, (ours, paper) in departures(variant).items():
+            state, runs = record_of(variant, option, results)
+            where = sorted({str(path.parent.relative_to(results)) for path in runs})
+            count = f"{len(runs)} run{'s' if len(runs) > 1 else ''}"
+            cell = f"{count} in " + ", ".join(f"`{w}/`" for w in where) if runs else f"**{state}**"
+            scope = " (family option)" if variant in FAMILY_VARIANTS and option in family_names else ""
+            out.append(f"| {variant} | `{option}`{scope} | {ours} ({paper}) | {cell} |")
+    missing = not_validated(results)
+    out += [
+        "",
+        f"Not validated ({len(missing)}): " + (", ".join(f"`{v}.{o}`" for v, o in missing) if missing else "none") + ".",
+        "",
+    ]
+    return out
