@@ -225,9 +225,10 @@ def exploration_claim(groups: dict[Group, list[Run]]) -> str:
     else:
         state = ("holds" if low > 0 else "holds in the mean only" if mean > 0 else "does not hold") + " at our budget"
     return (
-        f"{head}: {state}. Adaptive - frozen success within 3 over the {families(len(present))} run: "
-        f"{cell(adaptive - frozen, signed=True)} (with the frozen posterior the demonstrations alone give "
-        f"{cell(frozen)})."
+        f"{head}, with demonstrations of the test task: {state}. Adaptive - frozen success within 3 over the "
+        f"{families(len(present))} run: {cell(adaptive - frozen, signed=True)} (with the frozen posterior the "
+        f"demonstrations alone give {cell(frozen)}). Where the demonstrations are altered or cut short, the section "
+        '"Beyond the demonstrations" judges it.'
     )
 
 
