@@ -142,6 +142,15 @@ def provenance(command: str) -> dict[str, str]:
     }
 
 
+def write_json(path: Path, record: dict[str, Any]) -> None:
+    """Write ``record`` to ``path`` whole (a temporary file renamed over it), so that a killed run leaves no half file
+    for a resumed one to trust."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(record, indent=1))
+    tmp.replace(path)
+
+
 def _strip(summary: dict[str, Any], n_tasks: int, n_trials: int) -> dict[str, Any]:
     """The summary without its result objects, with each task's success within 3 rollouts (mean over trials)."""
     out = {k: v for k, v in summary.items() if k != "results"}
@@ -507,9 +516,7 @@ def main() -> None:
                         args.curve_trials,
                         args.condition,
                     )
-                    tmp = path.with_suffix(".tmp")
-                    tmp.write_text(json.dumps(record, indent=1))
-                    tmp.replace(path)
+                    write_json(path, record)
                     a, f = record["adaptive"], record["frozen"]
                     print(
                         f"{env_id} {variant} seed {seed}: train {record['train_wall_s']:.0f} s, zero-shot "

@@ -128,14 +128,11 @@ def run_trial(trial_config: dict[str, Any]) -> dict[str, Any]:
     config = trial_config["run"]
     th.set_num_threads(1)
     sys.path.insert(0, str(BENCHMARKS))
+    from bench_learning import write_json
     from sweep_run import measure_run  # imported in the trial's process
 
     record = measure_run(config)
-    path = Path(config["path"])
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(record, indent=1))
-    tmp.replace(path)
+    write_json(Path(config["path"]), record)
     return {"total_s": record["wall_s"]["total"]}
 
 

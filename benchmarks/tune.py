@@ -142,19 +142,12 @@ def is_done(path: Path) -> bool:
     return bool(record.get("finished") or record.get("pruned"))
 
 
-def _write(path: Path, record: dict[str, Any]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(record, indent=1))
-    tmp.replace(path)
-
-
 def run_tuning_trial(config: dict[str, Any], report: Callable[[dict[str, Any]], None]) -> dict[str, Any]:
     """One trial (``config`` from :func:`planned_trials`): train at the budget with the trial's options, evaluate on
     the validation tasks every ``eval_freq`` env steps and at the end, ``report`` each evaluation (with ``rung``, the
     evaluations so far) and write the JSON at each; return the final record."""
     import gymnasium as gym
-    from bench_learning import EVAL_SEED, budget_config, meta_test_tasks, provenance
+    from bench_learning import EVAL_SEED, budget_config, meta_test_tasks, provenance, write_json
     from sweep_run import MetaTestCurve
 
     from sb3_peril import PERIL, NoisyBC
@@ -190,7 +183,7 @@ def run_tuning_trial(config: dict[str, Any], report: Callable[[dict[str, Any]], 
     def rung(point: dict[str, Any]) -> None:
         record["curve"].append({"timesteps": float(point["timesteps"]), **{key: float(point[key]) for key in SCORE_KEYS}})
         record["wall_s"] = time.perf_counter() - start
-        _write(path, record)
+        write_json(path, record)
         report({**record["curve"][-1], "rung": len(record["curve"])})
 
     if method == "noisy_bc":
@@ -251,10 +244,11 @@ def search(trials: list[dict[str, Any]], max_concurrent: int, storage: Path, gra
 
 def mark_pruned(configs: Sequence[dict[str, Any]]) -> None:
     """Mark the JSONs of the trials ASHA stopped (``"pruned": true``), so that a rerun does not run them again."""
+    from bench_learning import write_json
+
     for config in configs:
         path = Path(config["path"])
-        record = json.loads(path.read_text())
-        _write(path, {**record, "pruned": True})
+        write_json(path, {**json.loads(path.read_text()), "pruned": True})
 
 
 def choices(out_dir: Path) -> dict[str, Any]:

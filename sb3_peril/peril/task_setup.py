@@ -18,7 +18,7 @@ from gymnasium import spaces
 from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
-from sb3_peril.demonstration_checks import check_demonstrations_for, demonstrations_by_task
+from sb3_peril.demonstration_checks import check_demonstrations_for, demonstrations_by_task, env_id_of
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
 from sb3_peril.peril.options import PERILSettings
 from sb3_peril.peril.policies import PERILPolicy
@@ -61,23 +61,25 @@ def make_task_env(env: GymEnv | str, n_envs: int) -> tuple[GymEnv, str | None]:
     return env, env_id
 
 
+def any_env_id(env: Any) -> str | None:
+    """The id of an env given as an id, a ``gym.Env`` or a ``VecEnv`` (``None`` when it has no spec)."""
+    if env is None or isinstance(env, str):
+        return env
+    if isinstance(env, VecEnv):
+        return getattr(env.get_attr("spec", indices=0)[0], "id", None)
+    return env_id_of(env)
+
+
 def task_family_of(env: Any) -> str | None:
     """The task family of ``env`` as the per-family presets name it: the name of its registered id (``"Peg2D"`` for
     ``"Peg2D-v0"``, a ``gym.Env`` made from it, or a ``VecEnv`` of such); ``None`` for an env without a registered id."""
-    spec: Any = None
-    if isinstance(env, str):
-        try:
-            spec = gym.spec(env)
-        except gym.error.Error:
-            return None
-    elif isinstance(env, VecEnv):
-        try:
-            spec = env.get_attr("spec", [0])[0]
-        except Exception:  # pragma: no cover - a VecEnv that cannot tell
-            return None
-    elif isinstance(env, gym.Env):
-        spec = env.spec
-    return None if spec is None else str(spec.name)
+    env_id = any_env_id(env)
+    if env_id is None:
+        return None
+    try:
+        return str(gym.spec(env_id).name)
+    except gym.error.Error:
+        return None
 
 
 def env_has(env: GymEnv, name: str) -> bool:

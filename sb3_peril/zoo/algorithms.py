@@ -11,11 +11,8 @@ from __future__ import annotations
 import os
 from typing import Any, ClassVar
 
-from stable_baselines3.common.vec_env import VecEnv
-
 from sb3_peril import PERIL, Demonstrations
-from sb3_peril.demonstration_checks import env_id_of
-from sb3_peril.peril.task_setup import check_demonstrations
+from sb3_peril.peril.task_setup import any_env_id, check_demonstrations
 
 
 def _load_dataset_demonstrations(value: Any, env: Any = None) -> list[Demonstrations] | None:
@@ -28,18 +25,8 @@ def _load_dataset_demonstrations(value: Any, env: Any = None) -> list[Demonstrat
     if isinstance(value, (str, os.PathLike)):
         from sb3_peril.minari_demos import load_demonstrations
 
-        return load_demonstrations(value, env_id=_env_id(env))
+        return load_demonstrations(value, env_id=any_env_id(env))
     return None
-
-
-def _env_id(env: Any) -> str | None:
-    """The id of an env given as an id, a ``gym.Env`` or a ``VecEnv`` (``None`` when it has no spec)."""
-    if env is None or isinstance(env, str):
-        return env
-    if isinstance(env, VecEnv):
-        spec = env.get_attr("spec", indices=0)[0]
-        return getattr(spec, "id", None)
-    return env_id_of(env)
 
 
 class ZooPERIL(PERIL):
