@@ -285,8 +285,12 @@ def reevaluate(record: dict[str, Any], model_path: Path, condition: str = "exact
 
 
 def _tag(overrides: dict[str, Any]) -> str:
-    """The name suffix of a run with option overrides, e.g. ``+w_bc=4.0``."""
-    return "".join(f"+{k}={v}" for k, v in sorted(overrides.items()))
+    """The name suffix of a run with option overrides, e.g. ``+w_bc=4.0`` (a list as ``+demo_noise=0,0,0.5``)."""
+
+    def text(value: Any) -> str:
+        return ",".join(str(v) for v in value) if isinstance(value, (list, tuple)) else str(value)
+
+    return "".join(f"+{k}={text(v)}" for k, v in sorted(overrides.items()))
 
 
 def result_path(out_dir: Path, env_id: str, variant: str, seed: int, budget: str, condition: str = "exact") -> Path:

@@ -1,14 +1,15 @@
 """Benchmark: one PERIL gradient step (R=16 tasks x 256) against one SB3 SAC step at batch 4096, where the PERIL step
 spends its time, and collection speed against the raw env.
 
-Both models see the same observation/action sizes (Reach2D-v0) and train from buffers filled with random data, so
-only the update itself is timed, in interleaved rounds (a change of load hits both alike). The breakdown times the
-named parts of one PERIL update (:mod:`sb3_peril.peril.losses`, :mod:`sb3_peril.peril.updates`) by wrapping them.
-Collection is PERIL's ``learn`` with no gradient steps with ``n_envs`` sub-envs (one batched policy pass serves them
-all), in env steps per second, next to the raw env's random-action steps per second through ``gym.make``: first a
-run's first collection (the initial collection plus epochs, which also pays the first touch of the freshly allocated
-task buffers, about 90 MB at the default ``buffer_size``, and torch's warm-up), then as many steps again in the
-steady state of every later epoch. Times are wall-clock and, in brackets, the process's CPU time.
+Both models see the same observation/action sizes (Reach2D-v0) and train from buffers filled with random data (a share
+of the tasks shown truncated demonstrations where the family's preset trains under conditions, so that ``L_infer`` is
+in the step), so only the update itself is timed, in interleaved rounds (a change of load hits both alike). The
+breakdown times the named parts of one PERIL update (:mod:`sb3_peril.peril.losses`, :mod:`sb3_peril.peril.updates`) by
+wrapping them. Collection is PERIL's ``learn`` with no gradient steps with ``n_envs`` sub-envs (one batched policy pass
+serves them all), in env steps per second, next to the raw env's random-action steps per second through ``gym.make``:
+first a run's first collection (the initial collection plus epochs, which also pays the first touch of the freshly
+allocated task buffers, about 90 MB at the default ``buffer_size``, and torch's warm-up), then as many steps again in
+the steady state of every later epoch. Times are wall-clock and, in brackets, the process's CPU time.
 
     python benchmarks/bench_train.py [--steps 30] [--threads 2] [--env Reach2D-v0] [--note "..."]
 
@@ -38,6 +39,7 @@ from stable_baselines3.common.logger import configure
 
 import peril_envs
 from sb3_peril import PERIL, Demonstrations
+from sb3_peril.meta_test_conditions import CONDITIONS
 from sb3_peril.peril import losses
 from sb3_peril.peril.context_encoder import PRECISIONS, autocast_dtype
 from sb3_peril.peril.presets import ENCODER_TYPES
@@ -50,6 +52,7 @@ PARTS = (
     (losses, "_soft_target", "soft target (no grad: actor + target critics)"),
     (losses, "critic_loss", "critic loss (given Q)"),
     (losses, "_frozen_critic_q", "critic on the actor's actions (L_actor)"),
+    (losses, "inference_loss", "L_infer (its own rows' encoder pass, frozen actor)"),
     (importlib.import_module("sb3_peril.peril.peril"), "training_step", "backward pass + optimiser steps"),
 )
 
@@ -59,7 +62,10 @@ def synthetic_demos(tasks: list, obs_dim: int, action_dim: int, k: int, horizon:
         Demonstrations(
             observations=rng.uniform(-1, 1, (k, horizon, obs_dim)),
             actions=rng.uniform(-1, 1, (k, horizon, action_dim)),
-            sparse_rewards=(rng.random((k, horizon)) < 0.2).astype(np.float32),
+            # rewarded from a step in the middle on, as an expert that reaches the goal and stays there
+            sparse_rewards=(np.arange(horizon)[None, :] >= rng.integers(horizon // 3, 5 * horizon // 6, (k, 1))).astype(
+                np.float32
+            ),
             next_observations=rng.uniform(-1, 1, (k, horizon, obs_dim)),
             task=task,
         )
@@ -68,6 +74,9 @@ def synthetic_demos(tasks: list, obs_dim: int, action_dim: int, k: int, horizon:
 
 
 def fill_peril(model: PERIL, rng: np.random.Generator, per_task: int) -> None:
+    """Random trajectories in every task's buffers, and, where the model trains under conditions
+    (``condition_share`` > 0), truncated demonstrations shown to that share of the tasks, as collection would leave
+    them: ``L_infer`` then has its contexts, as in a run."""
     buffers = model.task_buffers = build_task_buffers(model.policy, model, model.buffer_size)
     obs_dim, action_dim, horizon = buffers.obs_dim, buffers.action_dim, buffers.horizon
     for task in range(buffers.n_tasks):
@@ -83,6 +92,8 @@ def fill_peril(model: PERIL, rng: np.random.Generator, per_task: int) -> None:
                 rng.normal(size=model.latent_dim),
                 rng.normal(size=horizon) - 3.0,
             )
+        if rng.random() < model.condition_share:
+            buffers.set_shown(task, buffers.truncated_demos(task, model.n_demos, rng), CONDITIONS.index("truncated"))
 
 
 def timed(fn: Callable[[int], Any], steps: int, warmup: int = 1) -> tuple[float, float]:

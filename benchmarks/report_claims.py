@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 from bench_learning import budget_config
@@ -120,6 +121,35 @@ def pearl_claim(groups: dict[Group, list[Run]]) -> str:
     return f"{head}: {verdict(len(lowest), run_on, len(FAMILIES))}: {text}."
 
 
+#: the linear probe of Key2D's latents (``benchmarks/probe_latents.py``) behind the cause of PERIL-A's loss there
+KEY2D_PROBE = Path(__file__).resolve().parent / "results" / "learning_validation" / "peril_a_key2d" / "probe.txt"
+
+
+def probe_sentence(path: Path = KEY2D_PROBE) -> str:
+    """The cause of PERIL-A's Key2D figures, from the committed probe's table (empty without it): the R^2 range of
+    alpha read from each variant's latents."""
+    if not path.is_file():
+        return ""
+    alpha: dict[str, list[float]] = {}
+    lines = [line for line in path.read_text().splitlines() if line.startswith("| ") and not line.startswith("| ---")]
+    header = [cell.strip() for cell in lines[0].strip("|").split("|")]
+    for line in lines[1:]:
+        cells = [cell.strip() for cell in line.strip("|").split("|")]
+        alpha.setdefault(cells[header.index("variant")], []).append(float(cells[header.index("alpha")]))
+    if not {"peril", "peril_a"} <= set(alpha):
+        return ""
+
+    def span(values: list[float]) -> str:
+        return f"{min(values):.2f} to {max(values):.2f}"
+
+    return (
+        f" Why on Key2D (validation tasks, `{path.parent.relative_to(path.parents[2])}/`): a linear probe reads alpha "
+        f"from PERIL's latent with R^2 {span(alpha['peril'])} and from PERIL-A's with {span(alpha['peril_a'])}; the "
+        "auxiliary loss trains the latent towards the task descriptor, the goal position alone (the paper's A.3), and "
+        "the handle's angle is lost."
+    )
+
+
 def auxiliary_claim(groups: dict[Group, list[Run]]) -> str:
     """PERIL-A against PERIL, family by family: ahead (interval above 0) on every exploration family, and not ahead
     on the contact-rich ones."""
@@ -143,6 +173,7 @@ def auxiliary_claim(groups: dict[Group, list[Run]]) -> str:
         f"{families(len(explore))} of exploration ({diff_list(explore)}) and on {len(contact) - len(not_more)} of the "
         f"{families(len(contact))} of contact ({diff_list(contact)})"
         + (f"; PERIL-A is worse than PERIL, interval below 0, on {', '.join(worse)}." if worse else ".")
+        + (probe_sentence() if "Key2D-v0" in worse else "")
     )
 
 
@@ -357,8 +388,25 @@ def budget_sentence(groups: dict[Group, list[Run]]) -> str:
         f"{cfg['meta_batch_size']} tasks x {cfg['batch_size']} (the paper's: {paper['n_epochs'] * paper['gradient_steps']:,} "
         f"of {paper['meta_batch_size']} x {paper['batch_size']}), on {cfg['n_train_tasks']} training tasks (the paper's "
         f"{paper['n_train_tasks']}). Each test task gets {trained[0].record['n_trials']} trials of "
-        f"{trained[0].record['n_rollouts']} rollouts. The paper's numbers come from its full budget; differences below "
-        "are first of all differences of budget, and a claim that does not hold here may hold at the paper's."
+        f"{trained[0].record['n_rollouts']} rollouts.{temperature_sentence(trained)} The paper's numbers come from its "
+        "full budget; differences below are first of all differences of budget, and a claim that does not hold here may "
+        "hold at the paper's."
+    )
+
+
+def temperature_sentence(runs: Sequence[Run]) -> str:
+    """Where the budget's entropy temperature differs between families (every method of a family has the same), the
+    families and their values; empty where it is one value."""
+    by_env: dict[str, set[str]] = {}
+    for run in runs:
+        by_env.setdefault(run.record["env"], set()).add(str(run.record["config"].get("ent_coef")))
+    values = sorted({v for vs in by_env.values() for v in vs}, key=lambda v: -sum(v in vs for vs in by_env.values()))
+    if len(values) <= 1:
+        return ""
+    common = values[0]
+    others = [f"{env} {'/'.join(sorted(vs))}" for env, vs in sorted(by_env.items()) if vs != {common}]
+    return (
+        f" SAC's entropy temperature is {common} for every method of a family except {', '.join(others)} (the budget's file)."
     )
 
 

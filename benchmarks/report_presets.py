@@ -94,7 +94,7 @@ def presets_section(results: Path = RESULTS) -> list[str]:
         "PERIL-A), with the committed validation runs that chose its value: folders of `benchmarks/results/` holding "
         "runs made with the option set explicitly (`benchmarks/report_presets.py`). MetaIL and PEARL run the paper's recipe "
         "as written until their tuning (`benchmarks/tune.py`) has chosen theirs; PERIL-A is PERIL's preset with "
-        "the rows of its own. Family options (Peg2D, Stick2D and Key2D) are marked so.",
+        "the rows of its own. Family options (" + " and ".join(FAMILY_OPTIONS) + ") are marked so.",
         "",
         "| preset | option | value (paper's) | validation runs |",
         "| --- | --- | --- | --- |",

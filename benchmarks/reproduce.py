@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+from ray_trials import run_trials
 
 from sb3_peril.zoo.configs import BUDGETS
 
@@ -136,28 +137,6 @@ def run_trial(trial_config: dict[str, Any]) -> dict[str, Any]:
     return {"total_s": record["wall_s"]["total"]}
 
 
-def sweep(runs: list[dict[str, Any]], address: str | None, max_concurrent: int, storage: Path) -> None:
-    """Run ``runs`` as Ray Tune trials, one CPU each."""
-    import ray
-    from ray import tune
-
-    ray.init(address=address, include_dashboard=False, configure_logging=False, log_to_driver=False)
-    try:
-        trainable = tune.with_resources(run_trial, {"cpu": 1})
-        tuner = tune.Tuner(
-            trainable,
-            param_space={"run": tune.grid_search(runs)},
-            tune_config=tune.TuneConfig(max_concurrent_trials=max_concurrent or None),
-            run_config=tune.RunConfig(name="reproduce", storage_path=str(storage.resolve()), verbose=0),
-        )
-        results = tuner.fit()
-        errors = [r.error for r in results if r.error is not None]
-        if errors:
-            raise SystemExit(f"{len(errors)} run(s) failed; the first error: {errors[0]}")
-    finally:
-        ray.shutdown()
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--families", nargs="+", default=list(FAMILIES))
@@ -203,7 +182,7 @@ def main() -> None:
         return
     if todo:
         start = time.perf_counter()
-        sweep(todo, args.address, args.max_concurrent, args.out_dir / "ray")
+        run_trials(run_trial, todo, "reproduce", args.out_dir / "ray", args.max_concurrent, args.address)
         print(f"ran {len(todo)} runs in {math.ceil(time.perf_counter() - start)} s")
 
 

@@ -13,6 +13,12 @@ completes:
 - ``solved``: at ``alpha`` with the key in at the last step, as success holds.
 
     python benchmarks/trace_key2d.py MODEL.zip [--split validation|test] [--n-trials 2] [--out traces.json]
+    python benchmarks/trace_key2d.py MODEL.zip --turn-actions  # what the policy does with the handle near alpha
+
+``--turn-actions`` rolls the model on the posterior mean of each task's demonstrations, sampling its actions as the
+protocol does, and at every step with the key inserted compares the turn the actor commands (its squashed mean and
+its pre-squash std, towards alpha's side) with the scripted expert's on the same observation, by how far the handle
+still has to turn to alpha.
 
 Prints the count of each phase and, for the rollouts that were inserted, the step of insertion and the angle reached
 against ``alpha``; ``--out`` writes every rollout's trace (distance and handle angle per step) as JSON.
@@ -27,14 +33,15 @@ import math
 from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
 import torch as th
 from bench_learning import budget_config, meta_test_tasks
+from stable_baselines3.common.distributions import SquashedDiagGaussianDistribution
 
-from peril_envs.experts import expert_for
+from peril_envs.experts import expert_action, expert_for
 from peril_envs.key2d import ANGLE_TOLERANCE
 from peril_envs.planar_family import SUCCESS_RADIUS
 from sb3_peril import PERIL
@@ -85,6 +92,58 @@ def trace(env: gym.Env, task: Any, act: Callable[[np.ndarray], np.ndarray], seed
     }
 
 
+#: the bins of the remaining turn to alpha, towards alpha's side (rad; negative: past alpha)
+TURN_BINS = ((-math.inf, -0.15), (-0.15, -0.05), (-0.05, 0.05), (0.05, 0.15), (0.15, 0.3), (0.3, math.inf))
+
+
+def turn_actions(model: PERIL, env: gym.Env, tasks: list[Any], demos: list[Any], n_trials: int) -> np.ndarray:
+    """Per inserted step of ``n_trials`` rollouts per task (sampled actions on the posterior mean of the task's
+    demonstrations), towards alpha's side: the remaining turn to alpha, the actor's squashed mean turn, its pre-squash
+    std, the sampled turn and the expert's turn on the same observation (``[steps, 5]``)."""
+    policy, rows = model.policy, []
+    for i, (task, demo) in enumerate(zip(tasks, demos)):
+        with th.no_grad():
+            z, _ = policy.posterior(policy.as_context(demo))
+        side = float(np.sign(task.alpha))
+        for j in range(n_trials):
+            env.unwrapped.set_task(task)  # type: ignore[attr-defined]
+            obs, _ = env.reset(seed=1000 * i + j)
+            done = False
+            while not done:
+                handle = float(env.unwrapped.handle_angle)  # type: ignore[attr-defined]
+                with th.no_grad():
+                    inputs = policy.actor_input(th.as_tensor(obs)[None], z[None])
+                    mean, log_std, _ = policy.actor.get_action_dist_params(inputs)
+                    action, _ = cast(SquashedDiagGaussianDistribution, policy.actor.action_dist).log_prob_from_params(
+                        mean, log_std
+                    )
+                sampled = action[0].numpy()
+                x, y, _ = env.unwrapped.tip_pose  # type: ignore[attr-defined]
+                if math.dist(task.goal, (x, y)) < SUCCESS_RADIUS:
+                    expert = expert_action(task, obs, handle)
+                    turn = (float(np.tanh(mean[0, 2])), float(th.exp(log_std[0, 2])), float(sampled[2]), float(expert[2]))
+                    rows.append(((task.alpha - handle) * side, turn[0] * side, turn[1], turn[2] * side, turn[3] * side))
+                obs, _, terminated, truncated, _ = env.step(policy.unscale_action(sampled))
+                done = terminated or truncated
+    return np.asarray(rows, dtype=np.float64).reshape(-1, 5)
+
+
+def turn_table(rows: np.ndarray) -> list[str]:
+    """The rows of :func:`turn_actions` by :data:`TURN_BINS`: count, and the means (sampled: with its std)."""
+    lines = [
+        "remaining turn to alpha (rad) | steps | actor's mean turn | actor's std (pre-squash) | sampled turn | expert's turn",
+        "--- | --- | --- | --- | --- | ---",
+    ]
+    for low, high in TURN_BINS:
+        held = rows[(rows[:, 0] >= low) & (rows[:, 0] < high)]
+        if len(held):
+            lines.append(
+                f"[{low:+.2f}, {high:+.2f}) | {len(held)} | {held[:, 1].mean():+.2f} | {held[:, 2].mean():.2f} | "
+                f"{held[:, 3].mean():+.2f} +- {held[:, 3].std():.2f} | {held[:, 4].mean():+.2f}"
+            )
+    return lines
+
+
 def _model_action(model: PERIL, state: list[np.ndarray], deterministic: bool, obs: np.ndarray) -> np.ndarray:
     """``model``'s action on the posterior of its ``predict`` state (``state[0]``, the demonstrations', kept)."""
     action, state[0] = model.predict(obs[None], state[0], deterministic=deterministic)
@@ -104,6 +163,7 @@ def main() -> None:
     parser.add_argument("--deterministic", action="store_true", help="act on the actor's mean (default: stochastic)")
     parser.add_argument("--expert", action="store_true", help="trace the scripted expert instead of the model")
     parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--turn-actions", action="store_true", help="the actor's turn near alpha against the expert's")
     args = parser.parse_args()
     th.set_num_threads(1)
     model = PERIL.load(args.model, env=gym.make("Key2D-v0"), device="cpu")
@@ -112,6 +172,12 @@ def main() -> None:
         model.make_single_env(), "Key2D-v0", config["n_train_tasks"], config["n_test_tasks"], model.n_demos, args.split
     )
     th.manual_seed(0)
+    if args.turn_actions:
+        rows = turn_actions(model, model.make_single_env(), tasks, demos, args.n_trials)
+        who = f"{len(tasks)} {args.split} tasks x {args.n_trials} rollouts of {args.model.name}"
+        print(f"{len(rows)} inserted steps of {who}:")
+        print("\n".join(turn_table(rows)))
+        return
     env, traces = model.make_single_env(), []
     for i, (task, demo) in enumerate(zip(tasks, demos)):
         for j in range(args.n_trials):

@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+from ray_trials import run_trials
 
 from sb3_peril.zoo.configs import BUDGETS
 
@@ -220,26 +221,11 @@ def _ray_trial(trial_config: dict[str, Any]) -> None:
 def search(trials: list[dict[str, Any]], max_concurrent: int, storage: Path, grace_rungs: int) -> list[dict[str, Any]]:
     """Run ``trials`` (one method on one family) as Ray Tune trials, one CPU each, ASHA comparing them rung by rung
     on validation success within 3 rollouts; return the configs of the trials ASHA stopped."""
-    import ray
-    from ray import tune
     from ray.tune.schedulers import ASHAScheduler
 
     scheduler = ASHAScheduler(time_attr="rung", metric="success_after_3", mode="max", grace_period=grace_rungs)
-    ray.init(include_dashboard=False, configure_logging=False, log_to_driver=False, ignore_reinit_error=True)
-    try:
-        tuner = tune.Tuner(
-            tune.with_resources(_ray_trial, {"cpu": 1}),
-            param_space={"run": tune.grid_search(trials)},
-            tune_config=tune.TuneConfig(scheduler=scheduler, max_concurrent_trials=max_concurrent or None),
-            run_config=tune.RunConfig(name="tune", storage_path=str(storage.resolve()), verbose=0),
-        )
-        results = tuner.fit()
-        errors = [r.error for r in results if r.error is not None]
-        if errors:
-            raise SystemExit(f"{len(errors)} trial(s) failed; the first error: {errors[0]}")
-        return [r.config["run"] for r in results if not json.loads(Path(r.config["run"]["path"]).read_text())["finished"]]
-    finally:
-        ray.shutdown()
+    done = run_trials(_ray_trial, trials, "tune", storage, max_concurrent, scheduler=scheduler)
+    return [run for run in done if not json.loads(Path(run["path"]).read_text())["finished"]]
 
 
 def mark_pruned(configs: Sequence[dict[str, Any]]) -> None:

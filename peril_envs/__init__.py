@@ -1,16 +1,20 @@
 """The PERIL task families as Gymnasium environments.
 
 Importing the package registers ``Reach2D-v0``, ``Peg2D-v0``, ``Stick2D-v0``, ``Key2D-v0`` (pymunk),
-``Reach3D-v0`` (MuJoCo) and ``Multi2D-v0`` (the four 2D families in one env), each with ``max_episode_steps=60``.
+``Reach3D-v0`` (MuJoCo) and ``Multi2D-v0`` (the four 2D families in one env), each with ``max_episode_steps=60``;
+and Meta-World's ``ML1-reach-v3``, ``ML1-push-v3`` and ``ML1-pick-place-v3`` (:mod:`peril_envs.metaworld`, the extra
+``sb3-peril[metaworld]``), with Meta-World's 500 steps.
 """
 
 from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
+from peril_envs.metaworld import HORIZON as ML1_HORIZON
+from peril_envs.metaworld import ML1_ENVS, ML1_IDS, MetaWorldTask
 from peril_envs.tasks import FAMILIES, FAMILIES_2D, Task, task_split
 
-__all__ = ["ENV_IDS", "FAMILIES", "FAMILIES_2D", "MAX_EPISODE_STEPS", "Task", "task_split"]
+__all__ = ["ENV_IDS", "FAMILIES", "FAMILIES_2D", "MAX_EPISODE_STEPS", "ML1_IDS", "TASK_TYPES", "Task", "task_split"]
 
 MAX_EPISODE_STEPS = 60
 
@@ -28,3 +32,16 @@ ENV_IDS = tuple(_ENTRY_POINTS)
 for _env_id, _entry_point in _ENTRY_POINTS.items():
     if _env_id not in registry:
         register(id=_env_id, entry_point=_entry_point, max_episode_steps=MAX_EPISODE_STEPS)
+
+#: the task types of the package other than :class:`Task`, which ``task_from_dict`` rebuilds from plain data
+TASK_TYPES = (MetaWorldTask,)
+
+# Meta-World's ML1 environments (they need the extra ``sb3-peril[metaworld]``; ids in ``ML1_IDS``)
+for _name, _env_id in zip(ML1_ENVS, ML1_IDS):
+    if _env_id not in registry:
+        register(
+            id=_env_id,
+            entry_point="peril_envs.metaworld:ML1Env",
+            kwargs={"env_name": _name},
+            max_episode_steps=ML1_HORIZON,
+        )

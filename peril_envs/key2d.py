@@ -143,9 +143,18 @@ class Key2D(PlanarFamily):
 
 
 class Key2DEnv(PlanarTaskEnv):
-    """``Key2D-v0``; spaces, rewards and options as :class:`peril_envs.planar_env.PlanarTaskEnv`."""
+    """``Key2D-v0``; spaces, rewards and options as :class:`peril_envs.planar_env.PlanarTaskEnv`.
+
+    The observation holds the key alone, as in every 2D family; ``gym.make("Key2D-v0", observe_handle=True)`` adds
+    the handle's angle (a camera on the handle). Trained with it, PERIL still sweeps the handle past ``alpha`` (README,
+    "Key2D's turning phase"), so the registered id keeps the observation of the other families.
+    """
 
     def __init__(
-        self, render_mode: str | None = None, render_size: tuple[int, int] = (640, 360), terminate_on_success: bool = False
+        self,
+        render_mode: str | None = None,
+        render_size: tuple[int, int] = (640, 360),
+        terminate_on_success: bool = False,
+        observe_handle: bool = False,
     ) -> None:
-        super().__init__(Key2D(), render_mode, render_size, terminate_on_success)
+        super().__init__(Key2D(), render_mode, render_size, terminate_on_success, observe_handle)

@@ -1,7 +1,8 @@
 """The environment that runs a 2D task family (:class:`peril_envs.planar_family.PlanarFamily`) in pymunk.
 
 Observation ``[(P - base) / (1280, 720), cos theta, sin theta]`` of the effector tip ``P`` (the goal is never in
-it); action ``[vx, vy, w]`` in ``[-1, 1]^3``, scaled to +-100 px/s and +-5 pi/8 rad/s over a control step of 0.2 s.
+it), with ``observe_handle`` the handle's angle after it; action ``[vx, vy, w]`` in ``[-1, 1]^3``, scaled to
++-100 px/s and +-5 pi/8 rad/s over a control step of 0.2 s.
 The effector is a dynamic body driven through a kinematic control body (:mod:`peril_envs.driven_effector`), so the
 task geometry pushes back.
 """
@@ -53,6 +54,9 @@ STOPPING_SLACK = 10.0
 #: the fractions ``(linear, angular)`` of a motion tried in turn until its stopping pose is reachable
 SLOWER = ((1.0, 1.0), (1.0, 0.5), (1.0, 0.0), (0.5, 0.0), (0.25, 0.0))
 DAMPING = 0.95
+#: with ``observe_handle``, the handle's angle is observed as ``angle / HANDLE_ANGLE_SCALE``, clipped to [-1, 1]
+#: (radians; every task's alpha is inside it)
+HANDLE_ANGLE_SCALE = math.pi / 2
 #: solver iterations and the fraction of an overlap left uncorrected after one second
 SOLVER_ITERATIONS = 10
 COLLISION_BIAS = 1e-4
@@ -80,6 +84,8 @@ class PlanarTaskEnv(TaskEnv):
     :param render_mode: ``None`` or ``"rgb_array"``.
     :param render_size: ``(width, height)`` of rendered frames.
     :param terminate_on_success: end the episode (``terminated=True``) at the first success.
+    :param observe_handle: append the handle's angle to the observation (``angle / HANDLE_ANGLE_SCALE``, clipped to
+        ``[-1, 1]``; 0 in a family without a handle), as a camera on the handle would see it.
     """
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": round(1.0 / CONTROL_DT)}
@@ -90,6 +96,7 @@ class PlanarTaskEnv(TaskEnv):
         render_mode: str | None = None,
         render_size: tuple[int, int] = (640, 360),
         terminate_on_success: bool = False,
+        observe_handle: bool = False,
     ) -> None:
         super().__init__()
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -98,7 +105,8 @@ class PlanarTaskEnv(TaskEnv):
         self.families = (family.name,)
         self.render_mode = render_mode
         self.terminate_on_success = bool(terminate_on_success)
-        self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
+        self.observe_handle = bool(observe_handle)
+        self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(5 if self.observe_handle else 4,), dtype=np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
         self._renderer = PlanarRenderer(render_size) if render_mode == "rgb_array" else None
         self._space: pymunk.Space | None = None
@@ -207,10 +215,13 @@ class PlanarTaskEnv(TaskEnv):
         # the tip never leaves the domain by more than a contact's push; the clip keeps the bounds exact
         ox = min(max((x - BASE[0]) / DOMAIN[0], -1.0), 1.0)
         oy = min(max((y - BASE[1]) / DOMAIN[1], -1.0), 1.0)
-        obs = np.array((ox, oy, math.cos(angle), math.sin(angle)), dtype=np.float32)
         distance = math.hypot(self._goal[0] - x, self._goal[1] - y)
         handle = self._obstacles.handle
         handle_angle = 0.0 if handle is None else float(handle.angle)
+        values: tuple[float, ...] = (ox, oy, math.cos(angle), math.sin(angle))
+        if self.observe_handle:
+            values += (min(max(handle_angle / HANDLE_ANGLE_SCALE, -1.0), 1.0),)
+        obs = np.array(values, dtype=np.float32)
         family = self._active_family
         success = family.is_success(distance, handle_angle, task)
         reward = family.dense_reward(distance, handle_angle, task)

@@ -183,9 +183,31 @@ def default_expert_factory(env: gym.Env) -> Any:
     return expert_for(env)
 
 
-def rollout_expert(env: gym.Env, expert: Any, seed: int, max_steps: int) -> dict[str, np.ndarray]:
-    """One episode of ``expert`` on ``env`` (its task already set), as arrays of the episode's length."""
+#: when the noise of :func:`rollout_expert` starts: at the first step, or after the first rewarded one
+NOISE_STARTS = ("start", "success")
+
+
+def rollout_expert(
+    env: gym.Env,
+    expert: Any,
+    seed: int,
+    max_steps: int,
+    action_noise: float | Sequence[float] = 0.0,
+    noise_from: str = "start",
+) -> dict[str, np.ndarray]:
+    """One episode of ``expert`` on ``env`` (its task already set), as arrays of the episode's length.
+
+    :param action_noise: with a std > 0 (in the action space's units; one for every action dimension, or one per
+        dimension), the env steps with the expert's action plus Gaussian noise drawn from ``seed`` (clipped to the
+        space), and the episode records the expert's action without the noise: demonstrations that visit states off
+        the expert's path, labelled with its correction there (DART, Laskey et al., CoRL 2017).
+    :param noise_from: ``"start"``: noise at every step; ``"success"``: from the step after the first rewarded one
+        (the goal reached, then disturbed: the demonstration shows how to get back to it).
+    """
     obs, _ = env.reset(seed=seed)
+    std = np.asarray(action_noise, dtype=np.float64)
+    noise = np.random.default_rng(seed) if np.any(std > 0) else None
+    perturbing = noise_from == "start"
     if hasattr(expert, "reset"):
         expert.reset()
     out: dict[str, list[Any]] = {k: [] for k in ("observations", "actions", "rewards", "sparse_rewards", "next_observations")}
@@ -193,12 +215,16 @@ def rollout_expert(env: gym.Env, expert: Any, seed: int, max_steps: int) -> dict
     for _ in range(max_steps):
         action, _ = expert.predict(obs, state=None, episode_start=None, deterministic=True)
         action = np.clip(np.asarray(action, dtype=np.float32), low, high)
-        next_obs, reward, terminated, truncated, info = env.step(action)
+        executed = action
+        if noise is not None and perturbing:
+            executed = np.clip(action + noise.normal(0.0, 1.0, action.shape) * std, low, high).astype(np.float32)
+        next_obs, reward, terminated, truncated, info = env.step(executed)
         out["observations"].append(obs)
         out["actions"].append(action)
         out["rewards"].append(float(reward))
         out["sparse_rewards"].append(sparse_reward(info))
         out["next_observations"].append(next_obs)
+        perturbing = perturbing or out["sparse_rewards"][-1] > 0
         obs = next_obs
         if terminated or truncated:
             break
@@ -225,6 +251,8 @@ def generate_demonstrations(
     seed: int = 0,
     max_steps: int | None = None,
     cache_dir: str | None = None,
+    action_noise: float | Sequence[float] = 0.0,
+    noise_from: str = "start",
 ) -> list[Demonstrations]:
     """Roll an expert ``n_demos`` times on each task: one :class:`Demonstrations` per task, in the order of ``tasks``,
     each with its task and the env's id (``env.spec.id``, ``None`` without a spec).
@@ -241,14 +269,26 @@ def generate_demonstrations(
     :param cache_dir: if given, results are also cached there as ``.npz``, keyed by what they are made from (env id
         and kwargs, tasks, k, seed, episode cap, package version) and checked on load: a file made from other settings,
         or whose first and last demonstrations the expert no longer rolls, is made again.
+    :param action_noise: std of the Gaussian noise added to the action the env steps with, one number or one per
+        action dimension, while the demonstrations record the expert's own (:func:`rollout_expert`); 0: the expert's
+        path.
+    :param noise_from: when the noise starts, ``"start"`` or ``"success"`` (after the first rewarded step).
     """
     if int(n_demos) != n_demos or n_demos < 1:
         raise ValueError(f"n_demos must be a positive integer, got {n_demos!r}")
+    action_noise = check_action_noise(action_noise, tuple(env.action_space.shape or ()))
+    if noise_from not in NOISE_STARTS:
+        raise ValueError(f"noise_from must be one of {', '.join(repr(n) for n in NOISE_STARTS)}, got {noise_from!r}")
+    noise_from = noise_from if any(action_noise) else "start"  # without noise, one path whatever the start
     spec = getattr(env, "spec", None)
     if max_steps is None:
         max_steps = episode_limit(spec)
     env_id = getattr(spec, "id", None)
-    key = (env_id, tuple(tasks), int(n_demos), int(seed), int(max_steps)) if env_id is not None and expert is None else None
+    key = (
+        (env_id, tuple(tasks), int(n_demos), int(seed), int(max_steps), action_noise, noise_from)
+        if env_id is not None and expert is None
+        else None
+    )
     if key is not None and key in _MEMORY_CACHE:
         return list(_MEMORY_CACHE[key])
     factory: Callable[[gym.Env], Any]
@@ -262,7 +302,7 @@ def generate_demonstrations(
     def roll(i: int, j: int) -> dict[str, np.ndarray]:
         set_task(env, tasks[i])
         env.reset(seed=seed + 1000 * i + j)
-        return rollout_expert(env, factory(env), seed + 1000 * i + j, max_steps)
+        return rollout_expert(env, factory(env), seed + 1000 * i + j, max_steps, action_noise, noise_from)
 
     path = description = None
     if cache_dir is not None and key is not None:
@@ -281,22 +321,41 @@ def generate_demonstrations(
     return list(result)
 
 
+def check_action_noise(action_noise: Any, action_shape: tuple[int, ...]) -> tuple[float, ...]:
+    """``action_noise`` (one std, or one per action dimension) as one finite std >= 0 per action dimension.
+
+    :raises ValueError: for a negative or non-finite std, or a count of stds other than the action's dimensions.
+    """
+    try:
+        std = np.asarray(action_noise, dtype=np.float64)
+    except (TypeError, ValueError):
+        std = np.array([np.nan])
+    size = int(np.prod(action_shape))
+    if std.ndim > 1 or (std.ndim == 1 and std.size != size) or not np.all(np.isfinite(std)) or np.any(std < 0):
+        raise ValueError(
+            f"action_noise must be a finite std >= 0 (in the action space's units), or {size} of them (one per action "
+            f"dimension), got {action_noise!r}"
+        )
+    return tuple(float(v) for v in np.broadcast_to(std, (size,)))
+
+
 def _cache_description(key: tuple[Any, ...], env_kwargs: Any) -> str:
-    """What a cached file is made from: env id and kwargs, the tasks, ``k``, seed, episode cap and the package version
-    (the expert is the env's default one)."""
-    env_id, tasks, n_demos, seed, max_steps = key
-    return repr(
-        {
-            "env_id": env_id,
-            "env_kwargs": sorted((env_kwargs or {}).items()),
-            "tasks": list(tasks),
-            "n_demos": n_demos,
-            "seed": seed,
-            "max_steps": max_steps,
-            "expert": "peril_envs.experts.expert_for",
-            "sb3_peril": _package_version(),
-        }
-    )
+    """What a cached file is made from: env id and kwargs, the tasks, ``k``, seed, episode cap, action noise and the
+    package version (the expert is the env's default one)."""
+    env_id, tasks, n_demos, seed, max_steps, action_noise, noise_from = key
+    described: dict[str, Any] = {
+        "env_id": env_id,
+        "env_kwargs": sorted((env_kwargs or {}).items()),
+        "tasks": list(tasks),
+        "n_demos": n_demos,
+        "seed": seed,
+        "max_steps": max_steps,
+        "expert": "peril_envs.experts.expert_for",
+        "sb3_peril": _package_version(),
+    }
+    if any(std > 0 for std in action_noise):  # files made without noise keep their description
+        described.update(action_noise=action_noise, noise_from=noise_from)
+    return repr(described)
 
 
 def _package_version() -> str:

@@ -42,8 +42,35 @@ def episode_limit(spec: Any, default: int = DEFAULT_EPISODE_LIMIT) -> int:
     return int(steps) if steps else int(default)
 
 
+#: task types that :func:`task_from_dict` rebuilds, by class name (:func:`register_task_type`)
+_TASK_TYPES: dict[str, type] = {}
+#: the key under which :func:`task_to_dict` names a dataclass task's type
+TYPE_KEY = "task_type"
+
+
+def register_task_type(cls: type) -> type:
+    """Let :func:`task_from_dict` rebuild tasks of the dataclass ``cls`` (its constructor must accept the JSON form of
+    its fields: lists where it holds tuples); returns ``cls``, so that it serves as a class decorator.
+
+    :raises TypeError: for a class that is not a dataclass.
+    """
+    if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
+        raise TypeError(f"a task type must be a dataclass, got {cls!r}")
+    _TASK_TYPES[cls.__name__] = cls
+    return cls
+
+
+def _known_task_types() -> dict[str, type]:
+    """The package's task types (``peril_envs.TASK_TYPES``) and those registered, by class name."""
+    from peril_envs import TASK_TYPES
+
+    return {**{cls.__name__: cls for cls in TASK_TYPES}, **_TASK_TYPES}
+
+
 def task_to_dict(task: Any) -> dict[str, Any]:
-    """A task as JSON-compatible fields (``family``, ``goal``, ``alpha`` for a :class:`peril_envs.Task`).
+    """A task as JSON-compatible fields: ``family``, ``goal``, ``alpha`` for a :class:`peril_envs.Task`; a dataclass's
+    fields and its class name under ``"task_type"`` for another task (one of ``peril_envs.TASK_TYPES``, or a type of
+    your own, :func:`register_task_type`).
 
     :param task: a ``peril_envs.Task`` (or any dataclass of JSON-compatible fields).
     :raises TypeError: for anything else.
@@ -53,14 +80,15 @@ def task_to_dict(task: Any) -> dict[str, Any]:
     if isinstance(task, Task):
         return {"family": task.family, "goal": [float(g) for g in task.goal], "alpha": float(task.alpha)}
     if dataclasses.is_dataclass(task) and not isinstance(task, type):
-        fields = dataclasses.asdict(task)
+        fields = {**dataclasses.asdict(task), TYPE_KEY: type(task).__name__}
         json.dumps(fields)  # raises TypeError if a field is not plain data
         return fields
     raise TypeError(f"task must be a peril_envs.Task or a dataclass of plain fields, got {type(task).__name__}")
 
 
 def task_from_dict(fields: dict[str, Any]) -> Any:
-    """Rebuild a :class:`peril_envs.Task` from :func:`task_to_dict`'s fields (other field sets come back as dicts).
+    """Rebuild a task from :func:`task_to_dict`'s fields: a :class:`peril_envs.Task`, a task of a known type
+    (``"task_type"``); other field sets come back as dicts.
 
     :param fields: the fields.
     """
@@ -68,4 +96,7 @@ def task_from_dict(fields: dict[str, Any]) -> Any:
 
     if set(fields) == {"family", "goal", "alpha"}:
         return Task(str(fields["family"]), tuple(float(g) for g in fields["goal"]), float(fields["alpha"]))
+    cls = _known_task_types().get(str(fields.get(TYPE_KEY)))
+    if cls is not None:
+        return cls(**{name: value for name, value in fields.items() if name != TYPE_KEY})
     return dict(fields)

@@ -149,3 +149,73 @@ def test_a_dataset_id_as_demonstrations_says_how_to_load_it(dataset: str | pathl
     model = tiny_peril(n_test_tasks=2)
     with pytest.raises(TypeError, match="load it first"):
         model.evaluate_tasks(model.test_tasks, demos=str(dataset), n_rollouts=1)
+
+
+@pytest.mark.parametrize("noise_from", ["start", "success"])
+def test_noisy_demonstrations_record_the_experts_own_action(noise_from: str) -> None:
+    """DART: the env steps with the expert's action plus noise, and the demonstration records the expert's action at
+    each visited state; with ``noise_from="success"`` the path is the expert's up to its first rewarded step."""
+    import peril_envs
+    from peril_envs.experts import expert_action
+
+    env = gym.make("Reach2D-v0")
+    tasks = peril_envs.task_split("Reach2D-v0", 2, 1)[0]
+    clean = generate_demonstrations(env, tasks, 2, seed=4)
+    noisy = generate_demonstrations(env, tasks, 2, seed=4, action_noise=0.3, noise_from=noise_from)
+    again = generate_demonstrations(env, tasks, 2, seed=4, action_noise=0.3, noise_from=noise_from)
+    for c, n, a, task in zip(clean, noisy, again, tasks):
+        np.testing.assert_array_equal(n.observations, a.observations)  # reproducible, and not the noiseless entry
+        np.testing.assert_array_equal(n.observations[:, 1:], n.next_observations[:, :-1])
+        for j in range(2):
+            first = int(np.argmax(c.sparse_rewards[j] > 0))
+            assert c.sparse_rewards[j, first] == 1.0
+            differs = np.any(n.observations[j] != c.observations[j], axis=1)
+            assert differs.any()
+            assert int(np.argmax(differs)) == (1 if noise_from == "start" else first + 2)
+            # Reach2D's expert reads the observation alone: each label is its action at the state visited
+            labels = np.stack([expert_action(task, obs) for obs in n.observations[j]])
+            np.testing.assert_allclose(n.actions[j], np.clip(labels, -1, 1), atol=1e-6)
+            # and the env did not step with it: the labels' path is the clean one
+            assert not np.allclose(n.actions[j], c.actions[j])
+
+
+def test_noise_on_some_action_dimensions_leaves_the_others_alone() -> None:
+    """One std per action dimension: Key2D's demonstrations perturbed in the turn only, from the first rewarded step,
+    keep the expert's path up to it and turn the handle off alpha after it."""
+    import peril_envs
+
+    env = gym.make("Key2D-v0")
+    tasks = peril_envs.task_split("Key2D-v0", 3, 1)[0]
+    clean = generate_demonstrations(env, tasks, 1, seed=2)
+    turned = generate_demonstrations(env, tasks, 1, seed=2, action_noise=[0.0, 0.0, 0.5], noise_from="success")
+    for c, t in zip(clean, turned):
+        first = int(np.argmax(c.sparse_rewards[0] > 0))
+        np.testing.assert_array_equal(t.observations[0, : first + 2], c.observations[0, : first + 2])
+        assert t.sparse_rewards[0, first + 1 :].mean() < c.sparse_rewards[0, first + 1 :].mean()  # knocked off alpha
+
+
+def test_noise_arguments_are_checked(env: gym.Env) -> None:
+    tasks = tasks_of(env, 1)
+    for bad in (-0.1, float("inf"), [0.1] * (env.action_space.shape[0] + 1), "much"):
+        with pytest.raises(ValueError, match="action_noise must be a finite std >= 0"):
+            generate_demonstrations(env, tasks, 1, expert=point_expert, action_noise=bad)
+    with pytest.raises(ValueError, match="noise_from must be one of 'start', 'success'"):
+        generate_demonstrations(env, tasks, 1, expert=point_expert, action_noise=0.1, noise_from="end")
+
+
+def test_a_family_registers_its_own_expert(env: gym.Env, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The expert registry is open: without an expert registered for its id, the point family's demonstrations need
+    ``expert=``; once registered (here by its module path), ``generate_demonstrations`` finds it."""
+    from peril_envs import experts
+
+    monkeypatch.setattr(experts, "_REGISTRY", dict(experts._REGISTRY))
+    tasks = tasks_of(env, 2)
+    with pytest.raises(ValueError, match=r"no expert is registered for the env 'PointTasks'.*register_expert"):
+        generate_demonstrations(env, tasks, 1, seed=9)
+    experts.register_expert("PointTasks", "point_tasks:point_expert")
+    assert "PointTasks" in experts.registered_experts()
+    found = generate_demonstrations(env, tasks, 1, seed=9)
+    given = generate_demonstrations(env, tasks, 1, expert=point_expert, seed=9)
+    np.testing.assert_array_equal(found[0].actions, given[0].actions)
+    with pytest.raises(ValueError, match="'module:attribute' path"):
+        experts.register_expert("PointTasks", "point_expert")

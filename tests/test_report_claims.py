@@ -125,3 +125,31 @@ def test_multi2d_and_held_out_need_the_interval() -> None:
     assert ": holds. " in ahead and ": holds. " in held
     ahead, held = claims(0.4 + CLOSE, 0.4)
     assert ": does not hold. " in ahead and ": does not hold. " in held
+
+
+def test_the_budget_sentence_names_a_family_with_its_own_entropy_temperature() -> None:
+    from report_claims import temperature_sentence
+
+    levels = {("Peg2D-v0", "peril"): (0.5, 0.8), ("Reach2D-v0", "peril"): (0.5, 0.8), ("Key2D-v0", "peril"): (0.5, 0.8)}
+    runs = make({**levels, ("Key2D-v0", "metail"): (0.1, 0.2)})
+    for run in runs:
+        run.record["config"] = {"ent_coef": 0.03 if run.record["env"] == "Key2D-v0" else 0.1}
+    assert temperature_sentence(runs) == (
+        " SAC's entropy temperature is 0.1 for every method of a family except Key2D-v0 0.03 (the budget's file)."
+    )
+    for run in runs:
+        run.record["config"]["ent_coef"] = 0.1
+    assert temperature_sentence(runs) == ""
+
+
+def test_the_probe_sentence_reads_alpha_per_variant(tmp_path: Path) -> None:
+    from report_claims import probe_sentence
+
+    folder = tmp_path / "results" / "learning_validation" / "peril_a_key2d"
+    folder.mkdir(parents=True)
+    rows = ["| model | variant | goal_0 | alpha |", "| --- | --- | --- | --- |"]
+    rows += ["| a.zip | peril | 0.9 | 0.95 |", "| b.zip | peril | 0.8 | 0.90 |", "| c.zip | peril_a | 0.99 | -0.02 |"]
+    (folder / "probe.txt").write_text("command: ...\n" + "\n".join(rows) + "\n")
+    text = probe_sentence(folder / "probe.txt")
+    assert "PERIL's latent with R^2 0.90 to 0.95 and from PERIL-A's with -0.02 to -0.02" in text
+    assert probe_sentence(folder / "absent.txt") == ""

@@ -47,8 +47,13 @@ Stick2D-v0:
   <<: *cpu
 
 Key2D-v0:
-  # budget: as Reach2D-v0
+  # budget: as Reach2D-v0, with Key2D's entropy temperature for every variant (not a budget, but SAC's setting that
+  # sits here for all): 0.03. At 0.1 the turn's action noise sweeps the handle through alpha's +-0.05 rad window and
+  # past it (benchmarks/results/learning_validation/key2d_turning/turn_actions/); on validation tasks, two seeds, 0.03
+  # gave 71% zero-shot / 91% within 3 rollouts against 58% / 90% (beyond/infer_all/, the options of the time) and,
+  # with the preset's product encoder, 80% / 97% (key2d_turning/ent_coef/, product_ent/)
   <<: *cpu
+  ent_coef: 0.03
 
 Reach3D-v0:
   # budget: as Reach2D-v0

@@ -285,9 +285,9 @@ class TaskCollector:
         for j in posterior:
             demo, own = demo_stats[j], explore_stats[j]
             rows = th.cat(explore_rows[j]) if own else th.zeros((0, self.buffers.width), device=self.device)
-            n_demo, kept = self.policy.capped_rows(len(demo), rows)
+            demo_index, kept = self.policy.capped_rows(len(demo), rows)
             own_stats = th.cat(own) if own else demo[:0]
-            contexts[j] = th.cat([demo[:n_demo], own_stats[kept]])
+            contexts[j] = th.cat([demo[demo_index], own_stats[kept]])
         return posterior_latents(self.policy, contexts)
 
     @staticmethod
@@ -328,6 +328,7 @@ class TaskCollector:
             rows, mask = buffers.shown_demo_rows(np.array([task_index]), buffers.max_demos)
         else:
             rows, mask = buffers.demo_rows(np.array([task_index]), self.settings.n_demos, self.rng)
+            mask = buffers.thinned(mask)
         return self._tensor(rows[0][mask[0]])
 
     def _store(self, task_index: int, trajectory: tuple[np.ndarray, ...], latent: th.Tensor, prior_phase: bool) -> th.Tensor:

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import torch as th
@@ -230,6 +230,14 @@ class ContextEncoder(nn.Module):
         stats = flat.new_zeros((flat.shape[0], self.statistics_dim)).index_put((real,), stats_real)
         return stats.reshape(*context.shape[:-1], self.statistics_dim)
 
+    def masked_pools(self, context: th.Tensor, own: th.Tensor | bool, masks: Sequence[th.Tensor]) -> list[th.Tensor]:
+        """The pooled statistics ``[..., statistics_dim]`` of the rows of ``context`` in each of ``masks``, as
+        ``pool(row_statistics(context, own), mask)`` for each, every row that a mask holds encoded once and the rows
+        that none holds (the padding) never: one encoder pass serves every posterior of an update."""
+        union = functools.reduce(th.logical_or, masks[1:], masks[0])
+        stats = self.masked_statistics(context, union, own)
+        return [self.pool(stats, mask) for mask in masks]
+
     @staticmethod
     def pool(statistics: th.Tensor, mask: th.Tensor | None = None) -> th.Tensor:
         """The sum of row statistics over the row axis (-2), of the rows of ``mask`` where given."""
@@ -261,7 +269,9 @@ class ContextEncoder(nn.Module):
         if context.shape[-2] == 0:
             shape = (*context.shape[:-2], self.latent_dim)
             return context.new_zeros(shape), context.new_ones(shape)
-        return self.posterior_from(self.pool(self.row_statistics(context, own), mask))
+        if mask is None:
+            return self.posterior_from(self.pool(self.row_statistics(context, own)))
+        return self.posterior_from(self.masked_pools(context, own, [mask])[0])  # the padding is never encoded
 
     # ------------------------------------------------------ distribution helpers
     @staticmethod
@@ -310,15 +320,36 @@ class PooledContextEncoder(ContextEncoder):
     def factors(self, context: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         raise TypeError("a PooledContextEncoder has no per-transition factors: use row_statistics / posterior_from")
 
-    def row_statistics(self, context: th.Tensor, own: th.Tensor | bool = False) -> th.Tensor:
-        features = self._features(context)
-        own_t = th.as_tensor(own, device=context.device).to(features.dtype).expand(features.shape[:-1])
-        rewarded = (context[..., self.obs_dim + self.action_dim] > 0).to(features.dtype)
+    def _memberships(self, context: th.Tensor, own: th.Tensor | bool) -> th.Tensor:
+        """``[..., n, len(GROUPS)]``: 1 where a row of ``context`` is in a group, else 0 (a row is in two groups: all
+        rows of its source, and the rewarded ones if it is rewarded)."""
+        own_t = th.as_tensor(own, device=context.device).to(th.float32).expand(context.shape[:-1])
+        rewarded = (context[..., self.obs_dim + self.action_dim] > 0).to(th.float32)
         member = [
             (own_t if is_own else 1.0 - own_t) * (rewarded if is_rewarded else 1.0) for is_own, is_rewarded in self.GROUPS
         ]
-        # a row is in two groups (all rows of its source, and the rewarded ones if it is rewarded)
-        return th.cat([th.cat([features * m.unsqueeze(-1), m.unsqueeze(-1)], dim=-1) for m in member], dim=-1)
+        return th.stack(member, dim=-1)
+
+    def row_statistics(self, context: th.Tensor, own: th.Tensor | bool = False) -> th.Tensor:
+        features = self._features(context)
+        member = self._memberships(context, own)
+        return th.cat([features.unsqueeze(-2) * member.unsqueeze(-1), member.unsqueeze(-1)], dim=-1).flatten(-2)
+
+    def masked_pools(self, context: th.Tensor, own: th.Tensor | bool, masks: Sequence[th.Tensor]) -> list[th.Tensor]:
+        # the features of the real rows once, then per mask and group a weighted sum over the rows (one batched matrix
+        # product), never the per-row statistics, four times as wide as the features
+        union = functools.reduce(th.logical_or, masks[1:], masks[0])
+        real = union.reshape(-1) > 0
+        flat = context.reshape(-1, context.shape[-1])
+        features = flat.new_zeros((flat.shape[0], self.feature_dim)).index_put((real,), self._features(flat[real]))
+        features = features.reshape(*context.shape[:-1], self.feature_dim)
+        member = self._memberships(context, own)
+        pools = []
+        for mask in masks:
+            weights = member * mask.unsqueeze(-1).to(member.dtype)  # [..., n, groups]
+            sums = weights.transpose(-1, -2) @ features  # [..., groups, d]
+            pools.append(th.cat([sums, weights.sum(-2).unsqueeze(-1)], dim=-1).flatten(-2))
+        return pools
 
     def count_of(self, pooled: th.Tensor) -> th.Tensor:
         width = self.feature_dim + 1

@@ -30,7 +30,7 @@ from torch.nn import functional as F
 from sb3_peril.peril.belief import BeliefModule
 from sb3_peril.peril.context_encoder import ContextEncoder
 from sb3_peril.peril.policies import PERILPolicy
-from sb3_peril.peril.samples import ContextSamples, ReplaySamples, TrajectorySamples
+from sb3_peril.peril.samples import ContextSamples, InferenceSamples, ReplaySamples, TrajectorySamples
 from sb3_peril.peril.task_buffers import TaskBuffers
 
 #: most of the agent's own trajectories in a "mixed" training context (meta-test contexts hold up to R - 1 of them)
@@ -213,16 +213,17 @@ class EntropyTemperature:
 
 @dataclass
 class _Posteriors:
-    """The encoder's output for one update: the hybrid contexts' posteriors and row statistics, those of the
-    ``L_info`` trajectories (``None`` without ``L_info``)."""
+    """The encoder's output for one update: the hybrid contexts' posteriors, the pooled statistics of their
+    demonstrations alone (``None`` unless asked for), the posteriors of the ``L_info`` trajectories (``None`` without
+    ``L_info``) and the pooled statistics of ``L_infer``'s contexts (``None`` without it)."""
 
     mu: th.Tensor
     var: th.Tensor
-    statistics: th.Tensor
-    n_ctx: int
     traj: TrajectorySamples | None
+    demo_pooled: th.Tensor | None = None
     mu_traj: th.Tensor | None = None
     var_traj: th.Tensor | None = None
+    inference_pooled: th.Tensor | None = None
 
 
 def own_rows(ctx: ContextSamples) -> th.Tensor:
@@ -230,19 +231,51 @@ def own_rows(ctx: ContextSamples) -> th.Tensor:
     return ctx.mask & ~ctx.demo_mask
 
 
-def _posteriors(encoder: ContextEncoder, ctx: ContextSamples, traj: TrajectorySamples | None) -> _Posteriors:
-    """One encoder pass over the real rows of the hybrid contexts (and of the ``L_info`` trajectories)."""
-    n_ctx = ctx.context.shape[1]
-    if traj is None:
-        stats = encoder.masked_statistics(ctx.context, ctx.mask, own_rows(ctx))
-        mu, var = encoder.posterior_from(encoder.pool(stats, ctx.mask))
-        return _Posteriors(mu, var, stats, n_ctx, None)
-    traj_mask = traj.mask.to(ctx.mask.dtype)
-    mask = th.cat([ctx.mask, traj_mask], dim=1)
-    stats = encoder.masked_statistics(th.cat([ctx.context, traj.context], dim=1), mask, th.cat([own_rows(ctx), traj_mask], 1))
-    mu, var = encoder.posterior_from(encoder.pool(stats[:, :n_ctx], ctx.mask))
-    mu_traj, var_traj = encoder.posterior_from(encoder.pool(stats[:, n_ctx:], traj_mask))
-    return _Posteriors(mu, var, stats, n_ctx, traj, mu_traj, var_traj)
+def _posteriors(
+    encoder: ContextEncoder,
+    ctx: ContextSamples,
+    traj: TrajectorySamples | None,
+    inference: InferenceSamples | None = None,
+    demos_alone: bool = False,
+) -> _Posteriors:
+    """One encoder pass over the real rows of the hybrid contexts, of the ``L_info`` trajectories and of
+    ``L_infer``'s contexts (``inference``), each row once (:meth:`ContextEncoder.masked_pools`): a row that
+    ``L_infer``'s context shares with the hybrid context (``inference.shared``) is encoded in the hybrid context's
+    place, even where that context leaves it out, and serves both. ``demos_alone``: also pool the demonstrations of
+    the hybrid contexts alone."""
+    contexts, owns = [ctx.context], [own_rows(ctx)]
+    # each posterior's rows, per part of the rows laid side by side: hybrid contexts | L_infer's own rows | trajectories
+    parts: dict[str, list[th.Tensor]] = {"main": [ctx.mask]}
+    if demos_alone:
+        parts["demos"] = [ctx.demo_mask]
+    if inference is not None:
+        owns[0] = owns[0] | (inference.own & inference.shared)
+        contexts.append(inference.context)
+        owns.append(inference.own)
+        parts["inference"] = [inference.mask & inference.shared, inference.mask & ~inference.shared]
+    if traj is not None:
+        traj_mask = traj.mask.to(ctx.mask.dtype)
+        contexts.append(traj.context)
+        owns.append(traj_mask)
+        parts["traj"] = [traj_mask]
+    widths = [c.shape[1] for c in contexts]
+    offsets = {"main": 0, "demos": 0, "inference": 0, "traj": sum(widths) - widths[-1]}
+    masks = []
+    for name, held in parts.items():
+        mask = ctx.mask.new_zeros((ctx.mask.shape[0], sum(widths)))
+        start = offsets[name]
+        for part in held:
+            mask[:, start : start + part.shape[1]] = part
+            start += part.shape[1]
+        masks.append(mask)
+    context = contexts[0] if len(contexts) == 1 else th.cat(contexts, dim=1)
+    own = owns[0] if len(owns) == 1 else th.cat(owns, dim=1)
+    pooled = dict(zip(parts, encoder.masked_pools(context, own, masks), strict=True))
+    post = _Posteriors(*encoder.posterior_from(pooled["main"]), traj, pooled.get("demos"))
+    post.inference_pooled = pooled.get("inference")
+    if traj is not None:
+        post.mu_traj, post.var_traj = encoder.posterior_from(pooled["traj"])
+    return post
 
 
 def _demo_latent(
@@ -254,22 +287,28 @@ def _demo_latent(
         z_demo = z
     else:
         encoder = policy.encoder
-        z_demo = encoder.sample(*encoder.posterior_from(encoder.pool(post.statistics[:, : post.n_ctx], ctx.demo_mask)))
+        assert post.demo_pooled is not None
+        z_demo = encoder.sample(*encoder.posterior_from(post.demo_pooled))
     return z_demo if settings.bc_to_encoder else z_demo.detach()  # detached in Eq. 15 as written
 
 
-def inference_loss(policy: PERILPolicy, ctx: ContextSamples, settings: LossSettings, rng: np.random.Generator) -> th.Tensor:
+def inference_loss(
+    policy: PERILPolicy, ctx: ContextSamples, settings: LossSettings, rng: np.random.Generator, post: _Posteriors
+) -> th.Tensor:
     """``L_infer``: for the tasks with own rows (``ctx.inference``), ``L_bc`` (Eq. 15's form) of the true task's
     held-out demonstrations (``ctx.clone_rows``) with ``z ~ q(z | demonstrations + own rows)``, the demonstrations
     being those shown under the task's training condition where it has one and its own otherwise, through the actor
     with its weights frozen: it trains the encoder alone to infer, from the agent's own rows, the task the
     demonstrations got wrong, and to keep the task they got right, while the actor keeps one meaning of ``z``.
-    Zero for the tasks without own rows."""
+    Zero for the tasks without own rows. The pooled statistics come from ``post`` where its encoder pass made them
+    (:func:`_posteriors`)."""
     inference = ctx.inference
     assert inference is not None
     encoder = policy.encoder
-    stats = encoder.masked_statistics(inference.context, inference.mask, inference.own)
-    z = encoder.sample(*encoder.posterior_from(encoder.pool(stats, inference.mask)))
+    pooled = post.inference_pooled
+    if pooled is None:
+        pooled = encoder.masked_pools(inference.context, inference.own, [inference.mask])[0]
+    z = encoder.sample(*encoder.posterior_from(pooled))
     obs_d, act_d, valid = sample_bc_rows(policy, ctx.clone_rows, ctx.clone_mask, settings.bc_batch_size, rng)
     valid = valid & inference.tasks.unsqueeze(1)
     policy.actor.requires_grad_(False)
@@ -345,7 +384,10 @@ def training_losses(
     ctx = training_context(
         buffers, tasks, settings.n_demos if settings.use_demo_context else 0, settings.context_batch_size, settings, rng
     )
-    post = _posteriors(policy.encoder, ctx, buffers.sample_trajectories(tasks, rng) if settings.w_mi > 0 else None)
+    inference = ctx.inference if settings.w_infer > 0 else None
+    traj = buffers.sample_trajectories(tasks, rng) if settings.w_mi > 0 else None
+    bc_alone = settings.w_bc > 0 and settings.use_demo_context and settings.training_context != "mixed"
+    post = _posteriors(policy.encoder, ctx, traj, inference, demos_alone=bc_alone)
     z = policy.encoder.sample(post.mu, post.var)  # z ~ q_phi(z | c_i), [R, |z|]
     z_rl = z.unsqueeze(1).expand(len(tasks), batch_size, policy.latent_dim).reshape(-1, policy.latent_dim)
     z_bar = z_rl.detach()
@@ -380,7 +422,7 @@ def training_losses(
     losses["aux"] = aux_loss(policy.belief, z, buffers.sample_descriptors(tasks)) if settings.w_aux > 0 else zero
     losses["infer"] = zero
     if ctx.inference is not None and settings.w_infer > 0:
-        losses["infer"] = inference_loss(policy, ctx, settings, rng)
+        losses["infer"] = inference_loss(policy, ctx, settings, rng, post)
     # L_actor, z detached; the critic's weights are frozen here (the actor step never updates them)
     losses["actor"] = actor_loss(log_prob, _frozen_critic_q(policy, obs, z_bar, actions_pi), ent_coef, settings.actor_q_scale)
     losses["ent_coef"] = ent_coef.detach().reshape(())

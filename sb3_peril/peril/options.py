@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_peril.demonstrations import Demonstrations
+from sb3_peril.demonstrations import NOISE_STARTS, Demonstrations
 from sb3_peril.peril.presets import (
     BC_LOSSES,
     ENCODER_TYPES,
@@ -80,6 +80,15 @@ def resolve_options(variant: str, given: Mapping[str, Any], family: str | None =
             f"condition_share > 0 needs training_context='mixed' (the contexts of L_infer are drawn like meta-test "
             f"contexts), got training_context={options['training_context']!r}"
         )
+    options["demo_noise_from"] = check_choice("demo_noise_from", merged["demo_noise_from"], NOISE_STARTS)
+    noise = merged["demo_noise"]
+    stds = list(noise) if isinstance(noise, (list, tuple)) else [noise]
+    if not stds or not all(_is_number(std) and std >= 0 for std in stds):
+        raise ValueError(
+            f"demo_noise must be a finite number >= 0 (a std in the action space's units) or a list of them, one per "
+            f"action dimension, got {noise!r}"
+        )
+    options["demo_noise"] = tuple(float(std) for std in stds) if isinstance(noise, (list, tuple)) else float(noise)
     options["critic_encoder_weight"] = float(merged["critic_encoder_weight"])
     if not 0.0 <= options["critic_encoder_weight"] < math.inf:
         raise ValueError(f"critic_encoder_weight must be a finite number >= 0, got {merged['critic_encoder_weight']!r}")
@@ -184,6 +193,8 @@ class PERILSettings:
     pretraining_learning_rate: float | None
     encoder_type: str
     condition_share: float
+    demo_noise: float | tuple[float, ...]
+    demo_noise_from: str
     # the other settings of __init__, and the state of a training run
     variant: str
     env_id: str | None

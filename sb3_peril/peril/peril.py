@@ -193,6 +193,9 @@ class PERIL(SAC, PERILSettings):
             "latent_dim": self.latent_dim,
             "descriptor_dim": self.descriptor_dim,
             "max_context_size": self.max_context_size,
+            # the demonstrations leave context_batch_size rows of a context to the agent's own, and keep at least half
+            # of it (sb3_peril.peril.context_rows)
+            "max_demo_rows": max(self.max_context_size - self.context_batch_size, self.max_context_size // 2, 1),
             "encoder_precision": self.encoder_precision,
             "encoder_type": self.encoder_type,
         }

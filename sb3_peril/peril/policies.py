@@ -28,6 +28,7 @@ from torch import nn
 
 from sb3_peril.peril.belief import BeliefModule
 from sb3_peril.peril.context_encoder import check_precision, make_encoder
+from sb3_peril.peril.context_rows import thinned_rows
 from sb3_peril.peril.presets import ENCODER_TYPES, check_choice
 
 
@@ -61,6 +62,8 @@ class PERILPolicy(SACPolicy):
     :param descriptor_dim: size ``|b|`` of the task descriptor the belief module predicts.
     :param belief_arch: hidden layers of the belief module.
     :param max_context_size: most transitions kept in a context (demonstrations first, then the most recent).
+    :param max_demo_rows: most demonstration rows in a context (``None``: ``max_context_size``); beyond it the
+        demonstrations' rows are thinned to evenly spaced ones, the last kept (:func:`thinned_rows`).
     :param encoder_precision: arithmetic of the encoder's MLPs, ``"float32"``, ``"bfloat16"`` or ``"auto"`` (see
         :mod:`sb3_peril.peril.context_encoder`).
     :param encoder_type: ``"product"`` (the paper's product of Gaussians, and that of models saved before the option)
@@ -93,6 +96,7 @@ class PERILPolicy(SACPolicy):
         descriptor_dim: int = 2,
         belief_arch: list[int] | None = None,
         max_context_size: int = 256,
+        max_demo_rows: int | None = None,
         encoder_precision: str = "float32",
         encoder_type: str = "product",
         use_sde: bool = False,
@@ -115,6 +119,9 @@ class PERILPolicy(SACPolicy):
         self.descriptor_dim = int(descriptor_dim)
         self.belief_arch = belief_arch
         self.max_context_size = int(max_context_size)
+        self.max_demo_rows = min(self.max_context_size, self.max_context_size if max_demo_rows is None else int(max_demo_rows))
+        if self.max_demo_rows < 1:
+            raise ValueError(f"max_demo_rows must be a positive integer or None, got {max_demo_rows!r}")
         self.encoder_precision = check_precision(encoder_precision, "encoder_precision")
         self.encoder_type = check_choice("encoder_type", encoder_type, ENCODER_TYPES)
         self.obs_dim = int(observation_space.shape[0])
@@ -181,6 +188,7 @@ class PERILPolicy(SACPolicy):
                 "descriptor_dim": self.descriptor_dim,
                 "belief_arch": self.belief_arch,
                 "max_context_size": self.max_context_size,
+                "max_demo_rows": self.max_demo_rows,
                 "encoder_precision": self.encoder_precision,
                 "encoder_type": self.encoder_type,
                 "share_features_extractor": self.share_features_extractor,
@@ -233,25 +241,25 @@ class PERILPolicy(SACPolicy):
 
     def cap_context(self, demo_rows: th.Tensor, explore_rows: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """The context kept, at most ``max_context_size`` transitions, as its demonstration rows and its own rows: the
-        demonstration rows first, then the exploration rows with sparse reward (a success is never dropped for a
-        failure), then the most recent others."""
-        n_demo, kept = self.capped_rows(len(demo_rows), explore_rows)
-        return demo_rows[:n_demo], explore_rows[kept]
+        demonstration rows (thinned to ``max_demo_rows``, :func:`thinned_rows`), then the exploration rows with sparse
+        reward (a success is never dropped for a failure), then the most recent others."""
+        demo_index, kept = self.capped_rows(len(demo_rows), explore_rows)
+        return demo_rows[demo_index], explore_rows[kept]
 
-    def capped_rows(self, n_demo: int, explore_rows: th.Tensor) -> tuple[int, th.Tensor]:
-        """Which rows :meth:`cap_context` keeps: the number of leading demonstration rows, and the indices of the
-        exploration rows in the order they are kept."""
-        n_kept = min(n_demo, self.max_context_size)
-        room = self.max_context_size - n_kept
+    def capped_rows(self, n_demo: int, explore_rows: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """Which rows :meth:`cap_context` keeps: the indices of the demonstration rows, and those of the exploration
+        rows in the order they are kept."""
+        demo_index = thinned_rows(n_demo, self.max_demo_rows, explore_rows.device)
+        room = self.max_context_size - len(demo_index)
         index = th.arange(len(explore_rows), device=explore_rows.device)
         if room <= 0:
-            return n_kept, index[:0]
+            return demo_index, index[:0]
         rewarded = explore_rows[:, self.obs_dim + self.action_dim] > 0
         successes, others = index[rewarded], index[~rewarded]
         successes = successes[max(len(successes) - room, 0) :]
         room -= len(successes)
         recent = others[len(others) - room :] if room > 0 else others[:0]
-        return n_kept, th.cat([successes, recent])
+        return demo_index, th.cat([successes, recent])
 
     def posterior(self, context: th.Tensor, own_rows: th.Tensor | None = None) -> tuple[th.Tensor, th.Tensor]:
         """Posterior mean and variance ``[|z|]`` of one context: ``context`` ``[n, width]`` the demonstrations' rows,
@@ -292,7 +300,8 @@ class PERILPolicy(SACPolicy):
         state = np.zeros((n_envs, self.state_dim), dtype=np.float32)
         if len(rows):
             with th.no_grad():
-                pooled = self.encoder.pool(self.encoder.row_statistics(rows[: self.max_context_size], own=False))
+                kept = rows[thinned_rows(len(rows), self.max_demo_rows, rows.device)]
+                pooled = self.encoder.pool(self.encoder.row_statistics(kept, own=False))
             state[:, self.latent_dim : -1] = pooled.cpu().numpy()
         return state
 

@@ -10,7 +10,7 @@ variant          demo context  w_kl    w_bc   w_mi   w_aux  augmentation  pre-tr
 ``pearl``        no            0.1     0.0    0.0    0.0    no            0             as written      PEARL
 ===============  ============  ======  =====  =====  =====  ============  ============  ==============  ==========
 
-In the task families Peg2D, Stick2D and Key2D, ``peril`` and ``peril_a`` also read the agent's own rollouts
+In the task families Peg2D and Stick2D, ``peril`` and ``peril_a`` also read the agent's own rollouts
 (:data:`FAMILY_OPTIONS`: ``encoder_type="pooled"``, ``condition_share`` 0.5, ``w_infer`` 4, below); an env of another
 family, or one without a registered id, gets the preset as the table has it.
 
@@ -74,6 +74,14 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   Gu 2021), so that ``w_bc L_bc`` keeps its weight as ``Q`` grows and RL refines the cloned policy instead of
   drifting away from it.
 
+- ``demo_noise`` and ``demo_noise_from`` (paper: none; 0 and ``"start"`` in every preset): the training tasks'
+  demonstrations recorded under Gaussian action noise of that std (one, or one per action dimension) from the first
+  step or from the step after the first rewarded one, labelled with the expert's own action (DART, Laskey et al.,
+  2017: states off the expert's path, with its correction there). Off: tried against Key2D's handle swept past
+  alpha, on validation tasks (seed 0), 0.3 on every dimension after the first success gave 36% zero-shot / 62%
+  within 3 rollouts and 0.5 on the turn alone 18% / 32%, against 64% / 92% without
+  (``benchmarks/results/learning_validation/key2d_turning/demo_noise/``).
+
 - ``encoder_type`` (paper ``"product"``, the product of Gaussian factors): ``"pooled"`` pools the per-transition
   features of the demonstrations, the agent's own rows and the rewarded rows of each apart and reads the posterior
   from their means with a network (:class:`~sb3_peril.peril.context_encoder.PooledContextEncoder`), so that a
@@ -93,14 +101,19 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   posterior alike: Reach2D's zero-shot on validation tasks fell from 80% to 10-30% in the first RL epoch at every
   weight tried, ``benchmarks/results/learning_validation/beyond/infer/``.) On per family (:data:`FAMILY_OPTIONS`),
   where the validation tasks chose it: with ``encoder_type="pooled"``, ``condition_share`` 0.5, ``w_infer`` 4 and
-  ``w_mi`` 0 the contact families adapt and keep their exact figures (truncated, within 3 rollouts: Peg2D 94%
+  ``w_mi`` 0 Peg2D and Stick2D adapt and keep their exact figures (truncated, within 3 rollouts: Peg2D 94%
   against 54% frozen, Stick2D 80% against 16%; exact zero-shot / within 3: Peg2D 92% / 100% against the preset's
-  90% / 100%, Stick2D 98% / 100% and 94% / 100% against 90% / 100% and 94% / 100%, Key2D 64% / 92% against 50% /
-  90%; ``beyond/infer_all/`` against ``l_info/``). The reaching families keep the product encoder without the
-  conditions: the pooled encoder loses their exact figures (Reach3D 42% / 56% with or without the conditions against
-  98% / 98%, ``beyond/isolate/``; Reach2D 82% / 94% and 98% / 100% against 100% / 100% and 98% / 100%), though
-  Reach2D then adapts (truncated 48% within 3 against 13% frozen, two seeds), and the product encoder with the
-  conditions adapts nowhere (Reach3D, README "Meta-test conditions").
+  90% / 100%, Stick2D 98% / 100% and 94% / 100% against 90% / 100% and 94% / 100%; ``beyond/infer_all/`` against
+  ``l_info/``). Key2D keeps the preset: there the options adapt under no condition (altered 0% within 3 against 2%
+  frozen, truncated 4% against 2%, ``beyond/infer_all/``, where a rollout must hold alpha for 5 steps), adapting from
+  its own rollouts costs within-3 success against the frozen posterior (92% against 96%, 88% against 90%), and with
+  the cpu budget's Key2D temperature (``ent_coef`` 0.03, ``hyperparams/cpu/peril.yml``) the product encoder gave 80%
+  zero-shot / 97% within 3 over two seeds against the options' 71% / 91%
+  (``benchmarks/results/learning_validation/key2d_turning/``, ``product_ent/`` against ``ent_coef/``). The reaching
+  families keep the product encoder without the conditions: the pooled encoder loses their exact figures (Reach3D 42%
+  / 56% with or without the conditions against 98% / 98%, ``beyond/isolate/``; Reach2D 82% / 94% and 98% / 100%
+  against 100% / 100% and 98% / 100%), though Reach2D then adapts (truncated 48% within 3 against 13% frozen, two
+  seeds), and the product encoder with the conditions adapts nowhere (Reach3D, README "Meta-test conditions").
 
 At meta-test, actions are stochastic by default (``deterministic=False`` in ``adapt`` / ``evaluate_tasks``), as they
 were in training and collection: in the contact families the mean action jams at the mouth where the stochastic
@@ -132,6 +145,8 @@ _PAPER_INFERENCE: dict[str, Any] = {
     "encoder_type": "product",
     "condition_share": 0.0,
     "w_infer": 1.0,
+    "demo_noise": 0.0,
+    "demo_noise_from": "start",
 }
 _FIXED_INFERENCE: dict[str, Any] = {
     "bc_to_encoder": True,
@@ -148,6 +163,8 @@ _FIXED_INFERENCE: dict[str, Any] = {
     "encoder_type": "product",
     "condition_share": 0.0,
     "w_infer": 1.0,
+    "demo_noise": 0.0,
+    "demo_noise_from": "start",
 }
 
 _PERIL_FIXED: dict[str, Any] = {
@@ -188,7 +205,7 @@ FAMILY_VARIANTS = ("peril", "peril_a")
 #: per task family (an env id's name, ``"Peg2D"`` for ``Peg2D-v0``), the options of :data:`FAMILY_VARIANTS` that
 #: differ from their presets, each chosen on validation tasks (see the module's docstring, ``encoder_type``)
 FAMILY_OPTIONS: dict[str, dict[str, Any]] = {
-    family: {"encoder_type": "pooled", "condition_share": 0.5, "w_infer": 4.0} for family in ("Peg2D", "Stick2D", "Key2D")
+    family: {"encoder_type": "pooled", "condition_share": 0.5, "w_infer": 4.0} for family in ("Peg2D", "Stick2D")
 }
 
 

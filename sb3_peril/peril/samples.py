@@ -20,13 +20,16 @@ class ReplaySamples(NamedTuple):
 
 class InferenceSamples(NamedTuple):
     """The contexts of a training condition for ``L_infer``: ``context [R, n, width]`` (the demonstrations shown under
-    the condition, then the agent's own trajectories), ``mask`` (its real rows), ``own`` (the agent's rows) and
-    ``tasks [R]`` (which tasks have one)."""
+    the condition, then the agent's own trajectories), ``mask`` (its real rows), ``own`` (the agent's rows),
+    ``tasks [R]`` (which tasks have one) and ``shared [R, n]``: the places where ``context`` holds the very rows of
+    the hybrid context (:class:`ContextSamples`, laid out alike: demonstrations, then own rows), whose statistics one
+    encoder pass then serves to both."""
 
     context: th.Tensor
     mask: th.Tensor
     own: th.Tensor
     tasks: th.Tensor
+    shared: th.Tensor
 
 
 class ContextSamples(NamedTuple):

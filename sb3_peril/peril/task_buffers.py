@@ -21,6 +21,7 @@ import numpy as np
 import torch as th
 
 from sb3_peril.meta_test_conditions import truncated_lengths
+from sb3_peril.peril.context_rows import thinned_mask
 from sb3_peril.peril.samples import ContextSamples, InferenceSamples, ReplaySamples, TrajectorySamples
 
 
@@ -35,9 +36,14 @@ class TaskBuffers:
     :param encoder_capacity: transitions kept per task in ``X_i`` (extra ones are dropped until the next clear).
     :param max_episode_steps: longest trajectory ``H``.
     :param max_demos: demonstrations kept per task in ``D_i`` (augmentation replaces the worst when full).
+    :param max_demo_rows: most demonstration rows in a training context (``None``: all), thinned beyond it
+        (:mod:`sb3_peril.peril.context_rows`).
     :param descriptor_dim: size of the privileged task descriptor ``b`` (for ``L_aux``).
     :param device: device of the sampled tensors.
     """
+
+    #: most demonstration rows in a training context (``None``: all; buffers saved before the limit have none)
+    max_demo_rows: int | None = None
 
     def __init__(
         self,
@@ -51,6 +57,7 @@ class TaskBuffers:
         max_demos: int = 10,
         descriptor_dim: int = 2,
         device: th.device | str = "cpu",
+        max_demo_rows: int | None = None,
     ) -> None:
         for name, value in (
             ("n_tasks", n_tasks),
@@ -72,6 +79,7 @@ class TaskBuffers:
         self.max_demos = int(max_demos)
         self.descriptor_dim = int(descriptor_dim)
         self.device = th.device(device)
+        self.max_demo_rows = None if max_demo_rows is None else int(max_demo_rows)
         self._allocate()
 
     def _allocate(self) -> None:
@@ -293,9 +301,10 @@ class TaskBuffers:
         n_all = min(n_demos + max(int(n_heldout), 0), self.max_demos)
         rows, mask = self.demo_rows(tasks, n_all, rng)
         split = n_demos * self.horizon
-        context, context_mask = rows[:, :split], mask[:, :split]
+        context, full_mask = rows[:, :split], mask[:, :split]
+        context_mask = self.thinned(full_mask)
         if n_all == n_demos:
-            return context, context_mask, context, context_mask
+            return context, context_mask, context, full_mask
         heldout, heldout_mask = rows[:, split:], mask[:, split:]
         no_heldout = ~heldout_mask.any(axis=1)
         if not no_heldout.any():
@@ -307,7 +316,7 @@ class TaskBuffers:
         clone[:, : heldout.shape[1]] = heldout
         clone_mask[:, : heldout.shape[1]] = heldout_mask
         clone[no_heldout, :split] = context[no_heldout]
-        clone_mask[no_heldout, :split] = context_mask[no_heldout]
+        clone_mask[no_heldout, :split] = full_mask[no_heldout]
         return context, context_mask, clone, clone_mask
 
     def shown_demo_rows(self, tasks: np.ndarray, n_demos: int) -> tuple[np.ndarray, np.ndarray]:
@@ -317,7 +326,12 @@ class TaskBuffers:
         n_demos = min(int(n_demos), self.max_demos)
         rows = self.shown_context[tasks, :n_demos].reshape(len(tasks), -1, self.width)
         lengths = np.where(self.shown_condition[tasks, None] > 0, self.shown_len[tasks, :n_demos], 0)
-        return rows, (np.arange(self.horizon)[None, None, :] < lengths[:, :, None]).reshape(len(tasks), -1)
+        return rows, self.thinned((np.arange(self.horizon)[None, None, :] < lengths[:, :, None]).reshape(len(tasks), -1))
+
+    def thinned(self, mask: np.ndarray) -> np.ndarray:
+        """The demonstration rows of ``mask`` (``[R, n]``) that a context keeps: at most ``max_demo_rows`` per context,
+        evenly spaced (:func:`~sb3_peril.peril.context_rows.thinned_mask`); all of them without a limit."""
+        return mask if self.max_demo_rows is None else thinned_mask(mask, self.max_demo_rows)
 
     def sample_context(
         self, tasks: np.ndarray, n_demos: int, n_explore: int, rng: np.random.Generator, n_heldout: int = 0
@@ -442,11 +456,16 @@ class TaskBuffers:
         shown_rows, shown_mask = self.shown_demo_rows(tasks, demo_context.shape[1] // horizon)
         demo_rows = np.where(shown[:, None, None], shown_rows, demo_context)
         demo_mask = np.where(shown[:, None], shown_mask, demo_exists)
+        # the task's own demonstrations and the trajectories of own_context are the hybrid context's rows, in place
+        shared = np.concatenate(
+            [np.broadcast_to(~shown[:, None], demo_mask.shape), np.broadcast_to(~use_replay[:, None], mask.shape)], axis=1
+        )
         return InferenceSamples(
             context=self._tensor(np.concatenate([demo_rows, context], axis=1)),
             mask=self._tensor(np.concatenate([demo_mask & has_own[:, None], mask & has_own[:, None]], axis=1)),
             own=self._tensor(np.concatenate([np.zeros_like(demo_mask), mask], axis=1)),
             tasks=self._tensor(has_own),
+            shared=self._tensor(np.ascontiguousarray(shared)),
         )
 
     def sample_trajectories(self, tasks: np.ndarray, rng: np.random.Generator) -> TrajectorySamples:

@@ -260,6 +260,7 @@ def build_task_buffers(policy: PERILPolicy, settings: PERILSettings, buffer_size
         max_demos=settings.max_demos,
         descriptor_dim=settings.descriptor_dim,
         device=policy.device,
+        max_demo_rows=policy.max_demo_rows,
     )
     if demonstrations is not None:
         for i, demos in enumerate(demonstrations):
@@ -274,7 +275,8 @@ def build_task_buffers(policy: PERILPolicy, settings: PERILSettings, buffer_size
 
 def training_demonstrations(env: gym.Env, settings: PERILSettings) -> list[Demonstrations]:
     """``n_demos + n_heldout_demos`` demonstrations of every training task from the settings' expert (cached in
-    ``demo_cache_dir`` when set)."""
+    ``demo_cache_dir`` when set), recorded under the action noise of ``demo_noise`` from ``demo_noise_from`` with the
+    expert's own actions as labels (:func:`~sb3_peril.demonstrations.rollout_expert`)."""
     return generate_demonstrations(
         env,
         settings.train_tasks,
@@ -282,4 +284,6 @@ def training_demonstrations(env: gym.Env, settings: PERILSettings) -> list[Demon
         expert=settings.expert,
         seed=settings.demo_seed,
         cache_dir=settings.demo_cache_dir,
+        action_noise=settings.demo_noise,
+        noise_from=settings.demo_noise_from,
     )

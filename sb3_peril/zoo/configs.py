@@ -9,8 +9,9 @@ from typing import Any
 
 #: budgets with their own hyperparameter files: ``paper`` is ``hyperparams/peril.yml``, ``cpu``
 #: ``hyperparams/cpu/peril.yml``, ``cpu5x`` (the cpu budget with five times its env steps, for learning curves)
-#: ``hyperparams/cpu5x/peril.yml`` (every variant shares its budget's file)
-BUDGETS = ("paper", "cpu", "cpu5x")
+#: ``hyperparams/cpu5x/peril.yml``, ``metaworld`` (Meta-World's ML1 environments) ``hyperparams/metaworld/peril.yml``
+#: (every variant shares its budget's file)
+BUDGETS = ("paper", "cpu", "cpu5x", "metaworld")
 
 
 def hyperparams_dir() -> Path:
@@ -38,7 +39,8 @@ def default_config(algo: str, budget: str = "paper") -> Path:
     compare at equal cost).
 
     :param algo: a zoo algorithm of :data:`sb3_peril.zoo.ZOO_ALGOS`.
-    :param budget: ``paper`` (the paper's A.4 values), ``cpu`` (a small budget for 2 CPU cores) or ``cpu5x``.
+    :param budget: ``paper`` (the paper's A.4 values), ``cpu`` (a small budget for 2 CPU cores), ``cpu5x`` or
+        ``metaworld``.
     """
     if budget not in BUDGETS:
         raise ValueError(f"budget must be one of {', '.join(BUDGETS)}, got {budget!r}")

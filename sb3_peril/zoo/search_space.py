@@ -19,7 +19,7 @@ from sb3_peril.peril.presets import PRESETS, VARIANTS, get_preset
 LEARNING_RATE_RANGE = (1e-4, 1e-3)
 GAMMAS = (0.95, 0.98, 0.99)
 BATCH_SIZE_POWS = (6, 8)  # batch_size 64 (cpu budget) to 256 (paper budget)
-ENT_COEFS = ("0.05", "0.1", "0.2", "auto")
+ENT_COEFS = ("0.03", "0.05", "0.1", "0.2", "auto")
 LATENT_DIMS = (4, 8, 16)
 REWARD_SCALES = (1.0, 5.0, 25.0)
 

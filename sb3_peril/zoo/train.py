@@ -47,9 +47,10 @@ from sb3_peril.zoo.registration import register
 EXTRA_HELP = """sb3-peril train: rl-zoo3's train with the project's algorithms (peril, peril_a, metail, pearl) registered.
   --algo defaults to peril; --gym-packages peril_envs is implied; hyperparameters default to the project's
   hyperparams/peril.yml, and
-  --budget {paper,cpu,cpu5x}  pick hyperparams/peril.yml (paper, default), hyperparams/cpu/peril.yml (minutes on 2
-                        cores; the measured time: README.md, section "Set-up") or hyperparams/cpu5x/peril.yml (five
-                        times the cpu budget's env steps)
+  --budget {paper,cpu,cpu5x,metaworld}  pick hyperparams/peril.yml (paper, default), hyperparams/cpu/peril.yml
+                        (minutes on 2 cores; the measured time: README.md, section "Set-up"),
+                        hyperparams/cpu5x/peril.yml (five times the cpu budget's env steps) or
+                        hyperparams/metaworld/peril.yml (Meta-World's ML1 environments)
 rl-zoo3's own flags follow.
 """
 

@@ -27,7 +27,7 @@ from peril_envs.key2d import Key2DEnv
 from peril_envs.multi2d import Multi2DEnv
 from peril_envs.peg2d import Peg2DEnv
 from peril_envs.planar_arm import BASE, BORDER, DOMAIN, LINKS, WRIST_INNER, arm_joints, clamp_to_workspace, is_reachable
-from peril_envs.planar_env import PlanarTaskEnv
+from peril_envs.planar_env import HANDLE_ANGLE_SCALE, PlanarTaskEnv
 from peril_envs.planar_render import GOAL
 from peril_envs.reach2d import Reach2DEnv
 from peril_envs.stick2d import Stick2DEnv
@@ -167,6 +167,26 @@ def test_observation_is_normalised_tip_pose(made: gym.Env) -> None:
         expected = [(x - BASE[0]) / DOMAIN[0], (y - BASE[1]) / DOMAIN[1], math.cos(theta), math.sin(theta)]
         np.testing.assert_allclose(obs, expected, atol=1e-6)
         obs, *_ = made.step(made.action_space.sample())
+
+
+def test_key2d_observe_handle_appends_the_handle_angle_to_the_same_world() -> None:
+    """``observe_handle=True`` appends the handle's angle (scaled by HANDLE_ANGLE_SCALE) to the observation; both step
+    the same world: the same actions give the same key poses and the same handle."""
+    seen, plain = gym.make("Key2D-v0", observe_handle=True), gym.make("Key2D-v0")
+    assert plain.observation_space.shape == (4,) and seen.observation_space.shape == (5,)
+    task = TASKS["Key2D"]
+    obs_seen, _ = seen.reset(seed=2, options={"task": task})
+    obs_plain, _ = plain.reset(seed=2, options={"task": task})
+    angles = []
+    for _ in range(EPISODE):
+        handle = seen.unwrapped.handle_angle  # type: ignore[attr-defined]
+        assert obs_seen[4] == pytest.approx(min(max(handle / HANDLE_ANGLE_SCALE, -1.0), 1.0), abs=1e-6)
+        np.testing.assert_array_equal(obs_seen[:4], obs_plain)
+        angles.append(handle)
+        action = expert_action(task, obs_seen, handle)
+        obs_seen, *_ = seen.step(action)
+        obs_plain, *_ = plain.step(action)
+    assert max(abs(a) for a in angles) > 0.4  # the expert turned the handle, and the observation followed it
 
 
 # -------------------------------------------------------------- determinism

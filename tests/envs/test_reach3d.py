@@ -6,6 +6,7 @@ import itertools
 import os
 import warnings
 from collections.abc import Iterator
+from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -429,3 +430,19 @@ def test_bad_actions_are_rejected_naming_the_action(action: object) -> None:
     with pytest.raises(ValueError, match="action must"):
         env.step(action)
     np.testing.assert_array_equal(env.unwrapped._data.qpos, before)  # nothing moved
+
+
+def test_expert_trajectories_match_the_reference_on_this_mujoco() -> None:
+    """Reach3D's physics is the same on MuJoCo 3.3 (metaworld's pin, CI's second environment) and 4.x: the expert's
+    trajectories on three tasks match those recorded with mujoco 4.2.0 (bit for bit on our machine, 30 tasks x 3
+    demonstrations compared, README "Meta-World"; within 1e-5 here, for other CPUs)."""
+    import mujoco
+
+    from sb3_peril import generate_demonstrations
+
+    reference = np.load(Path(__file__).resolve().parent.parent / "data" / "reach3d_expert_reference.npz")
+    train, _ = peril_envs.task_split("Reach3D-v0", 3, 1, 0)
+    demos = generate_demonstrations(gym.make("Reach3D-v0"), train, 1, seed=0)
+    for name in ("observations", "actions"):
+        recorded = np.stack([getattr(d, name)[0] for d in demos])
+        np.testing.assert_allclose(recorded, reference[name], atol=1e-5, err_msg=f"{name} on mujoco {mujoco.__version__}")

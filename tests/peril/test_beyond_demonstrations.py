@@ -4,10 +4,15 @@ rewarded row of the true task.
 
 The toy's ``altered`` move is deterministic (the goal turned 0.9 rad along its half circle, 0.61 away, 4 success
 radii), so the test knows where the demonstrations point. Each posterior is read through the policy: where a
-deterministic rollout acting on its mean ends. Measured on this training (8 test tasks, medians): the demonstrations'
-posterior ends 0.04 from the demonstrated goal, the failed rollout's 0.31 from it, and one rewarded row's 0.12 from
-the true goal. With the agent's rows ignored (``PERILPolicy.posterior`` patched to drop them, checked once) the
-failure leaves it at 0.04 and the test fails.
+deterministic rollout acting on its mean ends. Medians over 24 test tasks, from five trainings that differ only in
+floating-point rounding (the encoder in bfloat16 or float32, two other seeds): the demonstrations' posterior ends
+0.018-0.026 from the demonstrated goal, the failed rollout's 0.105-0.283 from it, and one rewarded row's 0.19-0.31
+from the true goal. The thresholds sit outside that spread: a training this short is chaotic, and a change that
+only reorders a sum moves these figures as much (an earlier calibration on one training read 0.31 and 0.12). With
+the agent's rows ignored (``PERILPolicy.posterior`` patched to drop them, checked once) the failure leaves the
+belief at the demonstrated goal and the test fails. The encoder runs in float32, the same arithmetic on every
+machine: bfloat16's kernels differ between CPUs (on an AMD EPYC with AVX512-BF16 and no AMX, the agreeing rollout's
+median read 0.115 in bfloat16 and 0.094 in float32; 0.029 and 0.028 before it).
 """
 
 from __future__ import annotations
@@ -23,18 +28,19 @@ from sb3_peril import PERIL
 from sb3_peril.demonstrations import generate_demonstrations
 
 #: where the posteriors must lead (distances in the toy's units; success radius 0.15, demonstrated to true goal 0.61)
-AT_DEMONSTRATED_GOAL, AWAY_AFTER_FAILURE, AT_TRUE_GOAL = 0.1, 0.15, 0.2
+AT_DEMONSTRATED_GOAL, AWAY_AFTER_FAILURE, AT_TRUE_GOAL = 0.1, 0.05, 0.35
 
 
 @pytest.fixture(scope="module")
 def model() -> PERIL:
     trained = tiny_peril(
+        encoder_precision="float32",
         encoder_type="pooled",
         condition_share=0.5,
         w_mi=0.0,
         w_infer=4.0,
         n_train_tasks=30,
-        n_test_tasks=8,
+        n_test_tasks=24,
         n_epochs=16,
         tasks_per_epoch=10,
         meta_batch_size=8,

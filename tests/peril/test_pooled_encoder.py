@@ -3,7 +3,9 @@ what trains the encoder to read them."""
 
 from __future__ import annotations
 
+import contextlib
 import pathlib
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -12,8 +14,19 @@ from point_tasks import point_expert, tiny_peril
 
 from sb3_peril import PERIL
 from sb3_peril.demonstrations import generate_demonstrations
+from sb3_peril.peril import losses
 from sb3_peril.peril.context_encoder import ContextEncoder, PooledContextEncoder, make_encoder
 from sb3_peril.peril.task_buffers import TaskBuffers
+
+
+@contextlib.contextmanager
+def encoder_float32(encoder: ContextEncoder) -> Iterator[None]:
+    """The encoder's MLPs in float32 while active (bfloat16 rounding differs with the rows a matrix product holds)."""
+    precision, encoder.precision = encoder.precision, "float32"
+    try:
+        yield
+    finally:
+        encoder.precision = precision
 
 
 def shown_rows(buffers: TaskBuffers, task: int) -> np.ndarray:
@@ -143,6 +156,54 @@ def test_inference_contexts_of_tasks_without_a_condition_hold_their_own_demonstr
     th.testing.assert_close(ctx.inference.context[:3, :n_demo_rows], ctx.context[:3, :n_demo_rows])
     assert not th.equal(ctx.inference.context[3:, :n_demo_rows], ctx.context[3:, :n_demo_rows])  # the shown ones
     assert bool(ctx.inference.mask[:, :n_demo_rows].any(1).all()) and bool(ctx.inference.mask[:, n_demo_rows:].any(1).all())
+
+
+def test_one_encoder_pass_serves_l_infer_the_rows_it_shares_with_the_hybrid_context(conditioned: PERIL) -> None:
+    buffers, encoder = conditioned.task_buffers, conditioned.policy.encoder
+    assert buffers is not None
+    exact = (buffers.shown_condition == 0) & (buffers.enc_traj_count > 0)
+    tasks = np.concatenate([np.flatnonzero(exact)[:3], np.flatnonzero(buffers.shown_condition > 0)[:5]])
+    ctx = buffers.sample_mixed_context(tasks, conditioned.n_demos, 3, np.random.default_rng(2), conditioned.n_heldout_demos)
+    inference = ctx.inference
+    assert inference is not None
+    shared = inference.shared & inference.mask
+    assert bool(shared.any()) and bool((inference.mask & ~inference.shared).any())  # both kinds of rows are there
+    th.testing.assert_close(inference.context[shared], ctx.context[shared])  # "shared" rows are the very rows
+    n_demo_rows = conditioned.n_demos * buffers.horizon
+    assert not bool(inference.shared[3:, :n_demo_rows].any())  # the shown demonstrations are never the context's
+    params = [p for p in encoder.parameters() if p.requires_grad]
+    with encoder_float32(encoder):
+        post = losses._posteriors(encoder, ctx, None, inference)
+        assert post.inference_pooled is not None
+        alone = losses._posteriors(encoder, ctx, None)
+        th.testing.assert_close(post.mu, alone.mu)  # the hybrid contexts' posteriors are as without L_infer
+        th.testing.assert_close(post.var, alone.var)
+        apart = encoder.pool(encoder.row_statistics(inference.context, inference.own), inference.mask)
+        th.testing.assert_close(post.inference_pooled, apart)
+        grads = [th.autograd.grad(x.square().sum(), params, allow_unused=True) for x in (post.inference_pooled, apart)]
+    for g_shared, g_apart in zip(*grads, strict=True):
+        assert (g_shared is None) == (g_apart is None)
+        if g_shared is not None:
+            th.testing.assert_close(g_shared, g_apart, rtol=1e-4, atol=1e-5 * float(g_apart.abs().max()))
+
+
+@pytest.mark.parametrize("encoder_type", ["product", "pooled"])
+def test_masked_pools_encode_the_real_rows_only_and_pool_as_the_row_statistics(encoder_type: str) -> None:
+    th.manual_seed(0)
+    encoder = make_encoder(encoder_type, 2, 2, latent_dim=3, feature_dim=8, transition_arch=[16], factor_arch=[8])
+    context = th.randn(3, 10, 7)
+    context[..., 4] = (th.rand(3, 10) < 0.3).float()
+    own = th.rand(3, 10) < 0.5
+    masks = [th.rand(3, 10) < 0.6 for _ in range(3)]
+    union = masks[0] | masks[1] | masks[2]
+    padded = context.clone()
+    padded[~union] = float("nan")  # rows no mask holds are never encoded
+    pools = encoder.masked_pools(padded, own, masks)
+    for mask, pooled in zip(masks, pools, strict=True):
+        th.testing.assert_close(pooled, encoder.pool(encoder.row_statistics(context, own), mask))
+    mu, var = encoder(padded, masks[0], own)  # forward with a mask takes the same path
+    th.testing.assert_close(mu, encoder.posterior_from(pools[0])[0])
+    assert bool(th.isfinite(mu).all() and th.isfinite(var).all())
 
 
 def test_predict_and_observe_follow_the_pooled_posterior(conditioned: PERIL) -> None:

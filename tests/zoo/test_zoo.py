@@ -271,7 +271,7 @@ def _paper_steps(entry: dict[str, Any]) -> int:
 def test_hyperparameter_files_have_valid_entries_for_every_env(algo: str, budget: str) -> None:
     path = default_config(algo, budget)
     entries = yaml.safe_load(path.read_text())
-    assert set(entries) == set(peril_envs.ENV_IDS)
+    assert set(entries) == set(peril_envs.ML1_IDS if budget == "metaworld" else peril_envs.ENV_IDS)
     accepted = set(inspect.signature(PERIL.__init__).parameters) | {"n_timesteps", "n_envs"}
     lines = path.read_text().splitlines()
     for env_id, entry in entries.items():
