@@ -128,10 +128,12 @@ def recipe_section(recipe_dir: Path) -> list[str]:
     if not pairs:
         return ["Wall-clock of a run before and after the speed work: not measured yet.", ""]
     before_machine, after_machine = pairs[0][0]["machine"], pairs[0][1]["machine"]
+    dates = sorted(record["date"][:16] for pair in pairs for record in pair)
     out = [
         "Wall-clock of one cpu-budget PERIL run (training, without evaluation), the recipe before the speed work "
-        f"(commit {pairs[0][0]['commit'][:7]}) beside today's, one run at a time on a quiet machine ({before_machine}; "
-        f"{after_machine}), seed 0, evaluated on validation tasks with the protocol "
+        f"(commit {pairs[0][0]['commit'][:7]}) beside today's (commit {pairs[0][1]['commit'][:7]}), one run at a time "
+        f"on a quiet machine ({before_machine}; {after_machine}), {dates[0]} to {dates[-1]} UTC, seed 0, evaluated on "
+        "validation tasks with the protocol "
         "(`benchmarks/results/speed_recipe/`, `python benchmarks/bench_learning.py --threads 2 --split validation "
         "--env <id> --variant peril --seed 0 --out-dir benchmarks/results/speed_recipe/<before|after>`):",
         "",
