@@ -39,8 +39,9 @@ Stick2D-v0:
   <<: *cpu5x
 
 Key2D-v0:
-  # budget: as Reach2D-v0
+  # budget: as Reach2D-v0, with Key2D's entropy temperature of the cpu budget (hyperparams/cpu/peril.yml says why)
   <<: *cpu5x
+  ent_coef: 0.03
 
 Reach3D-v0:
   # budget: as Reach2D-v0

@@ -296,6 +296,20 @@ def test_hyperparameter_files_have_valid_entries_for_every_env(algo: str, budget
         assert not set(entry) & set(PRESETS[algo]), (env_id, set(entry) & set(PRESETS[algo]))
 
 
+def test_the_cpu5x_budget_is_the_cpu_budget_with_five_times_its_epochs() -> None:
+    # hyperparams/cpu5x/peril.yml says it is the cpu budget "the same in every other value": a setting changed in one
+    # file only (as Key2D's ent_coef once was) makes the 5x curves answer a question about another recipe
+    cpu, cpu5x = (yaml.safe_load(default_config("peril", budget).read_text()) for budget in ("cpu", "cpu5x"))
+    assert set(cpu) == set(cpu5x)
+    for env_id, entry in cpu.items():
+        longer = cpu5x[env_id]
+        assert longer["n_epochs"] == 75 and entry["n_epochs"] == 12, env_id
+        per_epoch = entry["tasks_per_epoch"] * (entry["steps_prior"] + entry["steps_posterior"])
+        assert longer["n_timesteps"] - entry["n_timesteps"] == (75 - 12) * per_epoch, env_id
+        same = {name: value for name, value in entry.items() if name not in ("n_epochs", "n_timesteps")}
+        assert {name: longer[name] for name in same} == same and set(longer) == set(entry), env_id
+
+
 def test_hyperparams_dir_is_the_repository_folder() -> None:
     assert hyperparams_dir() == REPO / "hyperparams"
     assert default_config("peril", "cpu") == REPO / "hyperparams" / "cpu" / "peril.yml"
