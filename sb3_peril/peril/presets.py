@@ -11,7 +11,8 @@ variant          demo context  w_kl    w_bc   w_mi   w_aux  augmentation  pre-tr
 ===============  ============  ======  =====  =====  =====  ============  ============  ==============  ==========
 
 In the task families Peg2D and Stick2D, ``peril`` and ``peril_a`` also read the agent's own rollouts
-(:data:`FAMILY_OPTIONS`: ``encoder_type="pooled"``, ``condition_share`` 0.5, ``w_infer`` 4, below); an env of another
+(:data:`FAMILY_OPTIONS`: ``encoder_type="pooled"``, ``condition_share`` 0.5, ``w_infer`` 4, below, and
+``critic_warmup_updates`` 200, above); an env of another
 family, or one without a registered id, gets the preset as the table has it.
 
 "demo context" means the context starts from the task's demonstrations (at collection, in training and at meta-test);
@@ -51,9 +52,11 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   stopped at 2800 steps) against 40% / 90% with all 4000 steps (``benchmarks/results/speed_recipe/ablation/``): the
   held-out tasks' ``L_bc`` flattens long before what RL builds on is learnt.
 - ``critic_warmup_updates`` 0 (paper: none): with ``n`` > 0 the first ``n`` updates of the RL phase train the actor
-  on ``w_bc L_bc`` alone and keep ``L_critic`` off the encoder while the critic fits; both join after them. Off: on
-  Reach3D validation tasks it does not stop the first RL epoch's fall of zero-shot (65% to 15% with a 200-update
-  warm-up), while ``w_mi`` 0 nearly does (80% to 65%; ``benchmarks/results/learning_validation/``).
+  on ``w_bc L_bc`` alone and keep ``L_critic`` off the encoder while the critic fits; both join after them. Off in the
+  preset: on Reach3D validation tasks it does not stop the first RL epoch's fall of zero-shot (65% to 15% with a
+  200-update warm-up), while ``w_mi`` 0 nearly does (80% to 65%; ``benchmarks/results/learning_validation/``). On
+  (200, the first RL epoch) for the pooled encoder of Peg2D and Stick2D (:data:`FAMILY_OPTIONS`), whose zero-shot it
+  keeps through the first epoch; see ``benchmarks/results/learning_validation/critic_warmup/contact/NOTES.md``.
 - ``n_heldout_demos`` (paper 0): ``L_bc`` clones demonstrations of the task that are not in the context ``z`` was
   inferred from (3 more are generated per training task). Cloning the context's own demonstrations lets ``z``
   memorise those trajectories instead of the task, and the encoder then fails on new demonstrations.
@@ -205,7 +208,8 @@ FAMILY_VARIANTS = ("peril", "peril_a")
 #: per task family (an env id's name, ``"Peg2D"`` for ``Peg2D-v0``), the options of :data:`FAMILY_VARIANTS` that
 #: differ from their presets, each chosen on validation tasks (see the module's docstring, ``encoder_type``)
 FAMILY_OPTIONS: dict[str, dict[str, Any]] = {
-    family: {"encoder_type": "pooled", "condition_share": 0.5, "w_infer": 4.0} for family in ("Peg2D", "Stick2D")
+    family: {"encoder_type": "pooled", "condition_share": 0.5, "w_infer": 4.0, "critic_warmup_updates": 200}
+    for family in ("Peg2D", "Stick2D")
 }
 
 
