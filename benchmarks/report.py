@@ -31,6 +31,7 @@ from report_tables import (
     seeds_section,
     table1_section,
 )
+from report_validation_curves import validation_curves_section
 
 BENCHMARKS = Path(__file__).resolve().parent
 RESULTS = BENCHMARKS / "results"
@@ -65,8 +66,8 @@ def header(runs: Sequence[Run], budget: str) -> list[str]:
         "",
         "Contents: Table 1 (K-shot, zero-shot, success within 3), every family on every seed, frozen-posterior "
         "ablation, beyond the demonstrations (the altered and truncated meta-test conditions), Figure 4 curves, Multi2D "
-        "(Figure 5), out of family (Figure 6), k study (Figure 7), where ours differs from the paper, where each preset "
-        "value comes from, speed and memory, runs not run yet.",
+        "(Figure 5), out of family (Figure 6), k study (Figure 7), zero-shot along the run on validation tasks, where "
+        "ours differs from the paper, where each preset value comes from, speed and memory, runs not run yet.",
         "",
     ]
     return out
@@ -89,6 +90,7 @@ def render(runs: Sequence[Run], budget: str, bench_dir: Path) -> str:
     sections = (table1_section, seeds_section, frozen_section, beyond_section, figure4_section, multi2d_section)
     for section in (*sections, held_out_section, k_section):
         lines += section(groups)
+    lines += validation_curves_section()
     lines += claims_section(groups)
     lines += presets_section()
     lines += speed_section(bench_dir, groups)

@@ -32,7 +32,7 @@ VALIDATION_RUNS: dict[tuple[str, str], tuple[str, ...]] = {
     ("peril", "encoder_type"): ("learning_validation/beyond/infer_all", "learning_validation/beyond/isolate"),
     ("peril", "condition_share"): ("learning_validation/beyond/infer_all", "learning_validation/beyond/infer_bc_share"),
     ("peril", "w_infer"): ("learning_validation/beyond/infer", "learning_validation/beyond/infer_bc"),
-    ("peril", "critic_warmup_updates"): ("learning_validation/critic_warmup/contact",),
+    ("peril", "critic_warmup_updates"): ("learning_validation/curves", "learning_validation/critic_warmup/contact"),
 }
 
 
