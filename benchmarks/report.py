@@ -19,7 +19,7 @@ from pathlib import Path
 from report_beyond import beyond_section
 from report_claims import claims_section
 from report_presets import presets_section
-from report_runs import Group, Run, group_runs, load_runs, missing_lines, unused_lines
+from report_runs import Group, Run, group_runs, load_runs, missing_lines, recipe_lines, unused_lines
 from report_speed import speed_section
 from report_tables import (
     FIGURES,
@@ -80,6 +80,9 @@ def runs_section(groups: dict[Group, list[Run]]) -> list[str]:
     out += missing or ["Every run the report uses is there (3 seeds each)."]
     if unused:
         out += ["", "Runs in the folder that no part of this report uses:", "", *unused]
+    recipes = recipe_lines(groups)
+    if recipes:
+        out += ["", *recipes[:-1]]
     return [*out, ""]
 
 

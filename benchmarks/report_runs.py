@@ -16,8 +16,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 from bench_learning import stratified_interval
 from reproduce import FAMILIES, METHODS
+
+import peril_envs  # noqa: F401  (registers the env ids whose family names the family options)
+from sb3_peril.peril.presets import PRESETS, get_preset
+from sb3_peril.peril.task_setup import task_family_of
+from sb3_peril.zoo.configs import budget_kwargs
 
 #: the seeds of the sweep (reproduce.py's default)
 SEEDS = (0, 1, 2)
@@ -127,6 +133,57 @@ def unused_lines(groups: dict[Group, list[Run]]) -> list[str]:
     known = {group for group, _ in expected_groups()}
     used = [g for g in groups if g in known or g[2].startswith(CONDITION_TAG)]  # those in "Beyond the demonstrations"
     return [f"- {group_name(g)}: {len(runs)} run(s), not used here" for g, runs in groups.items() if g not in used]
+
+
+#: the tag's names that are the sweep's, not options or budget values (``+held_out=``, ``+condition=``)
+SWEEP_TAGS = ("held_out", "condition")
+
+
+def tag_settings(tag: str) -> dict[str, Any]:
+    """The options or budget values a run's tag sets: ``"+n_demos=1"`` -> ``{"n_demos": 1}``."""
+    pairs = (part.partition("=") for part in tag.split("+") if part)
+    return {name: yaml.safe_load(value) for name, _, value in pairs if name not in SWEEP_TAGS}
+
+
+def recipe_differences(run: Run) -> dict[str, tuple[Any, Any]] | None:
+    """Where the options and budget values ``run`` recorded differ from today's for its method, family and budget
+    (the preset with its family options, the budget's file, both with what the run's tag sets): ``{name: (the
+    run's, today's)}``; ``None`` when the JSON records no options (runs made before they were recorded). Only names
+    both sides hold are compared: an option added later is off by default, as the runs before it had it."""
+    options = run.record.get("options")
+    if run.method not in PRESETS or not isinstance(options, dict):
+        return None
+    settings = tag_settings(run.tag)
+    today = {**get_preset(run.method, task_family_of(run.env)), **budget_kwargs(run.env, str(run.record["budget"]))}
+    today.update({name: value for name, value in settings.items() if name in today})
+    recorded = {**run.record.get("config", {}), **options}
+    return {name: (value, today[name]) for name, value in sorted(recorded.items()) if name in today and today[name] != value}
+
+
+def recipe_lines(groups: dict[Group, list[Run]]) -> list[str]:
+    """One line per group with runs made at another recipe than today's (their rows are stale until rerun), and one
+    per group whose runs do not record their options (the commit they were made at says which recipe)."""
+    stale, unrecorded = [], []
+    for group, runs in groups.items():
+        if group[1] not in PRESETS:
+            continue
+        found = {run.seed: recipe_differences(run) for run in runs}
+        differ = {seed: d for seed, d in found.items() if d}
+        if differ:
+            names = sorted({f"`{name}` {ours} (today {today})" for d in differ.values() for name, (ours, today) in d.items()})
+            seeds = ", ".join(map(str, sorted(differ)))
+            stale.append(f"- {group_name(group)}: seeds {seeds} at {'; '.join(names)}")
+        missing = [run for run in runs if found[run.seed] is None]
+        if missing:
+            commits = sorted({str(run.record.get("commit", "unknown"))[:7] for run in missing})
+            seeds = ", ".join(str(run.seed) for run in missing)
+            unrecorded.append(f"- {group_name(group)}: seeds {seeds} (commit {', '.join(commits)})")
+    out = []
+    if stale:
+        out += ["Runs made at another recipe than today's (their rows stand for that recipe until rerun):", "", *stale, ""]
+    if unrecorded:
+        out += ["Runs whose JSON does not record its options (made before they were recorded):", "", *unrecorded, ""]
+    return out
 
 
 # ------------------------------------------------------------------------------------- scores

@@ -197,3 +197,36 @@ def test_the_figures_are_written_where_the_report_links_them(sweep: Path, tmp_pa
         "results/figures/fig7_k_study.png",
     ]
     assert all((out.parent / link).stat().st_size > 1000 for link in links)
+
+
+def test_runs_at_another_recipe_than_todays_are_listed_with_what_differs() -> None:
+    from report_runs import Run, group_runs, recipe_differences, recipe_lines
+
+    from sb3_peril.peril.presets import get_preset
+    from sb3_peril.zoo.configs import budget_kwargs
+
+    def run(env: str, seed: int, tag: str = "", options: dict[str, Any] | None = None, **config: Any) -> Run:
+        record = {"env": env, "method": "peril", "seed": seed, "budget": "cpu", "commit": "abcdef0123"}
+        record["config"] = {**budget_kwargs(env, "cpu"), "n_timesteps": 30240, **config}
+        record["options"] = options
+        return Run(f"{env}_peril{tag}_s{seed}_cpu", record)
+
+    peg = get_preset("peril", "Peg2D")  # with Peg2D's family options
+    runs = [
+        run("Peg2D-v0", 0, options=peg),
+        run("Peg2D-v0", 1, options={**peg, "critic_warmup_updates": 0}),
+        run("Peg2D-v0", 0, "+n_demos=1", options=peg, n_demos=1),  # what the tag sets is today's recipe of the tag
+        run("Key2D-v0", 0, options=get_preset("peril", "Key2D"), ent_coef=0.1),  # the budget's value counts too
+        run("Reach2D-v0", 0, options=peg),  # Peg2D's family options are not Reach2D's
+        run("Reach3D-v0", 0, options=None),
+    ]
+    assert recipe_differences(runs[0]) == {} and recipe_differences(runs[2]) == {}
+    assert recipe_differences(runs[1]) == {"critic_warmup_updates": (0, 200)}
+    assert recipe_differences(runs[3]) == {"ent_coef": (0.1, 0.03)}
+    assert set(recipe_differences(runs[4]) or {}) == {"encoder_type", "condition_share", "w_infer", "critic_warmup_updates"}
+    assert recipe_differences(runs[5]) is None
+    lines = recipe_lines(group_runs(runs))
+    assert "- `Peg2D-v0` PERIL: seeds 1 at `critic_warmup_updates` 0 (today 200)" in lines
+    assert "- `Key2D-v0` PERIL: seeds 0 at `ent_coef` 0.1 (today 0.03)" in lines
+    assert "- `Reach3D-v0` PERIL: seeds 0 (commit abcdef0)" in lines
+    assert not any("n_demos" in line for line in lines)
