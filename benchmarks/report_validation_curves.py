@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
+from report_runs import tag_settings
 
 import peril_envs
 from sb3_peril.peril.presets import get_preset
@@ -53,8 +53,8 @@ class CurveRun:
 
 def parse_variant(tagged: str) -> tuple[str, dict[str, Any]]:
     """``"peril+w_bc=4.0"`` -> ``("peril", {"w_bc": 4.0})``, as ``bench_learning.py --set`` tags a variant."""
-    variant, *pairs = tagged.split("+")
-    return variant, {name: yaml.safe_load(value) for name, _, value in (pair.partition("=") for pair in pairs)}
+    variant, plus, tag = tagged.partition("+")
+    return variant, tag_settings(plus + tag)
 
 
 def _tag(overrides: dict[str, Any]) -> str:
