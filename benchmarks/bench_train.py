@@ -41,7 +41,7 @@ import peril_envs
 from sb3_peril import PERIL, Demonstrations
 from sb3_peril.meta_test_conditions import CONDITIONS
 from sb3_peril.peril import losses
-from sb3_peril.peril.context_encoder import PRECISIONS, autocast_dtype
+from sb3_peril.peril.precision import PRECISIONS, autocast_dtype
 from sb3_peril.peril.presets import ENCODER_TYPES
 from sb3_peril.peril.task_setup import build_task_buffers
 
@@ -231,6 +231,12 @@ def main() -> None:
         "--encoder-precision", default="auto", choices=PRECISIONS, help="PERIL's encoder_precision (auto: PERIL's default)"
     )
     parser.add_argument(
+        "--network-precision",
+        default="float32",
+        choices=PRECISIONS,
+        help="PERIL's network_precision, of the actor's and critics' hidden layers (float32: PERIL's default)",
+    )
+    parser.add_argument(
         "--encoder-type",
         default=None,
         choices=ENCODER_TYPES,
@@ -263,11 +269,16 @@ def main() -> None:
         device=args.device,
         seed=0,
         encoder_precision=args.encoder_precision,
+        network_precision=args.network_precision,
         encoder_type=args.encoder_type,
     )
-    resolved = autocast_dtype(args.encoder_precision, th.device(args.device))
+
+    def resolved(precision: str) -> str:
+        return "float32" if autocast_dtype(precision, th.device(args.device)) is None else "bfloat16"
+
     lines.append(
-        f"encoder precision: {args.encoder_precision} ({'float32' if resolved is None else 'bfloat16'} here; SAC float32), "
+        f"encoder precision: {args.encoder_precision} ({resolved(args.encoder_precision)} here), actor and critics' "
+        f"hidden layers: {args.network_precision} ({resolved(args.network_precision)} here); SAC float32, "
         f"encoder type: {peril.encoder_type}, condition_share {peril.condition_share:g}, w_infer {peril.w_infer:g}"
     )
     fill_peril(peril, rng, per_task=1200)

@@ -24,8 +24,7 @@ transition at a time (collection, ``predict`` / ``observe``): :meth:`ContextEnco
 The per-transition MLPs are most of a PERIL step's arithmetic (every context row of every task goes through them).
 With ``precision="bfloat16"`` their matrix products run in bfloat16 under ``torch.autocast`` (inputs standardised in
 float32 first, the factors' mean and variance and the product of Gaussians in float32); ``"auto"`` picks it where
-the hardware multiplies bfloat16 natively (CPUs with AMX or AVX512-BF16, CUDA GPUs with bfloat16 support) and float32
-elsewhere, where bfloat16 would be slower.
+the hardware multiplies bfloat16 natively (:mod:`sb3_peril.peril.precision`).
 """
 
 from __future__ import annotations
@@ -40,38 +39,11 @@ from stable_baselines3.common.torch_layers import create_mlp
 from torch import nn
 from torch.nn import functional as F
 
+from sb3_peril.peril.precision import autocast_dtype, check_precision
 from sb3_peril.peril.presets import ENCODER_TYPES, check_choice
 
 #: lower bound of each factor's variance (softplus output clamped, as in PEARL)
 MIN_VARIANCE = 1e-7
-
-#: accepted values of ``precision``
-PRECISIONS = ("auto", "float32", "bfloat16")
-
-
-@functools.cache
-def native_bfloat16(device_type: str) -> bool:
-    """Whether the hardware of ``device_type`` ("cpu", "cuda") multiplies bfloat16 matrices natively."""
-    if device_type == "cuda":
-        return bool(th.cuda.is_available() and th.cuda.is_bf16_supported())
-    if device_type == "cpu":
-        checks = ("_is_amx_tile_supported", "_is_avx512_bf16_supported")
-        return any(bool(getattr(th.cpu, name, lambda: False)()) for name in checks)
-    return False
-
-
-def check_precision(precision: Any, name: str = "precision") -> str:
-    """``precision`` if it is one of :data:`PRECISIONS`, else a ``ValueError`` naming ``name`` and the accepted values."""
-    return check_choice(name, precision, PRECISIONS)
-
-
-def autocast_dtype(precision: str, device: th.device) -> th.dtype | None:
-    """The autocast dtype of the encoder's MLPs on ``device`` (``None``: float32, no autocast)."""
-    if precision == "float32" or device.type not in ("cpu", "cuda"):
-        return None
-    if precision == "auto" and not native_bfloat16(device.type):
-        return None
-    return th.bfloat16
 
 
 class ContextEncoder(nn.Module):

@@ -33,10 +33,10 @@ from sb3_peril.demonstrations import Demonstrations, default_expert_factory, gen
 from sb3_peril.meta_test_conditions import altered_task
 from sb3_peril.peril.adaptation import AdaptationResult, adapt, evaluate_tasks
 from sb3_peril.peril.collection import CollectionSettings, TaskCollector, collect_with_callback
-from sb3_peril.peril.context_encoder import check_precision
 from sb3_peril.peril.losses import EntropyTemperature, LossSettings, training_losses
 from sb3_peril.peril.options import SAC_ARGUMENTS, PERILSettings
 from sb3_peril.peril.policies import MlpPolicy, PERILPolicy
+from sb3_peril.peril.precision import check_precision
 from sb3_peril.peril.saved_models import checked_model_file, load_task_buffers
 from sb3_peril.peril.task_setup import (
     build_task_buffers,
@@ -106,6 +106,9 @@ class PERIL(SAC, PERILSettings):
     :param latent_dim: ``|z|``.
     :param encoder_precision: arithmetic of the context encoder's MLPs: ``"auto"`` (bfloat16 where the hardware
         multiplies it natively, else float32), ``"float32"`` or ``"bfloat16"`` (:mod:`sb3_peril.peril.context_encoder`).
+    :param network_precision: arithmetic of the actor's and the critics' hidden layers: ``"float32"`` (the default),
+        ``"bfloat16"`` or ``"auto"`` (as ``encoder_precision``); outputs, losses, parameters and optimiser states stay
+        float32 (:mod:`sb3_peril.peril.precision`).
     :param reward_scale: factor on the dense reward the critic learns from.
     :param max_episode_steps: ``H``, a positive integer (default: the env's ``max_episode_steps``, else 60).
     :param stats_window_size: window of the rollout statistics.
@@ -159,6 +162,7 @@ class PERIL(SAC, PERILSettings):
         max_context_size: int = 256,
         latent_dim: int = 8,
         encoder_precision: str = "auto",
+        network_precision: str = "float32",
         reward_scale: float = 1.0,
         max_episode_steps: int | None = None,
         stats_window_size: int = 100,
@@ -175,6 +179,7 @@ class PERIL(SAC, PERILSettings):
         self._configure(variant, arguments, options, task_family_of(env))
         # a loaded model takes its precision from its saved policy_kwargs; one saved before the option existed: float32
         self.encoder_precision = check_precision(encoder_precision, "encoder_precision") if _init_setup_model else "float32"
+        self.network_precision = check_precision(network_precision, "network_precision") if _init_setup_model else "float32"
         if not _init_setup_model:  # likewise the encoder of a model saved before encoder_type existed
             self.encoder_type = "product"
         if env is not None:
@@ -197,6 +202,7 @@ class PERIL(SAC, PERILSettings):
             # of it (sb3_peril.peril.context_rows)
             "max_demo_rows": max(self.max_context_size - self.context_batch_size, self.max_context_size // 2, 1),
             "encoder_precision": self.encoder_precision,
+            "network_precision": self.network_precision,
             "encoder_type": self.encoder_type,
         }
         self.policy_kwargs = {**sizes, **self.policy_kwargs}

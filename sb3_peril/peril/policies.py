@@ -27,8 +27,9 @@ from stable_baselines3.sac.policies import SACPolicy
 from torch import nn
 
 from sb3_peril.peril.belief import BeliefModule
-from sb3_peril.peril.context_encoder import check_precision, make_encoder
+from sb3_peril.peril.context_encoder import make_encoder
 from sb3_peril.peril.context_rows import thinned_rows
+from sb3_peril.peril.precision import MixedPrecisionMLP, check_precision
 from sb3_peril.peril.presets import ENCODER_TYPES, check_choice
 
 
@@ -66,6 +67,9 @@ class PERILPolicy(SACPolicy):
         demonstrations' rows are thinned to evenly spaced ones, the last kept (:func:`thinned_rows`).
     :param encoder_precision: arithmetic of the encoder's MLPs, ``"float32"``, ``"bfloat16"`` or ``"auto"`` (see
         :mod:`sb3_peril.peril.context_encoder`).
+    :param network_precision: arithmetic of the actor's and the critics' hidden layers, ``"float32"``, ``"bfloat16"``
+        or ``"auto"`` (:mod:`sb3_peril.peril.precision`); their output layers, the actor's mean and log-std and the
+        critics' Q-values, stay float32.
     :param encoder_type: ``"product"`` (the paper's product of Gaussians, and that of models saved before the option)
         or ``"pooled"`` (pooled evidence that tells demonstrations from the agent's own rows, see
         :mod:`sb3_peril.peril.context_encoder`).
@@ -98,6 +102,7 @@ class PERILPolicy(SACPolicy):
         max_context_size: int = 256,
         max_demo_rows: int | None = None,
         encoder_precision: str = "float32",
+        network_precision: str = "float32",
         encoder_type: str = "product",
         use_sde: bool = False,
         log_std_init: float = -3,
@@ -123,6 +128,7 @@ class PERILPolicy(SACPolicy):
         if self.max_demo_rows < 1:
             raise ValueError(f"max_demo_rows must be a positive integer or None, got {max_demo_rows!r}")
         self.encoder_precision = check_precision(encoder_precision, "encoder_precision")
+        self.network_precision = check_precision(network_precision, "network_precision")
         self.encoder_type = check_choice("encoder_type", encoder_type, ENCODER_TYPES)
         self.obs_dim = int(observation_space.shape[0])
         self.action_dim = int(action_space.shape[0])
@@ -158,6 +164,8 @@ class PERILPolicy(SACPolicy):
         for kwargs in (self.actor_kwargs, self.critic_kwargs):
             kwargs["observation_space"] = self.augmented_observation_space
         super()._build(lr_schedule)
+        if self.network_precision != "float32":
+            self._mixed_precision_networks()
         self.encoder = make_encoder(
             self.encoder_type,
             self.obs_dim,
@@ -177,6 +185,17 @@ class PERILPolicy(SACPolicy):
             **self.optimizer_kwargs,
         )
 
+    def _mixed_precision_networks(self) -> None:
+        """Run the actor's and the critics' hidden layers at ``network_precision``: the same layers, with the same
+        parameters (the optimisers' and the state dict's), in a :class:`MixedPrecisionMLP`."""
+        self.actor.latent_pi = MixedPrecisionMLP(list(self.actor.latent_pi.children()), self.network_precision)
+        for critic in (self.critic, self.critic_target):
+            for idx, q_net in enumerate(critic.q_networks):
+                # the output layer, the Q-value, in float32
+                mixed = MixedPrecisionMLP(list(q_net.children()), self.network_precision, n_float32=1)
+                critic.q_networks[idx] = mixed
+                critic.add_module(f"qf{idx}", mixed)
+
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
         data.update(
@@ -190,6 +209,7 @@ class PERILPolicy(SACPolicy):
                 "max_context_size": self.max_context_size,
                 "max_demo_rows": self.max_demo_rows,
                 "encoder_precision": self.encoder_precision,
+                "network_precision": self.network_precision,
                 "encoder_type": self.encoder_type,
                 "share_features_extractor": self.share_features_extractor,
             }

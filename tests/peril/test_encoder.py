@@ -144,7 +144,7 @@ def test_bfloat16_factors_follow_float32_and_train_the_encoder() -> None:
 
 
 def test_precision_is_checked_and_auto_resolves_by_hardware() -> None:
-    from sb3_peril.peril.context_encoder import autocast_dtype, native_bfloat16
+    from sb3_peril.peril.precision import autocast_dtype, native_bfloat16
 
     with pytest.raises(ValueError, match="precision must be one of 'auto', 'float32', 'bfloat16', got 'bf16'"):
         ContextEncoder(obs_dim=2, action_dim=2, precision="bf16")
