@@ -1,0 +1,102 @@
+"""RESULTS.md's section "Meta-World": every method on ML1's test tasks at the ``metaworld`` budget
+(``hyperparams/metaworld/peril.yml``), with the budget in env steps and wall-clock, the verdict of issue 20's bar,
+and the published meta-test success rates quoted as context (they use no demonstrations).
+
+The runs are the reproduction sweep's at that budget (:data:`COMMAND`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from bench_learning import budget_config
+from report_runs import LABELS, Group, Run, cell, estimate, group_runs, matrix
+
+BUDGET = "metaworld"
+#: the ML1 environments of the study, and the methods in the order of the tables
+ENVS = ("ML1-reach-v3", "ML1-push-v3", "ML1-pick-place-v3")
+METHODS = ("peril", "metail", "pearl", "noisy_bc")
+#: seeds of each run of the study
+SEEDS = (0, 1)
+#: PERIL's bar: success within 3 trials at least this, with its interval above Noisy-BC's
+BAR = 0.80
+#: Env samples of the published ML1 curves (Yu et al. 2019, arXiv 1910.10897 v2)
+PUBLISHED_SAMPLES = 2_500_000
+#: published meta-test success rates (the same paper, Table 1), without demonstrations
+PUBLISHED = (
+    ("ML10", {"MAML": 31.6, "RL2": 35.8, "PEARL": 13.0}),
+    ("ML45", {"MAML": 39.9, "RL2": 33.3, "PEARL": 22.0}),
+)
+COMMAND = (
+    "python benchmarks/reproduce.py --families ML1-reach-v3 ML1-push-v3 ML1-pick-place-v3 "
+    "--methods peril metail pearl noisy_bc --seeds 0 1 --budget metaworld"
+)
+
+
+def verdict(peril: Sequence[Run], noisy_bc: Sequence[Run]) -> str:
+    """Issue 20's bar on one environment: PERIL's success within 3 trials >= :data:`BAR` with its interval, and its
+    interval above Noisy-BC's (``not run`` without the runs, ``not judged`` with one seed: no interval)."""
+    if len(peril) < len(SEEDS) or len(noisy_bc) < len(SEEDS):
+        return "not run"
+    ours, low, _ = estimate(matrix(peril, "within_3"))
+    _, _, theirs_high = estimate(matrix(noisy_bc, "within_3"))
+    if np.isnan(low) or np.isnan(theirs_high):
+        return "not judged"
+    holds = ours >= BAR and low > theirs_high
+    return "holds" if holds else "fails"
+
+
+def wall_text(runs: Sequence[Run]) -> str:
+    """Mean wall-clock of the runs (their JSONs' ``wall_s``), in minutes, with how many runs."""
+    walls = [float(r.record["wall_s"]["total"]) for r in runs if "wall_s" in r.record]
+    return f"{np.mean(walls) / 60:.0f} min over {len(walls)} runs" if walls else "-"
+
+
+def env_table(env_id: str, groups: dict[Group, list[Run]]) -> list[str]:
+    """One environment's rows: each method's zero-shot and success within 3 trials, and the bar's verdict."""
+    header = "| method | seeds | zero-shot | within 3 | run wall-clock |"
+    out = [f"### {env_id}", "", header, "| --- | --- | --- | --- | --- |"]
+    for method in METHODS:
+        runs = sorted(groups.get((env_id, method, ""), []), key=lambda r: r.seed)
+        if not runs:
+            out.append(f"| {LABELS[method]} | - | not run | not run | - |")
+            continue
+        seeds = ",".join(str(r.seed) for r in runs)
+        zero, within = cell(matrix(runs, "zero_shot")), cell(matrix(runs, "within_3"))
+        out.append(f"| {LABELS[method]} | {seeds} | {zero} | {within} | {wall_text(runs)} |")
+    peril, noisy_bc = groups.get((env_id, "peril", ""), []), groups.get((env_id, "noisy_bc", ""), [])
+    out += [
+        "",
+        f"PERIL's success within 3 trials >= {BAR:.0%} with its interval above Noisy-BC's: **{verdict(peril, noisy_bc)}**.",
+        "",
+    ]
+    return out
+
+
+def metaworld_section(runs: Sequence[Run]) -> list[str]:
+    """The section, from the runs at the ``metaworld`` budget (any others are ignored)."""
+    groups = group_runs(r for r in runs if r.record.get("budget") == BUDGET)
+    steps = int(budget_config(ENVS[0], "peril", BUDGET)["n_timesteps"])
+    out = [
+        "## Meta-World",
+        "",
+        "ML1's own split (50 training tasks, the first 10 of its 50 test tasks; `peril_envs/metaworld.py`), demonstrations "
+        "from Meta-World's scripted experts with the hidden goal given to them, at the `metaworld` budget "
+        f"(`hyperparams/metaworld/peril.yml`): {steps:,} env steps a run, {steps / PUBLISHED_SAMPLES:.1%} of the "
+        f"{PUBLISHED_SAMPLES:,} of the published ML1 curves. Seeds {' and '.join(map(str, SEEDS))}; 10 test tasks x 5 "
+        f"trials x 10 rollouts of 500 steps; cells: mean [95% stratified-bootstrap interval]. Made by `{COMMAND}`.",
+        "",
+    ]
+    for env_id in ENVS:
+        out += env_table(env_id, groups)
+    published = "; ".join(f"{name}: " + ", ".join(f"{m} {v:.1f}%" for m, v in rates.items()) for name, rates in PUBLISHED)
+    out += [
+        "For context, the published meta-test success rates (Yu et al. 2019, arXiv 1910.10897 v2, Table 1): "
+        f"{published}. They are not comparable with the rows above: those methods adapt from the sparse reward alone, "
+        "with no demonstration, on ML10 and ML45, whose test tasks are task classes never trained on; ML1 is published as "
+        "curves only. No published figure was found for a method that uses demonstrations and sparse-reward trials on "
+        "ML1.",
+        "",
+    ]
+    return out

@@ -1,0 +1,55 @@
+"""``benchmarks/report_metaworld.py``: the Meta-World section's tables and the verdict of issue 20's bar, which must
+flip both ways on synthetic runs (PERIL within 3 against 80%, and its interval against Noisy-BC's)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+from report_metaworld import BUDGET, ENVS, SEEDS, metaworld_section, verdict
+from report_runs import Run
+
+N_TASKS = 10
+
+
+def run(env: str, method: str, seed: int, within_3: np.ndarray, budget: str = BUDGET) -> Run:
+    """A run whose test tasks have these within-3 rates (and half of them as zero-shot)."""
+    within = np.asarray(within_3, dtype=float)
+    part: dict[str, Any] = {"per_task_zero_shot": (within / 2).tolist(), "per_task_success_after_3": within.tolist()}
+    record = {"env": env, "method": method, "seed": seed, "budget": budget, "adaptive": part, "wall_s": {"total": 3600.0}}
+    return Run(f"{env}_{method}_s{seed}_{budget}", record)
+
+
+def runs_of(env: str, method: str, rates: list[float]) -> list[Run]:
+    """One run per seed; seed ``i`` has every task at ``rates[i]``, plus a spread over tasks."""
+    spread = np.linspace(-0.05, 0.05, N_TASKS)
+    return [run(env, method, seed, np.clip(rate + spread, 0.0, 1.0)) for seed, rate in zip(SEEDS, rates, strict=True)]
+
+
+def test_the_bar_holds_only_at_80_percent_with_the_interval_above_noisy_bc() -> None:
+    env = ENVS[0]
+    noisy = runs_of(env, "noisy_bc", [0.30, 0.35])
+    assert verdict(runs_of(env, "peril", [0.90, 0.92]), noisy) == "holds"
+    assert verdict(runs_of(env, "peril", [0.76, 0.78]), noisy) == "fails"  # above Noisy-BC, below 80%
+    close = runs_of(env, "noisy_bc", [0.80, 0.95])  # PERIL's mean is above 80% but the intervals overlap
+    assert verdict(runs_of(env, "peril", [0.88, 0.90]), close) == "fails"
+    assert verdict(runs_of(env, "peril", [0.90, 0.92])[:1], noisy) == "not run"
+    assert verdict([], noisy) == "not run"
+
+
+def test_the_section_tables_every_method_of_every_env_and_ignores_other_budgets() -> None:
+    runs = [*runs_of(ENVS[0], "peril", [0.90, 0.92]), *runs_of(ENVS[0], "noisy_bc", [0.30, 0.35])]
+    runs.append(run(ENVS[1], "peril", 0, np.ones(N_TASKS), budget="cpu"))  # another budget's run
+    text = "\n".join(metaworld_section(runs))
+    for env in ENVS:
+        assert f"### {env}" in text
+    reach = text.split(f"### {ENVS[0]}")[1].split("###")[0]
+    assert "| PERIL | 0,1 | 46% [" in reach and "| 60 min over 2 runs |" in reach
+    assert "| MetaIL | - | not run | not run | - |" in reach and "**holds**" in reach
+    push = text.split(f"### {ENVS[1]}")[1].split("###")[0]
+    assert "| PERIL | - | not run |" in push and "**not run**" in push
+    assert "185,000 env steps" in text and "MAML 31.6%" in text
