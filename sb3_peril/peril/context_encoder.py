@@ -171,10 +171,14 @@ class ContextEncoder(nn.Module):
         """Width of one row's statistics (here ``1/var, mu/var, 1``)."""
         return 2 * self.latent_dim + 1
 
-    def _standardised_through(self, net: Callable[[th.Tensor], th.Tensor], context: th.Tensor) -> th.Tensor:
-        """``net`` on the standardised rows of ``context``, under autocast where ``precision`` says so; float32 out."""
-        self.check_context(context)
-        inputs = (context - self.input_shift) / self.input_scale
+    def _standardised_through(
+        self, net: Callable[[th.Tensor], th.Tensor], context: th.Tensor, standardise: bool = True
+    ) -> th.Tensor:
+        """``net`` on the standardised rows of ``context`` (``context`` as it is with ``standardise`` False), under
+        autocast where ``precision`` says so; float32 out."""
+        if standardise:
+            self.check_context(context)
+        inputs = (context - self.input_shift) / self.input_scale if standardise else context
         dtype = autocast_dtype(self.precision, inputs.device)
         if dtype is None:
             return net(inputs)
@@ -339,7 +343,65 @@ class PooledContextEncoder(ContextEncoder):
         return th.where(empty, th.zeros_like(mu), mu), th.where(empty, th.ones_like(var), var)
 
 
+class CorrectedProductEncoder(ContextEncoder):
+    """The product of Gaussian factors of the demonstrations' rows, corrected by the agent's own rows: a network reads
+    the mean per-transition features of the agent's rows and of their rewarded rows, their counts, and the
+    demonstrations' posterior, and shifts its mean and scales its variance.
+
+    Without rows of the agent's own it is the paper's product over the demonstrations (so the demonstrations' belief
+    keeps the product's precision, which a pooled mean loses); with them it can move the belief away from where a
+    failed rollout went, widen it, or follow one rewarded row against every demonstration. The parameters are those
+    of :class:`ContextEncoder`; ``factor_arch`` is also the correction network's hidden layers.
+    """
+
+    #: the agent's row groups pooled for the correction: all its rows, its rewarded rows
+    OWN_GROUPS = (False, True)
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        width = len(self.OWN_GROUPS) * (self.feature_dim + 1) + 2 * self.latent_dim
+        # [2 (d + 1) + 2|z|, 64, 64, 2|z|]: the shift of the mean and the log-factor of the variance
+        self.correction = nn.Sequential(*create_mlp(width, 2 * self.latent_dim, self.factor_arch, self.activation_fn))
+
+    @property
+    def statistics_dim(self) -> int:
+        """Width of one row's statistics: the product's ``1/var, mu/var, 1`` (zeros for the agent's rows), then per own
+        group ``h_n`` and ``1`` when the row is in it."""
+        return 2 * self.latent_dim + 1 + len(self.OWN_GROUPS) * (self.feature_dim + 1)
+
+    def row_statistics(self, context: th.Tensor, own: th.Tensor | bool = False) -> th.Tensor:
+        features = self._features(context)
+        params = self._standardised_through(self.factor_net, features, standardise=False)
+        mu, var_raw = params.split(self.latent_dim, dim=-1)
+        precision = 1.0 / F.softplus(var_raw).clamp_min(MIN_VARIANCE)
+        own_t = th.as_tensor(own, device=context.device).to(th.float32).expand(context.shape[:-1]).unsqueeze(-1)
+        rewarded = (context[..., self.obs_dim + self.action_dim] > 0).to(th.float32).unsqueeze(-1)
+        demo = 1.0 - own_t
+        parts = [demo * precision, demo * precision * mu, demo]
+        for is_rewarded in self.OWN_GROUPS:
+            member = own_t * rewarded if is_rewarded else own_t
+            parts += [member * features, member]
+        return th.cat(parts, dim=-1)
+
+    def count_of(self, pooled: th.Tensor) -> th.Tensor:
+        zd, d = self.latent_dim, self.feature_dim
+        return pooled[..., 2 * zd : 2 * zd + 1] + pooled[..., 2 * zd + d + 1 : 2 * zd + d + 2]  # demonstrations + own
+
+    def posterior_from(self, pooled: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        zd, d = self.latent_dim, self.feature_dim
+        mu, var = self.combine(pooled[..., :zd], pooled[..., zd : 2 * zd], pooled[..., 2 * zd : 2 * zd + 1])
+        groups = pooled[..., 2 * zd + 1 :].unflatten(-1, (len(self.OWN_GROUPS), d + 1))
+        sums, counts = groups[..., :-1], groups[..., -1:]
+        means = sums / counts.clamp_min(1.0)
+        inputs = th.cat([means.flatten(-2), th.log1p(counts.flatten(-2)), mu, var.log()], dim=-1)
+        shift, log_scale = self.correction(inputs).split(self.latent_dim, dim=-1)
+        has_own = counts[..., 0, :] > 0
+        corrected_var = (var * th.exp(log_scale.clamp(-10.0, 10.0))).clamp_min(MIN_VARIANCE)
+        return th.where(has_own, mu + shift, mu), th.where(has_own, corrected_var, var)
+
+
 def make_encoder(encoder_type: str, *args: Any, **kwargs: Any) -> ContextEncoder:
     """The encoder of ``encoder_type`` (:data:`ENCODER_TYPES`) with the constructor arguments of :class:`ContextEncoder`."""
     kind = check_choice("encoder_type", encoder_type, ENCODER_TYPES)
-    return (PooledContextEncoder if kind == "pooled" else ContextEncoder)(*args, **kwargs)
+    classes = {"product": ContextEncoder, "pooled": PooledContextEncoder, "corrected": CorrectedProductEncoder}
+    return classes[kind](*args, **kwargs)

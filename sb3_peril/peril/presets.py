@@ -129,7 +129,7 @@ from typing import Any
 
 #: accepted values of the string options
 BC_LOSSES = ("nll", "mse")
-ENCODER_TYPES = ("product", "pooled")
+ENCODER_TYPES = ("product", "pooled", "corrected")
 TRAINING_CONTEXTS = ("demos", "mixed")
 LATENT_SCHEDULES = ("sample", "mean", "explore", "explore_keep")
 

@@ -187,7 +187,7 @@ def test_one_encoder_pass_serves_l_infer_the_rows_it_shares_with_the_hybrid_cont
             th.testing.assert_close(g_shared, g_apart, rtol=1e-4, atol=1e-5 * float(g_apart.abs().max()))
 
 
-@pytest.mark.parametrize("encoder_type", ["product", "pooled"])
+@pytest.mark.parametrize("encoder_type", ["product", "pooled", "corrected"])
 def test_masked_pools_encode_the_real_rows_only_and_pool_as_the_row_statistics(encoder_type: str) -> None:
     th.manual_seed(0)
     encoder = make_encoder(encoder_type, 2, 2, latent_dim=3, feature_dim=8, transition_arch=[16], factor_arch=[8])
@@ -242,7 +242,7 @@ def test_saved_pooled_model_predicts_the_same(conditioned: PERIL, tmp_path: path
     [
         ({"condition_share": 1.5}, "condition_share must be a number in"),
         ({"condition_share": 0.5, "training_context": "demos"}, "needs training_context='mixed'"),
-        ({"encoder_type": "attention"}, "encoder_type must be one of 'product', 'pooled'"),
+        ({"encoder_type": "attention"}, "encoder_type must be one of 'product', 'pooled', 'corrected'"),
         ({"w_infer": -1.0}, "w_infer must be a finite non-negative number"),
     ],
 )
