@@ -88,7 +88,10 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
 - ``encoder_type`` (paper ``"product"``, the product of Gaussian factors): ``"pooled"`` pools the per-transition
   features of the demonstrations, the agent's own rows and the rewarded rows of each apart and reads the posterior
   from their means with a network (:class:`~sb3_peril.peril.context_encoder.PooledContextEncoder`), so that a
-  failed rollout can move the belief and one rewarded row of its own can override the demonstrations.
+  failed rollout can move the belief and one rewarded row of its own can override the demonstrations;
+  ``"corrected"`` keeps the product over the demonstrations' rows and shifts its mean and scales its variance with a
+  network on the agent's own rows (:class:`~sb3_peril.peril.context_encoder.CorrectedProductEncoder`). No preset uses
+  it yet (``benchmarks/results/learning_validation/beyond/corrected_demos/NOTES.md``).
 - ``condition_share`` (paper 0): the share of the tasks of each collection epoch collected, and then trained, with
   a context of demonstrations that do not show the task as it is (``sb3_peril.meta_test_conditions``): those of a
   moved copy of the task (``"altered"``, drawn afresh for each collection) or its own cut before their first
