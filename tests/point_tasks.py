@@ -128,3 +128,25 @@ def tiny_peril(env: Any = ENV_ID, **overrides: Any) -> Any:
 
     config = {**TINY_CONFIG, **overrides}
     return PERIL(env, **config)
+
+
+def context_rows(n: int, rewarded: int = 0, seed: int = 0) -> Any:
+    """``n`` random context transitions of ``PointTasks-v0``'s width (7: o, a, r, o'), the first ``rewarded`` of them
+    with sparse reward 1 and the others 0, seeded."""
+    import torch as th
+
+    context = th.randn(n, 7, generator=th.Generator().manual_seed(seed))
+    context[:, 4] = 0.0
+    context[:rewarded, 4] = 1.0
+    return context
+
+
+def assert_same_predictions(model: Any, other: Any) -> None:
+    """Both models act alike: the same deterministic actions and posterior states from the same observations and a
+    posterior state started from ``model``'s first demonstrations."""
+    obs = np.random.default_rng(0).uniform(-1, 1, size=(5, 2)).astype(np.float32)
+    state = model.policy.initial_state(5, context=model.demonstrations[0])
+    a1, s1 = model.predict(obs, state=state, episode_start=np.ones(5, dtype=bool), deterministic=True)
+    a2, s2 = other.predict(obs, state=state, episode_start=np.ones(5, dtype=bool), deterministic=True)
+    np.testing.assert_array_equal(a1, a2)
+    np.testing.assert_array_equal(s1, s2)

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import pathlib
 
-import numpy as np
 import pytest
 import torch as th
-from point_tasks import tiny_peril
+from point_tasks import assert_same_predictions, tiny_peril
+from point_tasks import context_rows as rows
 
 from sb3_peril import PERIL
 from sb3_peril.peril.context_encoder import ContextEncoder, CorrectedProductEncoder, make_encoder
@@ -20,13 +20,6 @@ def corrected() -> CorrectedProductEncoder:
     encoder = make_encoder("corrected", 2, 2, **SIZES)
     assert isinstance(encoder, CorrectedProductEncoder)
     return encoder
-
-
-def rows(n: int, rewarded: int = 0, seed: int = 0) -> th.Tensor:
-    context = th.randn(n, 7, generator=th.Generator().manual_seed(seed))
-    context[:, 4] = 0.0
-    context[:rewarded, 4] = 1.0
-    return context
 
 
 def test_statistics_are_additive_and_the_empty_context_is_the_prior() -> None:
@@ -86,11 +79,6 @@ def test_learns_with_training_conditions_and_survives_save_and_load(trained: PER
     trained.save(tmp_path / "m.zip")
     loaded = PERIL.load(tmp_path / "m.zip", device="cpu")
     assert isinstance(loaded.policy.encoder, CorrectedProductEncoder) and loaded.encoder_type == "corrected"
-    obs = np.random.default_rng(0).uniform(-1, 1, size=(5, 2)).astype(np.float32)
-    state = trained.policy.initial_state(5, context=trained.demonstrations[0])  # type: ignore[index]
-    a1, s1 = trained.predict(obs, state=state, episode_start=np.ones(5, dtype=bool), deterministic=True)
-    a2, s2 = loaded.predict(obs, state=state, episode_start=np.ones(5, dtype=bool), deterministic=True)
-    np.testing.assert_array_equal(a1, a2)
-    np.testing.assert_array_equal(s1, s2)
+    assert_same_predictions(trained, loaded)
     result = trained.adapt(trained.test_tasks[0], n_rollouts=3, seed=0)
     assert result.latents.shape == (3, trained.latent_dim)

@@ -10,6 +10,7 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 import torch as th
+from point_tasks import context_rows as rows
 from point_tasks import point_expert, tiny_peril
 
 from sb3_peril import PERIL
@@ -40,13 +41,6 @@ def pooled(latent_dim: int = 3) -> PooledContextEncoder:
     encoder = make_encoder("pooled", 2, 2, latent_dim=latent_dim, feature_dim=8, transition_arch=[16], factor_arch=[8])
     assert isinstance(encoder, PooledContextEncoder)
     return encoder
-
-
-def rows(n: int, rewarded: int = 0, seed: int = 0) -> th.Tensor:
-    context = th.randn(n, 7, generator=th.Generator().manual_seed(seed))
-    context[:, 4] = 0.0
-    context[:rewarded, 4] = 1.0
-    return context
 
 
 def test_pooled_statistics_are_additive_and_the_empty_context_is_the_prior() -> None:

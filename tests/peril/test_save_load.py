@@ -7,7 +7,7 @@ import pathlib
 import numpy as np
 import pytest
 import torch as th
-from point_tasks import tiny_peril
+from point_tasks import assert_same_predictions, tiny_peril
 
 from sb3_peril import PERIL
 
@@ -27,12 +27,7 @@ def test_save_load_predictions_and_latents(trained: PERIL, tmp_path: pathlib.Pat
     assert loaded.train_tasks == trained.train_tasks and loaded.test_tasks == trained.test_tasks
     for name, tensor in trained.policy.state_dict().items():
         assert th.equal(tensor, loaded.policy.state_dict()[name]), name
-    obs = np.random.default_rng(0).uniform(-1, 1, size=(5, 2)).astype(np.float32)
-    state = trained.policy.initial_state(5, context=trained.demonstrations[0])  # type: ignore[index]
-    a1, s1 = trained.predict(obs, state=state, episode_start=np.ones(5, dtype=bool), deterministic=True)
-    a2, s2 = loaded.predict(obs, state=state, episode_start=np.ones(5, dtype=bool), deterministic=True)
-    np.testing.assert_array_equal(a1, a2)
-    np.testing.assert_array_equal(s1, s2)
+    assert_same_predictions(trained, loaded)
     # adaptation: same latents and returns (seeded latent draws and resets)
     task = trained.test_tasks[0]
     r1 = trained.adapt(task, n_rollouts=2, seed=3)
