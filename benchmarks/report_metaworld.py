@@ -36,13 +36,11 @@ COMMAND = (
 
 def verdict(peril: Sequence[Run], noisy_bc: Sequence[Run]) -> str:
     """Issue 20's bar on one environment: PERIL's success within 3 trials >= :data:`BAR` with its interval, and its
-    interval above Noisy-BC's (``not run`` without the runs, ``not judged`` with one seed: no interval)."""
+    interval above Noisy-BC's (``not run`` until both have every seed of :data:`SEEDS`, so that both have intervals)."""
     if len(peril) < len(SEEDS) or len(noisy_bc) < len(SEEDS):
         return "not run"
     ours, low, _ = estimate(matrix(peril, "within_3"))
     _, _, theirs_high = estimate(matrix(noisy_bc, "within_3"))
-    if np.isnan(low) or np.isnan(theirs_high):
-        return "not judged"
     holds = ours >= BAR and low > theirs_high
     return "holds" if holds else "fails"
 

@@ -127,9 +127,9 @@ class ContextEncoder(nn.Module):
 
     def factors(self, context: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """Mean and variance of the Gaussian factor of every transition of ``context`` (``[..., transition_dim]``)."""
-        params = self._standardised_through(lambda inputs: self.factor_net(self.transition_net(inputs)), context)
-        mu, var_raw = params.split(self.latent_dim, dim=-1)
-        return mu, F.softplus(var_raw).clamp_min(MIN_VARIANCE)
+        return self._factor_moments(
+            self._standardised_through(lambda inputs: self.factor_net(self.transition_net(inputs)), context)
+        )
 
     def masked_factors(self, context: th.Tensor, mask: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """As :meth:`factors`, computed for the real rows of a padded context only (``mask`` true), ``N(0, 1)`` on the
@@ -171,19 +171,23 @@ class ContextEncoder(nn.Module):
         """Width of one row's statistics (here ``1/var, mu/var, 1``)."""
         return 2 * self.latent_dim + 1
 
-    def _standardised_through(
-        self, net: Callable[[th.Tensor], th.Tensor], context: th.Tensor, standardise: bool = True
-    ) -> th.Tensor:
-        """``net`` on the standardised rows of ``context`` (``context`` as it is with ``standardise`` False), under
-        autocast where ``precision`` says so; float32 out."""
-        if standardise:
-            self.check_context(context)
-        inputs = (context - self.input_shift) / self.input_scale if standardise else context
+    def _standardised_through(self, net: Callable[[th.Tensor], th.Tensor], context: th.Tensor) -> th.Tensor:
+        """``net`` on the standardised rows of ``context``, under autocast where ``precision`` says so; float32 out."""
+        self.check_context(context)
+        return self._at_precision(net, (context - self.input_shift) / self.input_scale)
+
+    def _at_precision(self, net: Callable[[th.Tensor], th.Tensor], inputs: th.Tensor) -> th.Tensor:
+        """``net`` on ``inputs``, under autocast where ``precision`` says so; float32 out."""
         dtype = autocast_dtype(self.precision, inputs.device)
         if dtype is None:
             return net(inputs)
         with th.autocast(inputs.device.type, dtype=dtype):
             return net(inputs).float()
+
+    def _factor_moments(self, params: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """Mean and variance of Gaussian factors from the factor network's output ``[..., 2|z|]``."""
+        mu, var_raw = params.split(self.latent_dim, dim=-1)
+        return mu, F.softplus(var_raw).clamp_min(MIN_VARIANCE)
 
     def _features(self, context: th.Tensor) -> th.Tensor:
         """The per-transition features ``h_n`` of every row of ``context``."""
@@ -371,9 +375,8 @@ class CorrectedProductEncoder(ContextEncoder):
 
     def row_statistics(self, context: th.Tensor, own: th.Tensor | bool = False) -> th.Tensor:
         features = self._features(context)
-        params = self._standardised_through(self.factor_net, features, standardise=False)
-        mu, var_raw = params.split(self.latent_dim, dim=-1)
-        precision = 1.0 / F.softplus(var_raw).clamp_min(MIN_VARIANCE)
+        mu, var = self._factor_moments(self._at_precision(self.factor_net, features))
+        precision = 1.0 / var
         own_t = th.as_tensor(own, device=context.device).to(th.float32).expand(context.shape[:-1]).unsqueeze(-1)
         rewarded = (context[..., self.obs_dim + self.action_dim] > 0).to(th.float32).unsqueeze(-1)
         demo = 1.0 - own_t
