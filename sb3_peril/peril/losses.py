@@ -132,6 +132,7 @@ class LossSettings:
     critic_encoder_weight: float
     actor_q_scale: float | None
     gamma: float
+    act_under_conditions: bool
 
 
 def training_context(
@@ -141,7 +142,9 @@ def training_context(
     (in pre-training too, from the initial collection's trajectories), ``"demos"`` as the paper (``n_demos``
     demonstrations plus ``n_explore`` rows of ``X_i``)."""
     if settings.training_context == "mixed":
-        return buffers.sample_mixed_context(tasks, n_demos, MIXED_OWN_TRAJECTORIES, rng, settings.n_heldout_demos)
+        return buffers.sample_mixed_context(
+            tasks, n_demos, MIXED_OWN_TRAJECTORIES, rng, settings.n_heldout_demos, settings.act_under_conditions
+        )
     return buffers.sample_context(tasks, n_demos, n_explore, rng, settings.n_heldout_demos)
 
 
@@ -398,6 +401,8 @@ def training_losses(
     if bc_on:
         z_demo = _demo_latent(policy, post, ctx, z, settings)
         obs_d, act_d, valid_d = sample_bc_rows(policy, ctx.clone_rows, ctx.clone_mask, settings.bc_batch_size, rng)
+        if ctx.bc_tasks is not None:  # a z inferred from a training condition's demonstrations clones nothing
+            valid_d = valid_d & ctx.bc_tasks.unsqueeze(1)
         rows.append(policy.actor_input(obs_d, z_demo.unsqueeze(1)).flatten(0, 1))
     mean, log_std, _ = policy.actor.get_action_dist_params(th.cat(rows, dim=0))
     n_rl = obs.shape[0]

@@ -59,7 +59,15 @@ def resolve_options(variant: str, given: Mapping[str, Any], family: str | None =
         raise ValueError(f"unknown PERIL options {unknown}; the options are {', '.join(OPTION_NAMES)}")
     merged = {**preset, **{name: value for name, value in given.items() if value is not None}}
     options: dict[str, Any] = {
-        name: bool(merged[name]) for name in ("use_demo_context", "demo_augmentation", "bc_to_encoder", "normalize_context")
+        name: bool(merged[name])
+        for name in (
+            "use_demo_context",
+            "demo_augmentation",
+            "bc_to_encoder",
+            "normalize_context",
+            "act_under_conditions",
+            "terminate_on_success",
+        )
     }
     options.update({name: float(merged[name]) for name in ("w_kl", "w_bc", "w_mi", "w_aux", "w_infer")})
     for name in ("pretraining_steps", "n_heldout_demos", "pretraining_patience", "critic_warmup_updates"):
@@ -79,6 +87,11 @@ def resolve_options(variant: str, given: Mapping[str, Any], family: str | None =
         raise ValueError(
             f"condition_share > 0 needs training_context='mixed' (the contexts of L_infer are drawn like meta-test "
             f"contexts), got training_context={options['training_context']!r}"
+        )
+    if options["act_under_conditions"] and options["condition_share"] <= 0:
+        raise ValueError(
+            "act_under_conditions=True needs condition_share > 0 (it trains the actor and the critics of the tasks "
+            f"collected under a training condition), got condition_share={options['condition_share']!r}"
         )
     options["demo_noise_from"] = check_choice("demo_noise_from", merged["demo_noise_from"], NOISE_STARTS)
     noise = merged["demo_noise"]
@@ -193,6 +206,8 @@ class PERILSettings:
     pretraining_learning_rate: float | None
     encoder_type: str
     condition_share: float
+    act_under_conditions: bool
+    terminate_on_success: bool
     demo_noise: float | tuple[float, ...]
     demo_noise_from: str
     # the other settings of __init__, and the state of a training run

@@ -276,6 +276,17 @@ class PERIL(SAC, PERILSettings):
         self._n_augmented += collector.n_augmented
         return go_on
 
+    def _end_episodes_on_success(self) -> None:
+        """``terminate_on_success``: the training env's episodes end at their first success (its
+        ``terminate_on_success`` attribute set on every sub-env); the meta-test envs are left as they are."""
+        assert self.env is not None
+        if not env_has(self.env, "terminate_on_success"):
+            raise ValueError(
+                "terminate_on_success=True needs an env with a terminate_on_success attribute (every peril_envs "
+                "family has one); this env has none: pass terminate_on_success=False"
+            )
+        self.env.env_method("set_wrapper_attr", "terminate_on_success", True)
+
     def _training_conditions(self) -> tuple[str, ...]:
         """The conditions of ``condition_share``: ``"truncated"``, and ``"altered"`` where the env has
         ``altered_task``."""
@@ -309,6 +320,8 @@ class PERIL(SAC, PERILSettings):
         epochs; the other arguments as SB3's."""
         if self.env is None:
             raise ValueError("PERIL.learn needs an environment: load the model with env=... or call set_env")
+        if self.terminate_on_success:
+            self._end_episodes_on_success()
         if total_timesteps is None:
             total_timesteps = self._default_total_timesteps()
         elif total_timesteps < 0:

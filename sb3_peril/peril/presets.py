@@ -120,6 +120,17 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   / 56% with or without the conditions against 98% / 98%, ``beyond/isolate/``; Reach2D 82% / 94% and 98% / 100%
   against 100% / 100% and 98% / 100%), though Reach2D then adapts (truncated 48% within 3 against 13% frozen, two
   seeds), and the product encoder with the conditions adapts nowhere (Reach3D, README "Meta-test conditions").
+- ``act_under_conditions`` (paper: none; off in every preset): with training conditions, the actor and the critics
+  of a task whose last collection was under a condition take their ``z`` from what the agent was shown (the
+  condition's demonstrations, alone or with the trajectories it collected under them), as at meta-test, and learn
+  the true task's reward with it; ``L_bc`` leaves those tasks out (it clones the true task, whose ``z`` a shown
+  context does not hold). Without it the policy only ever acts on a belief of the true task, so a belief that
+  cannot single out the goal (a reaching goal moved 60 px in an unknown direction lies anywhere on a ring) gets
+  the behaviour of its mean, the ring's centre; with it the critic can learn what a search of the ring earns.
+- ``terminate_on_success`` (paper: none; off in every preset): the training env's episodes end at their first
+  success (the env's ``terminate_on_success``; the meta-test envs are left as they are). With the dense reward's
+  cost per step, reaching the goal sooner is then worth more than staying near where it may be: a search pays, and
+  hovering at the centre of the places the goal may be does not.
 
 At meta-test, actions are stochastic by default (``deterministic=False`` in ``adapt`` / ``evaluate_tasks``), as they
 were in training and collection: in the contact families the mean action jams at the mouth where the stochastic
@@ -151,6 +162,8 @@ _PAPER_INFERENCE: dict[str, Any] = {
     "encoder_type": "product",
     "condition_share": 0.0,
     "w_infer": 1.0,
+    "act_under_conditions": False,
+    "terminate_on_success": False,
     "demo_noise": 0.0,
     "demo_noise_from": "start",
 }
@@ -169,6 +182,8 @@ _FIXED_INFERENCE: dict[str, Any] = {
     "encoder_type": "product",
     "condition_share": 0.0,
     "w_infer": 1.0,
+    "act_under_conditions": False,
+    "terminate_on_success": False,
     "demo_noise": 0.0,
     "demo_noise_from": "start",
 }

@@ -366,18 +366,34 @@ class TaskBuffers:
         )
 
     def sample_mixed_context(
-        self, tasks: np.ndarray, n_demos: int, max_own: int, rng: np.random.Generator, n_heldout: int = 0
+        self,
+        tasks: np.ndarray,
+        n_demos: int,
+        max_own: int,
+        rng: np.random.Generator,
+        n_heldout: int = 0,
+        act_under_conditions: bool = False,
     ) -> ContextSamples:
         """Contexts drawn like meta-test contexts: per task, at random, its ``n_demos`` demonstrations only, the
         demonstrations plus 1 to ``max_own`` whole trajectories of ``X_i``, or those trajectories only.
 
         ``mask`` marks the rows in each context, ``demo_mask`` its demonstration rows; ``L_bc`` clones ``n_heldout``
         held-out demonstrations (see :meth:`split_demo_rows`). A task without trajectories in ``X_i`` gets its
-        demonstrations only.
+        demonstrations only. With ``act_under_conditions``, a task whose last collection was under a training
+        condition has the demonstrations it was shown in place of its own (what the agent saw when it collected
+        the trajectories of ``X_i``, and sees at meta-test); ``bc_tasks`` then leaves it out of ``L_bc``, whose
+        ``z`` must be inferred from demonstrations of the true task.
         """
         tasks = self._check_tasks(tasks)
         n, horizon = len(tasks), self.horizon
         demo_context, demo_exists, clone, clone_mask = self.split_demo_rows(tasks, max(n_demos, 1), n_heldout, rng)
+        acting = np.zeros(n, dtype=bool)
+        if act_under_conditions and n_demos > 0:
+            acting = self.shown_condition[tasks] > 0
+            if acting.any():
+                shown_rows, shown_mask = self.shown_demo_rows(tasks, demo_context.shape[1] // horizon)
+                demo_context = np.where(acting[:, None, None], shown_rows, demo_context)
+                demo_exists = np.where(acting[:, None], shown_mask, demo_exists)
         if n_demos <= 0:
             demo_exists = np.zeros_like(demo_exists)
             clone_mask = np.zeros_like(clone_mask)
@@ -412,6 +428,7 @@ class TaskBuffers:
             clone_rows=self._tensor(clone),
             clone_mask=self._tensor(clone_mask),
             inference=inference,
+            bc_tasks=self._tensor(~acting) if acting.any() else None,
         )
 
     def _inference_samples(
