@@ -420,7 +420,9 @@ class TaskBuffers:
         use_own = (mode > 0)[:, None] & own_mask
         inference = None
         if n_demos > 0 and has_own.any() and bool((self.shown_condition > 0).any()):  # training conditions in use
-            inference = self._inference_samples(tasks, shown, has_own, demo_context, demo_exists, own_context, own_mask, rng)
+            inference = self._inference_samples(
+                tasks, shown & ~acting, has_own, demo_context, demo_exists, own_context, own_mask, rng
+            )
         return ContextSamples(
             context=self._tensor(np.concatenate([demo_context, own_context], axis=1)),
             mask=self._tensor(np.concatenate([use_demos, use_own], axis=1)),
@@ -434,7 +436,7 @@ class TaskBuffers:
     def _inference_samples(
         self,
         tasks: np.ndarray,
-        shown: np.ndarray,
+        swap: np.ndarray,
         has_own: np.ndarray,
         demo_context: np.ndarray,
         demo_exists: np.ndarray,
@@ -445,13 +447,15 @@ class TaskBuffers:
         """The contexts of ``L_infer`` for the tasks with own rows (``has_own``): demonstrations, then the agent's own
         rows.
 
-        The demonstrations are those shown under the task's condition for the tasks of ``shown``, the task's own
-        (``demo_context``, as in its training context) for the others: the encoder must learn when its own rows
-        contradict the demonstrations, not that they always do (at meta-test, most demonstrations are right). The
-        own rows are, half the time each, the trajectories of ``own_context`` (for a task of ``shown``, collected
-        under the shown demonstrations, which mostly failed) or as many stretches of ``H`` transitions of the
-        task's replay buffer (all its past rollouts, many of them rewarded): the encoder learns both to leave the
-        demonstrations' task after a failure and to follow a rewarded row of its own."""
+        The demonstrations are those shown under the task's condition for a task under one, the hybrid context's
+        (``demo_context``) for the others; ``swap`` marks the tasks under a condition whose hybrid context holds their
+        own demonstrations instead (all of them, unless ``act_under_conditions`` put the shown ones there already).
+        The encoder must learn when its own rows contradict the demonstrations, not that they always do (at
+        meta-test, most demonstrations are right). The own rows are, half the time each, the trajectories of
+        ``own_context`` (for a task under a condition, collected under the shown demonstrations, which mostly
+        failed) or as many stretches of ``H`` transitions of the task's replay buffer (all its past rollouts, many of
+        them rewarded): the encoder learns both to leave the demonstrations' task after a failure and to follow a
+        rewarded row of its own."""
         n, horizon = len(tasks), self.horizon
         n_windows = own_context.shape[1] // horizon
         sizes = self.replay_size[tasks]
@@ -470,12 +474,14 @@ class TaskBuffers:
         # as many whole replay stretches as own trajectories were drawn (1 to max_own)
         replay_mask = np.repeat(own_mask.reshape(n, n_windows, horizon).any(2), horizon, axis=1)
         mask = np.where(use_replay[:, None], replay_mask, own_mask)
-        shown_rows, shown_mask = self.shown_demo_rows(tasks, demo_context.shape[1] // horizon)
-        demo_rows = np.where(shown[:, None, None], shown_rows, demo_context)
-        demo_mask = np.where(shown[:, None], shown_mask, demo_exists)
-        # the task's own demonstrations and the trajectories of own_context are the hybrid context's rows, in place
+        demo_rows, demo_mask = demo_context, demo_exists
+        if swap.any():
+            shown_rows, shown_mask = self.shown_demo_rows(tasks, demo_context.shape[1] // horizon)
+            demo_rows = np.where(swap[:, None, None], shown_rows, demo_context)
+            demo_mask = np.where(swap[:, None], shown_mask, demo_exists)
+        # the demonstrations not swapped and the trajectories of own_context are the hybrid context's rows, in place
         shared = np.concatenate(
-            [np.broadcast_to(~shown[:, None], demo_mask.shape), np.broadcast_to(~use_replay[:, None], mask.shape)], axis=1
+            [np.broadcast_to(~swap[:, None], demo_mask.shape), np.broadcast_to(~use_replay[:, None], mask.shape)], axis=1
         )
         return InferenceSamples(
             context=self._tensor(np.concatenate([demo_rows, context], axis=1)),

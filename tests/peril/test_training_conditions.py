@@ -9,10 +9,9 @@ from typing import Any
 
 import numpy as np
 import pytest
+import torch as th
 from point_tasks import tiny_peril
 from test_buffers import with_distinct_demos
-
-from sb3_peril import PERIL
 
 
 def _shown(buffers: Any, task: int, value: float) -> None:
@@ -32,19 +31,18 @@ def test_a_task_under_a_condition_acts_on_the_demonstrations_it_was_shown() -> N
         assert all(0 < v <= 3 for v in demos[0]) and all(20 < v <= 23 for v in demos[2])
         cloned = set(ctx.clone_rows[1][ctx.clone_mask[1]][:, 0].tolist())
         assert cloned and all(10 < v <= 13 for v in cloned)  # L_infer still clones the true task's demonstrations
+        inference = ctx.inference
+        assert inference is not None
+        shared = inference.shared & inference.mask
+        th.testing.assert_close(inference.context[shared], ctx.context[shared])  # "shared" rows are the very rows
+        assert bool(inference.mask[1, :20].any() & inference.shared[1, :20].all())  # the shown rows serve both, in place
     ctx = buffers.sample_mixed_context(np.array([0, 1, 2]), 2, 2, rng, n_heldout=1)
     assert ctx.bc_tasks is None  # without the option: every context holds the task's own demonstrations
     assert all(10 < v <= 13 for v in ctx.context[1][ctx.demo_mask[1]][:, 0].tolist())
 
 
-def _conditioned_model(**overrides: Any) -> PERIL:
-    model = tiny_peril(condition_share=1.0, w_infer=1.0, gradient_steps=1, **overrides)
-    model.learn()
-    return model
-
-
 def test_l_bc_leaves_out_the_tasks_acting_under_a_condition() -> None:
-    model = _conditioned_model(act_under_conditions=True)
+    model = tiny_peril(condition_share=1.0, w_infer=1.0, gradient_steps=1, act_under_conditions=True).learn()
     buffers = model.task_buffers
     assert buffers is not None
     shown = np.flatnonzero(buffers.shown_condition > 0)
