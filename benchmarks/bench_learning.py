@@ -60,7 +60,7 @@ TEST_DEMO_SEED = 104_729
 #: options are chosen on these (``--split validation``), never on the test tasks
 VALIDATION_SEED, VALIDATION_DEMO_SEED = 999, 4242
 SPLITS = ("test", "validation")
-VARIANTS = ("peril", "peril_a", "peril_paper", "metail", "pearl", "noisy_bc")
+VARIANTS = ("peril", "peril_a", "peril_paper", "metail", "metail_paper", "pearl", "pearl_paper", "noisy_bc")
 
 
 def budget_config(env_id: str, variant: str, budget: str) -> dict[str, Any]:

@@ -8,21 +8,30 @@ file name, as ``bench_learning.py --set`` names them; a tuning trial's JSON hold
 value was chosen against. A
 record whose folders hold no such run is reported as broken, not as a validation. Values equal to the paper's
 (``peril_paper`` for PERIL and PERIL-A; the baselines are the paper's recipe as written until their tuning) need no
-record. Family options (``FAMILY_OPTIONS``) are checked like the preset's own.
+record. Family options (``FAMILY_OPTIONS``) are checked like the preset's own. The baselines ``metail`` and ``pearl``
+depart from ``metail_paper`` and ``pearl_paper`` where their tuning search chose so, and Noisy-BC's defaults from the
+settings it had before its search (``sb3_peril.noisy_bc.UNTUNED``); the learning rate counts as an option
+(``preset_learning_rate``).
 """
 
 from __future__ import annotations
 
+import inspect
 import json
 from pathlib import Path
 from typing import Any
 
-from sb3_peril.peril.presets import FAMILY_OPTIONS, FAMILY_VARIANTS, PRESETS
+from sb3_peril.noisy_bc import UNTUNED, NoisyBC
+from sb3_peril.peril.presets import FAMILY_OPTIONS, FAMILY_VARIANTS, PRESETS, preset_learning_rate
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
 #: the recipe each shipped variant departs from: the paper's as written
-PAPER_RECIPE = {"peril": "peril_paper", "peril_a": "peril_paper", "metail": "metail", "pearl": "pearl"}
+PAPER_RECIPE = {"peril": "peril_paper", "peril_a": "peril_paper", "metail": "metail_paper", "pearl": "pearl_paper"}
+#: the shipped methods whose values the section checks: the PERIL variants of :data:`PAPER_RECIPE` and Noisy-BC
+SHIPPED = (*PAPER_RECIPE, "noisy_bc")
+#: the tuning searches' folders (``benchmarks/tune.py``), whose trials set each option they searched in ``overrides``
+TUNING = {method: f"tuning/{method}" for method in SHIPPED}
 
 #: (variant, option) -> the folders of ``benchmarks/results/`` whose validation runs chose the preset's value
 VALIDATION_RUNS: dict[tuple[str, str], tuple[str, ...]] = {
@@ -33,14 +42,29 @@ VALIDATION_RUNS: dict[tuple[str, str], tuple[str, ...]] = {
     ("peril", "condition_share"): ("learning_validation/beyond/infer_all", "learning_validation/beyond/infer_bc_share"),
     ("peril", "w_infer"): ("learning_validation/beyond/infer", "learning_validation/beyond/infer_bc"),
     ("peril", "critic_warmup_updates"): ("learning_validation/curves", "learning_validation/critic_warmup/contact"),
+    **{
+        ("peril", option): (TUNING["peril"],)
+        for option in ("w_kl", "training_context", "latent_schedule", "normalize_context")
+    },
+    ("peril", "critic_encoder_weight"): (TUNING["peril"], "learning_validation/critic_warmup/contact"),
+    ("peril_a", "w_aux"): (TUNING["peril_a"], "learning_validation/peril_a_key2d/w_aux"),
+    ("pearl", "w_kl"): (TUNING["pearl"],),
+    ("pearl", "learning_rate"): (TUNING["pearl"],),
+    **{("noisy_bc", option): (TUNING["noisy_bc"],) for option in UNTUNED},
 }
 
 
 def departures(variant: str) -> dict[str, tuple[Any, Any]]:
     """The options where ``variant``'s preset (with its family options, for any family) departs from the paper's
     recipe: ``{option: (ours, the paper's)}``; a family option shows the family's value. PERIL-A lists only what it
-    does not share with PERIL (whose record covers the rest)."""
-    ours, paper = PRESETS[variant], PRESETS[PAPER_RECIPE[variant]]
+    does not share with PERIL (whose record covers the rest); Noisy-BC's defaults are against its settings before its
+    search."""
+    if variant == "noisy_bc":
+        defaults = inspect.signature(NoisyBC).parameters
+        return {name: (defaults[name].default, value) for name, value in UNTUNED.items() if defaults[name].default != value}
+    recipe = PAPER_RECIPE[variant]
+    ours = {**PRESETS[variant], "learning_rate": preset_learning_rate(variant)}
+    paper = {**PRESETS[recipe], "learning_rate": preset_learning_rate(recipe)}
     out = {name: (value, paper[name]) for name, value in ours.items() if value != paper[name]}
     if variant in FAMILY_VARIANTS:
         for options in FAMILY_OPTIONS.values():
@@ -80,7 +104,7 @@ def not_validated(results: Path = RESULTS) -> list[tuple[str, str]]:
     """Every ``(variant, option)`` of the shipped presets that departs from the paper without a validation record."""
     return [
         (variant, option)
-        for variant in PAPER_RECIPE
+        for variant in SHIPPED
         for option in departures(variant)
         if record_of(variant, option, results)[0] != "validated"
     ]
@@ -92,16 +116,17 @@ def presets_section(results: Path = RESULTS) -> list[str]:
         "## Where each preset value comes from",
         "",
         "Every option where a shipped preset departs from the paper's recipe as written (`peril_paper` for PERIL and "
-        "PERIL-A), with the committed validation runs that chose its value: folders of `benchmarks/results/` holding "
-        "runs made with the option set explicitly (`benchmarks/report_presets.py`). MetaIL and PEARL run the paper's recipe "
-        "as written until their tuning (`benchmarks/tune.py`) has chosen theirs; PERIL-A is PERIL's preset with "
-        "the rows of its own. Family options (" + " and ".join(FAMILY_OPTIONS) + ") are marked so.",
+        "PERIL-A, `metail_paper` and `pearl_paper` for the baselines), with the committed validation runs that chose its "
+        "value: folders of `benchmarks/results/` holding runs made with the option set explicitly, or tuning trials "
+        "that searched it (`benchmarks/report_presets.py`; the searches: `benchmarks/tune.py`, `tuning/`). Noisy-BC's "
+        "defaults are against the settings it had before its search. PERIL-A is PERIL's preset with the rows of its "
+        "own. Family options (" + " and ".join(FAMILY_OPTIONS) + ") are marked so.",
         "",
-        "| preset | option | value (paper's) | validation runs |",
+        "| preset | option | value (paper's or before tuning) | validation runs |",
         "| --- | --- | --- | --- |",
     ]
     family_names = {name for options in FAMILY_OPTIONS.values() for name in options}
-    for variant in PAPER_RECIPE:
+    for variant in SHIPPED:
         for option, (ours, paper) in departures(variant).items():
             state, runs = record_of(variant, option, results)
             where = sorted({str(path.parent.relative_to(results)) for path in runs})

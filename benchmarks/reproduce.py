@@ -47,7 +47,9 @@ from sb3_peril.zoo.configs import BUDGETS
 BENCHMARKS = Path(__file__).resolve().parent
 RESULTS = BENCHMARKS / "results" / "reproduce"
 FAMILIES = ("Reach2D-v0", "Peg2D-v0", "Stick2D-v0", "Key2D-v0", "Reach3D-v0")
-METHODS = ("peril", "peril_a", "metail", "pearl", "noisy_bc")
+#: the methods of Table 1 (the baselines as tuned) and PEARL's recipe as written (MetaIL's tuning chose its recipe as
+#: written: ``metail`` and ``metail_paper`` are the same preset, run once)
+METHODS = ("peril", "peril_a", "metail", "pearl", "pearl_paper", "noisy_bc")
 HELD_OUT_FAMILIES = ("Reach2D", "Peg2D", "Stick2D", "Key2D")
 #: rough seconds of one cpu-budget run (30,240 env steps) at 1 thread (measured: benchmarks/results/learning_cpu.md),
 #: and of a Noisy-BC fit, for --dry-run when no run of the method has finished yet; the estimate is linear in the

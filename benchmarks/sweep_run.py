@@ -116,12 +116,17 @@ def measure_run(config: dict[str, Any]) -> dict[str, Any]:
         record["held_out"] = held_out
     if method == "noisy_bc":
         model = NoisyBC(env, n_demos=settings["n_demos"], seed=seed)
-        record["config"] = {"n_demos": settings["n_demos"], "noise_fraction": model.noise_fraction}
+        record["config"] = {
+            "n_demos": settings["n_demos"],
+            "noise_fraction": model.noise_fraction,
+            "learning_rate": model.learning_rate,
+            "n_steps": model.n_steps,
+        }
         record["curve"], train_s, times = [], 0.0, {"time/collection_s": 0.0, "time/update_s": 0.0}
         curve_s = curve_epoch_s = 0.0
     else:
         model = PERIL(env_id if held_out is None else env, variant=method, seed=seed, device="cpu", **settings)
-        record["config"] = {**settings, "n_timesteps": total}
+        record["config"] = {**settings, "learning_rate": model.learning_rate, "n_timesteps": total}
         record["options"] = {name: getattr(model, name) for name in OPTION_NAMES}  # the preset as the family resolved it
         epoch_times = EpochTimes()
         model.set_logger(Logger(None, [epoch_times]))

@@ -6,8 +6,10 @@ method's preset, evaluated on the validation tasks of ``bench_learning.py --spli
 ``--eval-freq`` env steps: ASHA's rungs, compared among the trials of one method on one family) and at its end. Its
 JSON, ``benchmarks/results/tuning/<method>/<env>_t<index>_s<seed>_<budget>.json``, is written whole at every rung
 (``"finished": false``) and at the end; a trial ASHA stopped is marked ``"pruned": true``. A rerun resumes: a trial
-with a finished or pruned JSON is not run again. Configuration 0 of every method is its preset as it is, so that the
-search can only choose something that did better on the validation tasks. Configurations are drawn once from a
+with a finished or pruned JSON is not run again. Configuration 0 of every method is the recipe it had before its search
+(:data:`SEARCHED_FROM`: the paper's as written for MetaIL and PEARL, ``NoisyBC``'s untuned settings, PERIL's and
+PERIL-A's presets), so that the search can only choose something that did better on the validation tasks; the chosen
+configurations are the presets ``metail`` and ``pearl`` and ``NoisyBC``'s defaults. Configurations are drawn once from a
 generator seeded by ``--search-seed`` and the method's position in :data:`SPACES`, so they are the same on every
 family and every rerun.
 
@@ -36,6 +38,7 @@ import numpy as np
 import yaml
 from ray_trials import run_trials
 
+from sb3_peril.noisy_bc import UNTUNED
 from sb3_peril.zoo.configs import BUDGETS
 
 BENCHMARKS = Path(__file__).resolve().parent
@@ -76,6 +79,15 @@ SPACES: dict[str, dict[str, Dimension]] = {
     },
 }
 METHODS = tuple(SPACES)
+#: what each method's configurations are drawn over (configuration 0 as it is): the PERIL variant, or Noisy-BC's
+#: settings before its search
+SEARCHED_FROM: dict[str, Any] = {
+    "peril": "peril",
+    "peril_a": "peril_a",
+    "metail": "metail_paper",
+    "pearl": "pearl_paper",
+    "noisy_bc": UNTUNED,
+}
 #: the score a configuration is chosen by: validation success within 3 rollouts, then zero-shot (ties)
 SCORE_KEYS = ("success_after_3", "zero_shot_rate")
 
@@ -188,14 +200,14 @@ def run_tuning_trial(config: dict[str, Any], report: Callable[[dict[str, Any]], 
         report({**record["curve"][-1], "rung": len(record["curve"])})
 
     if method == "noisy_bc":
-        model: Any = NoisyBC(env, n_demos=settings["n_demos"], seed=seed, **config["overrides"])
+        model: Any = NoisyBC(env, n_demos=settings["n_demos"], seed=seed, **{**SEARCHED_FROM[method], **config["overrides"]})
         summary = model.evaluate_tasks(tasks, demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials)
         timesteps = 0
     else:
         overrides = dict(config["overrides"])
         if overrides.get("training_context") == "demos":
             overrides.setdefault("condition_share", 0.0)  # the training conditions need mixed contexts (a family's preset)
-        model = PERIL(env_id, variant=method, seed=seed, device="cpu", **{**settings, **overrides})
+        model = PERIL(env_id, variant=SEARCHED_FROM[method], seed=seed, device="cpu", **{**settings, **overrides})
         record["options"] = {name: getattr(model, name) for name in OPTION_NAMES}
 
         def evaluate() -> dict[str, Any]:

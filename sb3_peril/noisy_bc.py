@@ -2,9 +2,14 @@
 
 For each task, a deterministic MLP policy ``o -> a`` (tanh output, rescaled to the action space) is fitted by mean
 squared error on the task's ``k`` demonstrations, whose observations are perturbed with Gaussian noise of
-``noise_fraction`` (20%) of the spread of the initial observations of the env (estimated from ``n_spread_resets``
+``noise_fraction`` (4%) of the spread of the initial observations of the env (estimated from ``n_spread_resets``
 resets on the task). It has no task inference: each rollout starts afresh (``deterministic=False`` adds action noise
 of the same size), so its K-shot measures how far cloning alone goes.
+
+The defaults (noise 0.0406, learning rate 1.04e-3, 2000 steps) are the choice of its tuning search, the same number of
+trials as every other method's on validation tasks of Peg2D and Key2D (``benchmarks/tune.py``, trials and choice in
+``benchmarks/results/tuning/``): 65% of validation trials solved within 3 rollouts against 30% with the values it had
+before (:data:`UNTUNED`: noise 0.2, learning rate 1e-3, 500 steps).
 """
 
 from __future__ import annotations
@@ -23,6 +28,9 @@ from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
 from sb3_peril.meta_test_conditions import SuccessTracker, check_condition, hold_steps, trial_demonstrations
 from sb3_peril.peril.adaptation import AdaptationResult, demonstrations_per_task, k_shot_of, summarize
 from sb3_peril.task_interface import episode_limit, set_task
+
+#: the settings Noisy-BC had before its tuning search, the search's starting point (its configuration 0)
+UNTUNED: dict[str, Any] = {"noise_fraction": 0.2, "learning_rate": 1e-3, "n_steps": 500}
 
 
 class NoisyBC:
@@ -46,11 +54,11 @@ class NoisyBC:
         self,
         env: gym.Env | str,
         n_demos: int = 3,
-        noise_fraction: float = 0.2,
-        n_steps: int = 500,
+        noise_fraction: float = 0.0406,
+        n_steps: int = 2000,
         batch_size: int = 64,
         net_arch: Sequence[int] = (64, 64),
-        learning_rate: float = 1e-3,
+        learning_rate: float = 1.04e-3,
         expert: Any = None,
         demo_seed: int = 0,
         n_spread_resets: int = 20,

@@ -22,15 +22,18 @@ def test_every_record_of_the_repository_names_runs_that_set_its_option() -> None
         assert report_presets.record_of(variant, option)[0] == "validated", (variant, option)
     section = "\n".join(report_presets.presets_section())
     missing = report_presets.not_validated()
-    assert f"Not validated ({len(missing)}): " in section and ("peril", "w_kl") in missing
+    assert f"Not validated ({len(missing)}): " in section and ("peril", "w_kl") not in missing  # its tuning searched it
     assert "| peril | `encoder_type` (family option) | pooled (product) |" in section
+    assert "| pearl | `learning_rate` | 0.000784 (0.0003) |" in section and "| noisy_bc | `n_steps` | 2000 (500) |" in section
 
 
 def test_departures_are_against_the_paper_and_peril_a_lists_only_its_own() -> None:
     assert report_presets.departures("peril")["w_bc"] == (4.0, 0.5)
     assert report_presets.departures("peril")["encoder_type"] == ("pooled", "product")  # a family option
     assert set(report_presets.departures("peril_a")) == {"w_aux"}
-    assert report_presets.departures("metail") == {} and report_presets.departures("pearl") == {}
+    assert report_presets.departures("metail") == {}  # its search chose the recipe as written
+    assert report_presets.departures("pearl") == {"w_kl": (0.00227, 0.1), "learning_rate": (0.000784, 3e-4)}
+    assert report_presets.departures("noisy_bc")["noise_fraction"] == (0.0406, 0.2)
 
 
 def test_a_value_without_runs_that_set_it_is_not_validated(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -18,6 +18,9 @@ sys.path.insert(0, str(REPO / "benchmarks"))
 
 import tune  # noqa: E402
 
+from sb3_peril.noisy_bc import UNTUNED  # noqa: E402
+from sb3_peril.peril.presets import PRESETS  # noqa: E402
+
 TINY = ["n_train_tasks=6", "n_test_tasks=2", "meta_batch_size=2", "tasks_per_epoch=2", "pretraining_steps=2"]
 TINY += ["gradient_steps=2", "steps_prior=20", "steps_posterior=20", "initial_steps=20"]
 
@@ -71,6 +74,15 @@ def test_a_trial_reports_every_rung_and_writes_its_json(tmp_path: Path) -> None:
     assert saved["final"]["success_after_3"] == reports[-1]["success_after_3"]
     bc = tune.run_tuning_trial(_config(tmp_path, "noisy_bc", {"noise_fraction": 0.1, "n_steps": 20}), reports.append)
     assert bc["finished"] and len(bc["curve"]) == 1
+
+
+def test_a_baselines_configuration_0_is_its_recipe_from_before_the_search(tmp_path: Path) -> None:
+    """The search starts from the paper's PEARL (``pearl_paper``), not from the preset it chose."""
+    config = {**_config(tmp_path, "pearl", {}), "n_timesteps": 40, "eval_freq": 1000}
+    record = tune.run_tuning_trial({**config, "budget_overrides": {**config["budget_overrides"], "n_epochs": 1}}, [].append)
+    paper = PRESETS["pearl_paper"]
+    assert record["options"]["w_kl"] == paper["w_kl"] != PRESETS["pearl"]["w_kl"]
+    assert tune.SEARCHED_FROM["noisy_bc"] == UNTUNED and tune.SEARCHED_FROM["metail"] == "metail_paper"
 
 
 def _record(env: str, index: int, within3: float, finished: bool = True, **extra: Any) -> dict[str, Any]:

@@ -25,7 +25,7 @@ Reach2D-v0: &cpu5x
   context_batch_size: 64
   max_context_size: 256
   buffer_size: 600000
-  learning_rate: 0.0003
+  # learning_rate: the variant's own, 3e-4 unless its tuning chose another (sb3_peril/peril/presets.py, LEARNING_RATES)
   gamma: 0.98
   tau: 0.005
   ent_coef: 0.1

@@ -30,7 +30,7 @@ ML1-reach-v3: &metaworld
   context_batch_size: 64
   max_context_size: 256
   buffer_size: 400000
-  learning_rate: 0.0003
+  # learning_rate: the variant's own, 3e-4 unless its tuning chose another (sb3_peril/peril/presets.py, LEARNING_RATES)
   gamma: 0.99
   tau: 0.005
   ent_coef: 0.1

@@ -37,6 +37,7 @@ from sb3_peril.peril.losses import EntropyTemperature, LossSettings, training_lo
 from sb3_peril.peril.options import SAC_ARGUMENTS, PERILSettings
 from sb3_peril.peril.policies import MlpPolicy, PERILPolicy
 from sb3_peril.peril.precision import check_precision
+from sb3_peril.peril.presets import preset_learning_rate
 from sb3_peril.peril.saved_models import checked_model_file, load_task_buffers
 from sb3_peril.peril.task_setup import (
     build_task_buffers,
@@ -73,7 +74,8 @@ class PERIL(SAC, PERILSettings):
     :param env: an env id, ``gym.Env`` or ``VecEnv`` with ``set_task`` / ``sample_tasks``; ``None`` only when loading.
     :param policy: the policy (``"MlpPolicy"`` or a ``PERILPolicy`` subclass).
     :param variant: preset of options (:mod:`sb3_peril.peril.presets`), e.g. ``peril``, ``peril_a``, ``metail``, ``pearl``.
-    :param learning_rate: learning rate of every optimiser (actor, critics, encoder and belief module).
+    :param learning_rate: learning rate of every optimiser (actor, critics, encoder and belief module); ``None``: the
+        variant's (:func:`~sb3_peril.peril.presets.preset_learning_rate`: 3e-4, except a tuned baseline's own).
     :param buffer_size: total replay capacity, split evenly between the training tasks.
     :param batch_size: RL batch size per task (so ``R * batch_size`` rows per gradient step).
     :param tau: soft update coefficient.
@@ -130,7 +132,7 @@ class PERIL(SAC, PERILSettings):
         env: GymEnv | str | None = None,
         policy: str | type[PERILPolicy] = "MlpPolicy",
         variant: str = "peril",
-        learning_rate: float | Schedule = 3e-4,
+        learning_rate: float | Schedule | None = None,
         buffer_size: int = 1_000_000,
         batch_size: int = 256,
         tau: float = 0.005,
@@ -175,6 +177,8 @@ class PERIL(SAC, PERILSettings):
         **options: Any,
     ) -> None:
         env, policy = _env_and_policy(env, policy, self.policy_aliases)
+        if learning_rate is None:
+            learning_rate = preset_learning_rate(variant)
         arguments = locals()
         self._configure(variant, arguments, options, task_family_of(env))
         # a loaded model takes its precision from its saved policy_kwargs; one saved before the option existed: float32

@@ -1,14 +1,23 @@
 """The variants of the paper as presets of one algorithm: each is only a set of flags and weights.
 
-===============  ============  ======  =====  =====  =====  ============  ============  ==============  ==========
-variant          demo context  w_kl    w_bc   w_mi   w_aux  augmentation  pre-training  task inference  paper
-===============  ============  ======  =====  =====  =====  ============  ============  ==============  ==========
-``peril``        yes           0.0001  4.0    0.0    0.0    yes           4000          fixed (below)   PERIL
-``peril_a``      yes           0.0001  4.0    0.0    4.0    yes           4000          fixed (below)   PERIL-A
-``peril_paper``  yes           0.1     0.5    0.2    0.0    yes           1000          as written      PERIL
-``metail``       yes           0.1     0.0    0.0    0.0    no            0             as written      MetaIL
-``pearl``        no            0.1     0.0    0.0    0.0    no            0             as written      PEARL
-===============  ============  ======  =====  =====  =====  ============  ============  ==============  ==========
+================  ============  ======  =====  =====  =====  ============  ============  ==============  ==========
+variant           demo context  w_kl    w_bc   w_mi   w_aux  augmentation  pre-training  task inference  paper
+================  ============  ======  =====  =====  =====  ============  ============  ==============  ==========
+``peril``         yes           0.0001  4.0    0.0    0.0    yes           4000          fixed (below)   PERIL
+``peril_a``       yes           0.0001  4.0    0.0    4.0    yes           4000          fixed (below)   PERIL-A
+``peril_paper``   yes           0.1     0.5    0.2    0.0    yes           1000          as written      PERIL
+``metail``        yes           0.1     0.0    0.0    0.0    no            0             as written      MetaIL
+``metail_paper``  yes           0.1     0.0    0.0    0.0    no            0             as written      MetaIL
+``pearl``         no            0.0023  0.0    0.0    0.0    no            0             as written      PEARL
+``pearl_paper``   no            0.1     0.0    0.0    0.0    no            0             as written      PEARL
+================  ============  ======  =====  =====  =====  ============  ============  ==============  ==========
+
+The baselines ``metail`` and ``pearl`` are the configurations chosen by their tuning searches (``benchmarks/tune.py``:
+the same number of trials as PERIL's search, on validation tasks of Peg2D and Key2D, seed 0; trials and choices in
+``benchmarks/results/tuning/``); ``metail_paper`` and ``pearl_paper`` are the paper's recipes as written. MetaIL's
+search chose its recipe as written (every drawn configuration solved no validation task), so ``metail`` and
+``metail_paper`` are the same. PEARL's chose ``w_kl`` 0.00227 and a learning rate of 7.84e-4
+(:data:`LEARNING_RATES`; 17.5% of validation trials solved within 3 rollouts against 15% as written, within noise).
 
 In the task families Peg2D and Stick2D, ``peril`` and ``peril_a`` also read the agent's own rollouts
 (:data:`FAMILY_OPTIONS`: ``encoder_type="pooled"``, ``condition_share`` 0.5, ``w_infer`` 4, below, and
@@ -209,17 +218,26 @@ _META_RL: dict[str, Any] = {
     **_PAPER_INFERENCE,
 }
 
+_PEARL_PAPER: dict[str, Any] = {**_META_RL, "use_demo_context": False}
+
 #: the presets, by variant name
 PRESETS: dict[str, dict[str, Any]] = {
     "peril": _PERIL_FIXED,
     "peril_a": {**_PERIL_FIXED, "w_aux": 4.0},
     "peril_paper": {**_META_RL, "w_bc": 0.5, "w_mi": 0.2, "demo_augmentation": True, "pretraining_steps": 1000},
-    "metail": _META_RL,
-    "pearl": {**_META_RL, "use_demo_context": False},
+    "metail": _META_RL,  # the tuning's choice is the recipe as written (benchmarks/results/tuning/NOTES.md)
+    "metail_paper": _META_RL,
+    "pearl": {**_PEARL_PAPER, "w_kl": 0.00227},  # the tuning's choice, with its learning rate (LEARNING_RATES)
+    "pearl_paper": _PEARL_PAPER,
 }
 
 #: variant names
 VARIANTS = tuple(PRESETS)
+
+#: the learning rate a variant's optimisers take when none is given: SB3's and the paper's 3e-4
+DEFAULT_LEARNING_RATE = 3e-4
+#: the variants whose tuning (benchmarks/results/tuning/choices.json) chose another learning rate
+LEARNING_RATES: dict[str, float] = {"pearl": 0.000784}
 
 #: the variants whose options differ per task family (:data:`FAMILY_OPTIONS`)
 FAMILY_VARIANTS = ("peril", "peril_a")
@@ -243,6 +261,16 @@ def get_preset(variant: str, family: str | None = None) -> dict[str, Any]:
     if variant.lower() in FAMILY_VARIANTS and family is not None:
         preset.update(FAMILY_OPTIONS.get(family, {}))
     return preset
+
+
+def preset_learning_rate(variant: str) -> float:
+    """The learning rate ``variant`` takes when none is given (:data:`LEARNING_RATES`, else
+    :data:`DEFAULT_LEARNING_RATE`).
+
+    :raises ValueError: for an unknown variant, listing the accepted ones.
+    """
+    get_preset(variant)
+    return LEARNING_RATES.get(variant.lower(), DEFAULT_LEARNING_RATE)
 
 
 def check_choice(name: str, value: Any, accepted: tuple[str, ...]) -> str:

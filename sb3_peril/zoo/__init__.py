@@ -4,14 +4,16 @@ rl-zoo3 has no plugin mechanism. :func:`register` puts the algorithms into the z
 ``train``, ``enjoy`` and ``record_video``) and the samplers/converters into ``rl_zoo3.hyperparams_opt``'s
 ``HYPERPARAMS_SAMPLER`` / ``HYPERPARAMS_CONVERTER``:
 
-=============  ===========================  =====================================================
-``--algo``     class                        variant (:data:`sb3_peril.PRESETS`)
-=============  ===========================  =====================================================
-``peril``      :class:`ZooPERIL`            ``peril``
-``peril_a``    :class:`PERILA`              ``peril_a`` (PERIL + auxiliary belief loss)
-``metail``     :class:`MetaIL`              ``metail``
-``pearl``      :class:`PEARL`               ``pearl``
-=============  ===========================  =====================================================
+================  ===========================  =========================================================
+``--algo``        class                        variant (:data:`sb3_peril.PRESETS`)
+================  ===========================  =========================================================
+``peril``         :class:`ZooPERIL`            ``peril``
+``peril_a``       :class:`PERILA`              ``peril_a`` (PERIL + auxiliary belief loss)
+``metail``        :class:`MetaIL`              ``metail`` (its tuning's choice: the recipe as written)
+``metail_paper``  :class:`MetaILPaper`         ``metail_paper`` (the paper's recipe as written)
+``pearl``         :class:`PEARL`               ``pearl`` (its tuning's choice)
+``pearl_paper``   :class:`PEARLPaper`          ``pearl_paper`` (the paper's recipe as written)
+================  ===========================  =========================================================
 
 The modules: :mod:`~sb3_peril.zoo.algorithms` (the classes above, which also accept a Minari dataset as
 ``demonstrations``), :mod:`~sb3_peril.zoo.search_space` (``-optimize``), :mod:`~sb3_peril.zoo.registration`,
@@ -21,7 +23,7 @@ with that evaluation), and the command line: :mod:`~sb3_peril.zoo.cli` (``sb3-pe
 :mod:`~sb3_peril.zoo.enjoy`, :mod:`~sb3_peril.zoo.record_video` and :mod:`~sb3_peril.zoo.argv_rewriting`.
 """
 
-from sb3_peril.zoo.algorithms import PEARL, PERILA, ZOO_ALGOS, MetaIL, ZooPERIL
+from sb3_peril.zoo.algorithms import PEARL, PERILA, ZOO_ALGOS, MetaIL, MetaILPaper, PEARLPaper, ZooPERIL
 from sb3_peril.zoo.configs import BUDGETS, budget_kwargs, default_config, hyperparams_dir
 from sb3_peril.zoo.evaluation import MetaTestEvalCallback, MetaTestTrialEvalCallback, meta_test_score
 from sb3_peril.zoo.experiment import PERILExperimentManager
@@ -35,8 +37,10 @@ __all__ = [
     "SEARCH_SPACE",
     "ZOO_ALGOS",
     "MetaIL",
+    "MetaILPaper",
     "MetaTestEvalCallback",
     "MetaTestTrialEvalCallback",
+    "PEARLPaper",
     "PERILExperimentManager",
     "ZooPERIL",
     "budget_kwargs",

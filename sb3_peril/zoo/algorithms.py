@@ -99,16 +99,35 @@ class PERILA(ZooPERIL):
 
 
 class MetaIL(ZooPERIL):
-    """MetaIL as a zoo algorithm (``--algo metail``); see :class:`ZooPERIL`."""
+    """MetaIL, as its tuning chose it, as a zoo algorithm (``--algo metail``); see :class:`ZooPERIL`."""
 
     zoo_variant: ClassVar[str] = "metail"
 
 
+class MetaILPaper(ZooPERIL):
+    """MetaIL, the paper's recipe as written, as a zoo algorithm (``--algo metail_paper``); see :class:`ZooPERIL`."""
+
+    zoo_variant: ClassVar[str] = "metail_paper"
+
+
 class PEARL(ZooPERIL):
-    """PEARL (no demonstrations) as a zoo algorithm (``--algo pearl``); see :class:`ZooPERIL`."""
+    """PEARL (no demonstrations), as its tuning chose it, as a zoo algorithm (``--algo pearl``); see :class:`ZooPERIL`."""
 
     zoo_variant: ClassVar[str] = "pearl"
 
 
+class PEARLPaper(ZooPERIL):
+    """PEARL, the paper's recipe as written, as a zoo algorithm (``--algo pearl_paper``); see :class:`ZooPERIL`."""
+
+    zoo_variant: ClassVar[str] = "pearl_paper"
+
+
 #: the zoo algorithms of the project, by ``--algo`` name
-ZOO_ALGOS: dict[str, type[ZooPERIL]] = {"peril": ZooPERIL, "peril_a": PERILA, "metail": MetaIL, "pearl": PEARL}
+ZOO_ALGOS: dict[str, type[ZooPERIL]] = {
+    "peril": ZooPERIL,
+    "peril_a": PERILA,
+    "metail": MetaIL,
+    "metail_paper": MetaILPaper,
+    "pearl": PEARL,
+    "pearl_paper": PEARLPaper,
+}

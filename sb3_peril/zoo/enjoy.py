@@ -20,6 +20,7 @@ import os
 import sys
 from collections.abc import Sequence
 
+from sb3_peril.zoo.algorithms import ZOO_ALGOS
 from sb3_peril.zoo.argv_rewriting import (
     ensure_gym_package,
     flag_value,
@@ -33,7 +34,8 @@ from sb3_peril.zoo.registration import register
 #: adaptation rollouts per test task of ``--meta-test`` without ``--n-rollouts``
 DEFAULT_N_ROLLOUTS = 3
 
-EXTRA_HELP = f"""sb3-peril enjoy: rl-zoo3's enjoy with the project's algorithms (peril, peril_a, metail, pearl) registered.
+EXTRA_HELP = f"""sb3-peril enjoy: rl-zoo3's enjoy with the project's algorithms registered (peril, peril_a, metail,
+  metail_paper, pearl, pearl_paper).
   --algo defaults to peril and -f to logs; --gym-packages peril_envs and --no-render are implied (the envs render
   rgb_array only: sb3-peril record_video makes videos). sb3-peril's own flags:
   --meta-test           instead of watching, meta-test the model on the held-out test tasks: adaptation from
@@ -94,7 +96,7 @@ def meta_test(argv: Sequence[str], n_rollouts: int) -> dict[str, float]:
     print(f"Loading {model_path}")
     model = ALGOS[args.algo].load(model_path, device=args.device)
     if not hasattr(model, "evaluate_tasks"):
-        raise SystemExit(f"--meta-test needs a PERIL model (--algo peril, peril_a, metail or pearl), got --algo {args.algo}")
+        raise SystemExit(f"--meta-test needs a PERIL model (--algo {', '.join(ZOO_ALGOS)}), got --algo {args.algo}")
     summary = model.evaluate_tasks(n_rollouts=n_rollouts, deterministic=args.deterministic, seed=args.seed)
     metrics = {key: float(summary[key]) for key in ("k_min", "k_mean", "k_max", "zero_shot_rate", "success_after_3")}
     print(f"Meta-test on {summary['n_tasks']} held-out test tasks, {n_rollouts} rollouts each:")

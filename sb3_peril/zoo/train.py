@@ -3,8 +3,8 @@
 Every flag of ``python -m rl_zoo3.train`` works (``-n``, ``--eval-freq``, ``--eval-episodes``, ``-params``, ``-conf``,
 ``-optimize``, ``--storage``, ``--study-name``, ``--n-trials``, ``-f``, ``--seed``, ``--vec-env``, ``-P``, ...). On top:
 
-- the project's algorithms ``peril``, ``peril_a``, ``metail``, ``pearl`` are registered (:func:`sb3_peril.zoo.register`);
-  ``--algo`` defaults to ``peril``;
+- the project's algorithms ``peril``, ``peril_a``, ``metail``, ``metail_paper``, ``pearl``, ``pearl_paper`` are registered
+  (:func:`sb3_peril.zoo.register`); ``--algo`` defaults to ``peril``;
 - ``--gym-packages peril_envs`` is implied;
 - for those algorithms the hyperparameters come from the project's ``hyperparams/peril.yml`` (the paper's values)
   unless ``-conf`` is given; ``--budget cpu`` picks ``hyperparams/cpu/peril.yml`` instead (a budget that runs in
@@ -44,7 +44,8 @@ from sb3_peril.zoo.configs import BUDGETS, default_config
 from sb3_peril.zoo.experiment import PERILExperimentManager
 from sb3_peril.zoo.registration import register
 
-EXTRA_HELP = """sb3-peril train: rl-zoo3's train with the project's algorithms (peril, peril_a, metail, pearl) registered.
+EXTRA_HELP = """sb3-peril train: rl-zoo3's train with the project's algorithms registered (peril, peril_a, metail,
+  metail_paper, pearl, pearl_paper).
   --algo defaults to peril; --gym-packages peril_envs is implied; hyperparameters default to the project's
   hyperparams/peril.yml, and
   --budget {paper,cpu,cpu5x,metaworld}  pick hyperparams/peril.yml (paper, default), hyperparams/cpu/peril.yml
@@ -70,7 +71,7 @@ def prepare_argv(argv: Sequence[str]) -> list[str]:
     algo = flag_value(args, "--algo")
     has_conf = has_flag(args, "-conf", "--conf-file")
     if budget is not None and (has_conf or algo not in ZOO_ALGOS):
-        raise SystemExit("--budget selects the project's hyperparameter file of peril/peril_a/metail/pearl; not with -conf")
+        raise SystemExit("--budget selects the project's hyperparameter file of the project's algorithms; not with -conf")
     if algo in ZOO_ALGOS and not has_conf:
         args += ["--conf-file", str(default_config(algo, budget or "paper"))]
     return ensure_gym_package(args)

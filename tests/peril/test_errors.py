@@ -37,7 +37,8 @@ def test_unknown_env_id_and_type() -> None:
 
 
 def test_unknown_variant_and_policy() -> None:
-    with pytest.raises(ValueError, match="variant must be one of peril, peril_a, peril_paper, metail, pearl"):
+    accepted = "peril, peril_a, peril_paper, metail, metail_paper, pearl, pearl_paper"
+    with pytest.raises(ValueError, match=f"variant must be one of {accepted}"):
         tiny_peril(variant="maml")
     with pytest.raises(ValueError, match="policy"):
         tiny_peril(policy="CnnPolicy")
