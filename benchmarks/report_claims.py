@@ -18,7 +18,6 @@ from report_runs import (
     K_ENVS,
     K_VALUES,
     LABELS,
-    METHODS,
     MULTI,
     Group,
     Run,
@@ -105,7 +104,7 @@ def pearl_claim(groups: dict[Group, list[Run]]) -> str:
     """PEARL (no demonstrations) the weakest method on each family."""
     lowest, run_on = [], 0
     for env in FAMILIES:
-        others = [m for m in METHODS if m != "pearl" and groups.get((env, m, ""))]
+        others = [m for m in PAPER_ORDER if m != "pearl" and groups.get((env, m, ""))]
         gaps = [paired(groups.get((env, m, ""), []), groups.get((env, "pearl", ""), []), "within_3") for m in others]
         if not groups.get((env, "pearl", "")) or not others or any(g is None for g in gaps):
             continue
@@ -178,29 +177,31 @@ def auxiliary_claim(groups: dict[Group, list[Run]]) -> str:
 
 
 def order_claim(groups: dict[Group, list[Run]]) -> str:
-    """The methods ordered by K-Mean (capped) over the families, against the paper's order."""
+    """The paper's methods (the baselines as tuned) ordered by K-Mean (capped) over the families, against the paper's
+    order."""
     means = {}
-    for method in METHODS:
+    for method in PAPER_ORDER:
         per_family = [groups.get((env, method, ""), []) for env in FAMILIES]
         scores = common_seed_matrix(per_family, "k_capped") if all(per_family) else None
         if scores is not None:
             means[method] = estimate(scores)[0]
     if len(means) < 2:
-        return f"- **Table 1's order** (K-Mean): cannot be checked yet ({_absent(groups, METHODS)})."
+        return f"- **Table 1's order** (K-Mean): cannot be checked yet ({_absent(groups, PAPER_ORDER)})."
     ours = sorted(means, key=lambda m: (means[m], m))
     paper = [m for m in PAPER_ORDER if m in means]
     steps = [(a, b, order_gap(groups, a, b)) for a, b in itertools.pairwise(paper)]
     separated = [(a, b) for a, b, gap in steps if gap is not None and above(estimate(gap)[1])]
     same = len(separated) == len(steps)
     text = " < ".join(f"{LABELS[m]} {means[m]:.2f}" for m in ours)
-    state = ("holds" if len(means) == len(METHODS) else "holds so far") if same else "does not hold"
+    state = ("holds" if len(means) == len(PAPER_ORDER) else "holds so far") if same else "does not hold"
     state += (
         f" ({len(separated)} of the {len(steps)} steps of the paper's order have an interval of the K-Mean difference "
         "above 0: "
         + "; ".join(f"{LABELS[b]} - {LABELS[a]} {cell(gap, percent=False, signed=True)}" for a, b, gap in steps)
         + ")"
     )
-    scope = "" if len(means) == len(METHODS) else f", among the {len(means)} of {len(METHODS)} methods run on every family"
+    n_paper = len(PAPER_ORDER)
+    scope = "" if len(means) == n_paper else f", among the {len(means)} of {n_paper} methods run on every family"
     against = ", ".join(f"{LABELS[m]} {means[m]:.2f} against {PAPER_TABLE1[m][1]}" for m in ours)
     return (
         f"- **Table 1's order** (K-Mean, lower is better: {' < '.join(LABELS[m] for m in paper)}{scope}): {state}. "

@@ -21,7 +21,7 @@ from bench_learning import stratified_interval
 from reproduce import FAMILIES, METHODS
 
 import peril_envs  # noqa: F401  (registers the env ids whose family names the family options)
-from sb3_peril.peril.presets import PRESETS, get_preset
+from sb3_peril.peril.presets import PRESETS, get_preset, preset_learning_rate
 from sb3_peril.peril.task_setup import task_family_of
 from sb3_peril.zoo.configs import budget_kwargs
 
@@ -35,7 +35,16 @@ HELD_OUT = ("Stick2D",)
 K_ENVS = ("Peg2D-v0", "Reach2D-v0")
 K_VALUES = (1, 3, 5)
 DEFAULT_K = 3
-LABELS = {"peril": "PERIL", "peril_a": "PERIL-A", "metail": "MetaIL", "pearl": "PEARL", "noisy_bc": "Noisy-BC"}
+#: the baselines' labels name their tuned presets (``metail``, ``pearl``, Noisy-BC's defaults); MetaIL's search chose
+#: its recipe as written, so ``metail`` is also ``metail_paper``
+LABELS = {
+    "peril": "PERIL",
+    "peril_a": "PERIL-A",
+    "metail": "MetaIL",
+    "pearl": "PEARL",
+    "pearl_paper": "PEARL as written",
+    "noisy_bc": "Noisy-BC",
+}
 
 #: the tag of the runs made under a meta-test condition other than exact (``reproduce.py --condition altered``)
 CONDITION_TAG = "+condition="
@@ -155,6 +164,7 @@ def recipe_differences(run: Run) -> dict[str, tuple[Any, Any]] | None:
         return None
     settings = tag_settings(run.tag)
     today = {**get_preset(run.method, task_family_of(run.env)), **budget_kwargs(run.env, str(run.record["budget"]))}
+    today.setdefault("learning_rate", preset_learning_rate(run.method))
     today.update({name: value for name, value in settings.items() if name in today})
     recorded = {**run.record.get("config", {}), **options}
     return {name: (value, today[name]) for name, value in sorted(recorded.items()) if name in today and today[name] != value}

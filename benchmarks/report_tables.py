@@ -41,6 +41,7 @@ PAPER_TABLE1 = {
     "peril_a": ("0", "0.9", "3.1"),
     "noisy_bc": ("1.8", "8.4", "12.3"),
 }
+PAPER_TABLE1["pearl_paper"] = PAPER_TABLE1["pearl"]
 FIGURES = "results/figures"
 OURS = "K-Min | K-Mean (capped) | K-Mean | K-Max | unsolved | zero-shot | within 3 | seeds"
 NOT_RUN = "not run yet"
@@ -94,7 +95,10 @@ def table1_section(groups: dict[Group, list[Run]]) -> list[str]:
         "the paper counts PEARL); K-Mean (capped) counts it as K = n_rollouts, and 'unsolved' is the share of such "
         "trials. Zero-shot: K = 0; within 3: K < 3 (solved in the first 3 rollouts, Figure 4's measure). Intervals: "
         "95% stratified bootstrap (rliable) over [seeds x tasks] of the per-task means over trials. The paper's "
-        "columns are marked; every other column is ours.",
+        "columns are marked; every other column is ours. The baselines are as their tuning searches chose them "
+        "(`benchmarks/tune.py`, the same number of trials for every method on validation tasks of Peg2D and Key2D: "
+        "`benchmarks/results/tuning/`): MetaIL's search chose its recipe as written, so its row is also the recipe as "
+        "written; PEARL as written is the paper's recipe beside the tuned one.",
         "",
         "### Mean over the five families",
         "",

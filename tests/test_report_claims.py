@@ -14,13 +14,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
 from report_claims import (
     ahead_claim,
     auxiliary_claim,
+    exploration_claim,
     held_out_claims,
+    k_claims,
     multi_claims,
     order_claim,
     pearl_claim,
     zero_shot_claim,
 )
-from report_runs import FAMILIES, MULTI, Group, Run, group_runs, held_out_tag
+from report_runs import FAMILIES, K_ENVS, MULTI, Group, Run, group_runs, held_out_tag, k_tag
 
 N_TASKS, N_TRIALS, N_ROLLOUTS, SEEDS = 10, 5, 10, (0, 1, 2)
 
@@ -125,6 +127,44 @@ def test_multi2d_and_held_out_need_the_interval() -> None:
     assert ": holds. " in ahead and ": holds. " in held
     ahead, held = claims(0.4 + CLOSE, 0.4)
     assert ": does not hold. " in ahead and ": does not hold. " in held
+
+
+def test_the_auxiliary_claim_on_multi2d_needs_the_interval() -> None:
+    def verdict(peril_a: Any) -> str:
+        groups = groups_of({(MULTI, "peril"): (0.0, 0.6), (MULTI, "peril_a"): (0.0, peril_a)})
+        return next(line for line in multi_claims(groups) if "adds little on Multi2D" in line)
+
+    assert ": holds. " in verdict(0.6 + CLOSE)  # within noise of PERIL: adds little
+    assert ": does not hold. " in verdict(0.9)  # clearly ahead: it adds a lot
+    assert ": holds, and more: " in verdict(0.2)  # clearly behind
+
+
+def test_the_exploration_claim_needs_adaptive_clearly_above_frozen() -> None:
+    def verdict(adaptive: Any, frozen: Any) -> str:
+        runs = make(every("peril", 0.0, adaptive))
+        for run in runs:
+            run.record["frozen"] = part(np.zeros(N_TASKS), np.broadcast_to(frozen, (len(SEEDS), N_TASKS))[run.seed])
+        return exploration_claim(group_runs(runs))
+
+    assert ": holds at our budget. " in verdict(0.8, 0.4)
+    assert ": holds in the mean only at our budget. " in verdict(0.4 + CLOSE, 0.4)  # +2 points, interval holds 0
+    assert ": does not hold at our budget. " in verdict(0.4, 0.6)
+    assert ": cannot be seen here: " in verdict(1.0, 1.0)  # the demonstrations alone solve every trial
+
+
+def test_the_k_claim_needs_the_same_final_level_and_a_better_curve() -> None:
+    def verdict(final_high: Any, curve_gain: float) -> str:
+        runs = []
+        for k, final, along in ((1, 0.6, 0.5), (5, final_high, 0.5 + curve_gain)):
+            made = make({(env, "peril"): (0.0, final) for env in K_ENVS}, tag=k_tag(k))
+            for run in made:
+                run.record["curve"] = [{"success_after_3": along}, {"success_after_3": along}]
+            runs += made
+        return k_claims(group_runs(runs))[0]
+
+    assert ": holds: the same final level, better along the curve. " in verdict(0.6 + CLOSE, 0.1)
+    assert ": does not hold: not the same final level, " in verdict(0.9, 0.1)  # k = 5 ends clearly higher
+    assert ": does not hold: the same final level, not better along the curve. " in verdict(0.6, -0.1)
 
 
 def test_the_budget_sentence_names_a_family_with_its_own_entropy_temperature() -> None:
