@@ -49,6 +49,7 @@ import peril_envs
 from sb3_peril import PERIL, PRESETS, NoisyBC
 from sb3_peril.demonstrations import generate_demonstrations
 from sb3_peril.meta_test_conditions import CONDITIONS, HOLD_STEPS
+from sb3_peril.peril.particle_belief import BELIEFS
 from sb3_peril.zoo import BUDGETS, default_config
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -230,16 +231,28 @@ WIDE_STD = 10.0
 
 
 def protocol(
-    model: Any, tasks: list[Any], demos: list[Any], n_rollouts: int, n_trials: int, condition: str
+    model: Any,
+    tasks: list[Any],
+    demos: list[Any],
+    n_rollouts: int,
+    n_trials: int,
+    condition: str,
+    belief: str = "posterior",
 ) -> tuple[dict[str, dict[str, Any]], dict[str, Any]]:
     """The rows of the evaluation protocol under ``condition`` (``demos``: the tasks' own demonstrations):
-    ``adaptive`` and ``frozen`` (Noisy-BC's frozen is itself); under ``altered`` and ``truncated`` also
-    ``frozen_wide`` (frozen, the posterior's std times ``WIDE_STD``: inference against jitter) and ``oracle``
-    (demonstrations of the true task, judged by the same rule); each as the JSON stores it, and ``adaptive``'s
-    summary as :meth:`~sb3_peril.PERIL.evaluate_tasks` returns it."""
+    ``adaptive`` (with ``belief``: ``"particles"`` for the particle belief, ``sb3_peril.peril.particle_belief``) and
+    ``frozen`` (Noisy-BC's frozen is itself); under ``altered`` and ``truncated`` also ``frozen_wide`` (frozen, the
+    posterior's std times ``WIDE_STD``: inference against jitter) and ``oracle`` (demonstrations of the true task,
+    judged by the same rule); each as the JSON stores it, and ``adaptive``'s summary as
+    :meth:`~sb3_peril.PERIL.evaluate_tasks` returns it."""
     given = None if condition == "altered" else demos
-    rows = {"adaptive": model.evaluate_tasks(tasks, given, n_rollouts, seed=EVAL_SEED, n_trials=n_trials, condition=condition)}
     bc = isinstance(model, NoisyBC)
+    extra = {} if bc else {"belief": belief}
+    rows = {
+        "adaptive": model.evaluate_tasks(
+            tasks, given, n_rollouts, seed=EVAL_SEED, n_trials=n_trials, condition=condition, **extra
+        )
+    }
     rows["frozen"] = (
         rows["adaptive"]
         if bc
@@ -263,9 +276,11 @@ def protocol(
     return {name: _strip(summary, len(tasks), n_trials) for name, summary in rows.items()}, rows["adaptive"]
 
 
-def reevaluate(record: dict[str, Any], model_path: Path, condition: str = "exact") -> dict[str, Any]:
-    """``record`` with its protocol numbers measured again on the run's saved model under ``condition`` (training
-    fields kept)."""
+def reevaluate(
+    record: dict[str, Any], model_path: Path, condition: str = "exact", belief: str = "posterior"
+) -> dict[str, Any]:
+    """``record`` with its protocol numbers measured again on the run's saved model under ``condition``, adapting with
+    ``belief`` (training fields kept)."""
     env_id, n_trials, n_rollouts = record["env"], record["n_trials"], record["n_rollouts"]
     config = record["config"]
     env = gym.make(env_id)
@@ -273,9 +288,9 @@ def reevaluate(record: dict[str, Any], model_path: Path, condition: str = "exact
     tasks, demos = meta_test_tasks(env, env_id, config["n_train_tasks"], config["n_test_tasks"], config["n_demos"], split)
     model = PERIL.load(model_path, env=env, device="cpu")
     start = time.perf_counter()
-    rows = protocol(model, tasks, demos, n_rollouts, n_trials, condition)[0]
+    rows = protocol(model, tasks, demos, n_rollouts, n_trials, condition, belief)[0]
     kept = {k: v for k, v in record.items() if k not in ("adaptive", "frozen", "frozen_wide", "oracle")}
-    out = dict(kept, **rows, condition=condition, eval_wall_s=time.perf_counter() - start)
+    out = dict(kept, **rows, condition=condition, belief=belief, eval_wall_s=time.perf_counter() - start)
     out["evaluated"] = {
         "command": "python " + " ".join(sys.argv),
         "commit": _commit(),
@@ -474,6 +489,13 @@ def main() -> None:
     parser.add_argument(
         "--out-dir", type=Path, default=None, help="default: results/learning[_validation]; when given, the summary goes in it"
     )
+    parser.add_argument(
+        "--belief",
+        default="posterior",
+        choices=BELIEFS,
+        help="the adaptive row's belief with --reevaluate: the encoder's posterior, or the particle belief (needs a model "
+        "trained with w_reward > 0); a particle JSON's name ends in _particles",
+    )
     parser.add_argument("--force", action="store_true", help="rerun runs whose JSON exists")
     parser.add_argument("--set", nargs="*", default=[], help="PERIL option overrides, name=value (YAML values)")
     parser.add_argument("--summary", action="store_true", help="only aggregate the JSONs into the summary (see summary_path)")
@@ -494,8 +516,9 @@ def main() -> None:
             if record["variant"] == "noisy_bc" or not model_path.is_file():
                 print(f"{path.name}: {'Noisy-BC' if record['variant'] == 'noisy_bc' else 'no saved model'}, kept", flush=True)
                 continue
-            out = path.with_name(path.stem + _condition_suffix(args.condition) + ".json")
-            out.write_text(json.dumps(reevaluate(record, model_path, args.condition), indent=1))
+            suffix = _condition_suffix(args.condition) + ("_particles" if args.belief == "particles" else "")
+            out = path.with_name(path.stem + suffix + ".json")
+            out.write_text(json.dumps(reevaluate(record, model_path, args.condition, args.belief), indent=1))
             print(f"{out.name}: evaluated {'again' if out == path else 'under ' + args.condition}", flush=True)
     elif not args.summary:
         args.out_dir.mkdir(parents=True, exist_ok=True)

@@ -23,6 +23,7 @@ from sb3_peril.demonstration_checks import check_demonstrations_for, demonstrati
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
 from sb3_peril.meta_test_conditions import SuccessTracker, check_condition, hold_steps, trial_demonstrations
 from sb3_peril.peril.collection import action_dist_params
+from sb3_peril.peril.particle_belief import ParticleBelief, check_belief, latent_bank, task_latents_of
 from sb3_peril.peril.presets import LATENT_SCHEDULES, check_choice
 from sb3_peril.task_interface import DEFAULT_EPISODE_LIMIT, set_task, sparse_reward
 
@@ -40,6 +41,7 @@ class AdaptableModel(Protocol):
     expert: Any
     demo_seed: int
     demo_cache_dir: str | None
+    demonstrations: list[Demonstrations] | None
 
     def make_single_env(self) -> gym.Env: ...
 
@@ -107,6 +109,8 @@ def adapt(
     allow_task_mismatch: bool = False,
     condition: str = "exact",
     std_scale: float = 1.0,
+    belief: str = "posterior",
+    particle_bank: tuple[th.Tensor, float] | None = None,
 ) -> AdaptationResult:
     """Adapt ``model`` to ``task`` (Algorithm 3): one trial of ``n_rollouts`` rollouts, all from the same start.
 
@@ -130,8 +134,16 @@ def adapt(
         recorded on the moved task) or ``"truncated"``, and what solves a rollout (:mod:`sb3_peril.meta_test_conditions`).
     :param std_scale: factor on the posterior's std in the latent draws (10 with ``frozen``: the ablation that tells
         inference from jitter).
+    :param belief: ``"posterior"`` (the encoder's posterior of the context, drawn as ``latent_schedule`` says) or
+        ``"particles"`` (:mod:`sb3_peril.peril.particle_belief`: candidate latents weighed by the reward decoder at
+        every step, the policy acting on the most likely; needs a model trained with ``w_reward`` > 0 and its
+        training tasks' demonstrations; ``latent_schedule`` and ``std_scale`` then play no part). With ``frozen`` the
+        posterior's path, the ablation's, is taken either way.
+    :param particle_bank: the candidate latents and their spacing (:func:`~sb3_peril.peril.particle_belief.latent_bank`
+        of the training tasks' latents; ``None``: made here), so that many trials share one.
     :raises ValueError: for demonstrations of another task or env, or actions outside the action space (the model
-        and the env are left as they were).
+        and the env are left as they were); for ``belief="particles"`` without a reward decoder or training
+        demonstrations.
     """
     if int(n_rollouts) != n_rollouts or n_rollouts < 1:
         raise ValueError(f"n_rollouts must be a positive integer, got {n_rollouts!r}")
@@ -141,16 +153,27 @@ def adapt(
     schedule = check_choice(
         "latent_schedule", model.latent_schedule if latent_schedule is None else latent_schedule, LATENT_SCHEDULES
     )
+    particles = check_belief(belief) == "particles" and not frozen
+    if particles and particle_bank is None:
+        particle_bank = model_particle_bank(model)
     env, policy = model.make_single_env() if env is None else env, model.policy
     hold = hold_steps(condition, env, task)
     demo_rows, generator, shown = _start_trial(model, env, task, demos, seed, allow_task_mismatch, condition)
+    particle_belief = None
+    if particles:
+        assert particle_bank is not None and policy.reward_decoder is not None
+        with th.no_grad():
+            mean, _ = policy.posterior(demo_rows)
+        particle_belief = ParticleBelief(mean, *particle_bank, policy.reward_decoder)
     explore_rows = demo_rows[:0]
     latent_of_success = th.zeros(policy.latent_dim, device=policy.device)
     rollouts: list[tuple[float, bool, np.ndarray, int]] = []  # return, success, z, length
     for r in range(int(n_rollouts)):
         solved = any(success for _, success, _, _ in rollouts)
         with th.no_grad():
-            if schedule == "explore_keep" and solved:
+            if particle_belief is not None:
+                z = particle_belief.most_likely()
+            elif schedule == "explore_keep" and solved:
                 z = latent_of_success  # act again on the belief that last succeeded
             else:
                 z = _episode_latent(
@@ -161,7 +184,7 @@ def adapt(
                     generator,
                     float(std_scale),
                 )
-        rows, total, success = _rollout(model, env, z, seed, deterministic, r, hold)
+        rows, total, success = _rollout(model, env, z, seed, deterministic, r, hold, particle_belief)
         if not frozen:  # context update c <- c U tau (Algorithm 3, line 5)
             explore_rows = th.cat([explore_rows, policy.as_context(rows)])
         latent_of_success = z if success else latent_of_success
@@ -220,12 +243,34 @@ def _demonstration_context(
     return th.zeros((0, policy.transition_dim), device=policy.device)
 
 
+def model_particle_bank(model: AdaptableModel) -> tuple[th.Tensor, float]:
+    """The particle belief's candidate latents and their spacing, from the model's training tasks' demonstrations
+    (:func:`~sb3_peril.peril.particle_belief.latent_bank`).
+
+    :raises ValueError: for a model without a reward decoder or without its training tasks' demonstrations.
+    """
+    if getattr(model.policy, "reward_decoder", None) is None:
+        raise ValueError('belief="particles" needs a model trained with a reward decoder (w_reward > 0)')
+    if not model.demonstrations:
+        raise ValueError('belief="particles" needs the training tasks\' demonstrations (model.demonstrations)')
+    with th.no_grad():
+        return latent_bank(task_latents_of(model.policy, model.demonstrations))
+
+
 def _rollout(
-    model: AdaptableModel, env: gym.Env, z: th.Tensor, seed: int | None, deterministic: bool, rollout: int, hold: int
+    model: AdaptableModel,
+    env: gym.Env,
+    z: th.Tensor,
+    seed: int | None,
+    deterministic: bool,
+    rollout: int,
+    hold: int,
+    belief: ParticleBelief | None = None,
 ) -> tuple[np.ndarray, float, bool]:
     """One episode of ``pi(a|o, z)`` from the trial's start (``reset(seed=seed)``): its transitions as context rows
     ``[T, 2|o| + |a| + 1]`` with their true sparse rewards, its dense return and whether it succeeded (its success held
-    for ``hold`` consecutive steps).
+    for ``hold`` consecutive steps). With a particle ``belief``, each row updates it as soon as it is observed and the
+    next step acts on its most likely latent.
 
     The action noise of rollout ``r`` of a seeded trial comes from its own generator, seeded by ``(seed, r)``: the
     same trial run adapting and frozen then draws the same noise, so that the two are compared pair by pair."""
@@ -252,6 +297,9 @@ def _rollout(
                 [np.asarray(obs, dtype=np.float32), scaled, [sparse_reward(info)], np.asarray(next_obs, dtype=np.float32)]
             )
         )
+        if belief is not None:
+            belief.observe(th.as_tensor(rows[-1], dtype=th.float32, device=policy.device).unsqueeze(0))
+            z = belief.most_likely()
         total += float(reward)
         obs = next_obs
         if terminated or truncated:
@@ -351,6 +399,7 @@ def evaluate_tasks(
     allow_task_mismatch: bool = False,
     condition: str = "exact",
     std_scale: float = 1.0,
+    belief: str = "posterior",
 ) -> dict[str, Any]:
     """``n_trials`` independent adaptation trials per task, aggregated (see :func:`summarize`).
 
@@ -365,7 +414,9 @@ def evaluate_tasks(
     :param condition: ``"exact"``, ``"altered"`` (``demos`` must be ``None``) or ``"truncated"`` (see :func:`adapt`);
         the summary records it.
     :param std_scale: factor on the posterior's std in the latent draws (see :func:`adapt`).
-    :raises ValueError: before any rollout, for demonstrations of another task or env (see :func:`adapt`).
+    :param belief: ``"posterior"`` or ``"particles"`` (see :func:`adapt`); the summary records it.
+    :raises ValueError: before any rollout, for demonstrations of another task or env, or a particle belief the model
+        cannot have (see :func:`adapt`).
     """
     tasks = list(model.test_tasks if tasks is None else tasks)
     if not tasks:
@@ -373,6 +424,7 @@ def evaluate_tasks(
     if int(n_trials) != n_trials or n_trials < 1:
         raise ValueError(f"n_trials must be a positive integer, got {n_trials!r}")
     env = model.make_single_env() if env is None else env
+    bank = model_particle_bank(model) if check_belief(belief) == "particles" and not frozen else None
     if check_condition(condition, demos) == "altered":
         demo_list: list[Demonstrations | None] = [None] * len(tasks)
     else:
@@ -391,6 +443,8 @@ def evaluate_tasks(
             allow_task_mismatch=allow_task_mismatch,
             condition=condition,
             std_scale=std_scale,
+            belief=belief,
+            particle_bank=bank,
         )
         for i, (task, d) in enumerate(zip(tasks, demo_list))
         for trial in range(int(n_trials))
@@ -398,4 +452,5 @@ def evaluate_tasks(
     summary = summarize(results)
     summary["n_tasks"] = len(tasks)
     summary["condition"] = condition
+    summary["belief"] = belief
     return summary

@@ -8,6 +8,8 @@ Terms (the equation numbers are the paper's):
 - :func:`truncated_importance_weights` and :func:`info_loss`, Eq. 17 with ``w = min(exp(log pi - log pi_b), 1)``;
 - :func:`kl_loss`, the KL of the posterior to the prior;
 - :func:`aux_loss`, Eq. 8 (the belief module's negative log-likelihood of the task descriptor);
+- :func:`reward_loss` (ours, no equation in the paper): the reward decoder's cross-entropy of the replay rows'
+  sparse rewards given the task's ``z``, detached;
 - :func:`inference_loss` (ours, no equation in the paper): with training conditions, ``L_bc`` of the true task's
   demonstrations with ``z`` drawn from the posterior of demonstrations (those shown under a condition, else the
   task's own) plus the agent's own rows, reaching the encoder only;
@@ -30,6 +32,7 @@ from torch.nn import functional as F
 from sb3_peril.peril.belief import BeliefModule
 from sb3_peril.peril.context_encoder import ContextEncoder
 from sb3_peril.peril.policies import PERILPolicy
+from sb3_peril.peril.reward_decoder import RewardDecoder
 from sb3_peril.peril.samples import ContextSamples, InferenceSamples, ReplaySamples, TrajectorySamples
 from sb3_peril.peril.task_buffers import TaskBuffers
 
@@ -106,6 +109,19 @@ def aux_loss(belief: BeliefModule, z: th.Tensor, descriptors: th.Tensor) -> th.T
     return belief.nll(z, descriptors).mean()
 
 
+def reward_loss(decoder: RewardDecoder, rb: ReplaySamples, z_bar: th.Tensor) -> th.Tensor:
+    """``L_reward``: ``-log p_psi(r_sparse | o, a, o', z_bar)`` over the replay rows ``[R x batch]``, ``z_bar`` each
+    row's task latent (detached: the decoder reads the encoder, never trains it)."""
+    n = z_bar.shape[0]
+    return decoder.loss(
+        rb.observations.reshape(n, -1),
+        rb.actions.reshape(n, -1),
+        rb.next_observations.reshape(n, -1),
+        z_bar.detach(),
+        rb.sparse_rewards.reshape(n),
+    )
+
+
 def entropy_coef_loss(log_ent_coef: th.Tensor, log_prob: th.Tensor, target_entropy: float) -> th.Tensor:
     """SAC's temperature loss ``-E[log alpha (log pi + H_target)]``."""
     return -(log_ent_coef * (log_prob + target_entropy).detach()).mean()
@@ -129,6 +145,7 @@ class LossSettings:
     w_mi: float
     w_aux: float
     w_infer: float
+    w_reward: float
     critic_encoder_weight: float
     actor_q_scale: float | None
     gamma: float
@@ -380,7 +397,8 @@ def training_losses(
     temperature: EntropyTemperature,
 ) -> dict[str, th.Tensor]:
     """Every PERIL loss for one update on the training tasks ``tasks``, each with its graph: ``critic`` (Eq. 11),
-    ``actor`` (Eq. 12), ``bc`` (Eq. 15), ``kl``, ``info`` (Eq. 17), ``aux`` (Eq. 8), ``infer``, ``ent_coef_loss``, and
+    ``actor`` (Eq. 12), ``bc`` (Eq. 15), ``kl``, ``info`` (Eq. 17), ``aux`` (Eq. 8), ``infer``, ``reward``,
+    ``ent_coef_loss``, and
     the detached ``ent_coef`` and ``importance_weight``."""
     zero = th.zeros((), device=policy.device)
     rb = buffers.sample_replay(tasks, batch_size, rng)
@@ -425,6 +443,9 @@ def training_losses(
         log_q = policy.encoder.log_prob(post.traj.latents, post.mu_traj, post.var_traj)  # z_b collected with tau_b
         losses["info"] = info_loss(log_q, traj_weight, post.traj.valid)
     losses["aux"] = aux_loss(policy.belief, z, buffers.sample_descriptors(tasks)) if settings.w_aux > 0 else zero
+    losses["reward"] = zero
+    if settings.w_reward > 0 and policy.reward_decoder is not None:
+        losses["reward"] = reward_loss(policy.reward_decoder, rb, z_bar)
     losses["infer"] = zero
     if ctx.inference is not None and settings.w_infer > 0:
         losses["infer"] = inference_loss(policy, ctx, settings, rng, post)

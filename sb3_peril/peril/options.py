@@ -69,7 +69,7 @@ def resolve_options(variant: str, given: Mapping[str, Any], family: str | None =
             "terminate_on_success",
         )
     }
-    options.update({name: float(merged[name]) for name in ("w_kl", "w_bc", "w_mi", "w_aux", "w_infer")})
+    options.update({name: float(merged[name]) for name in ("w_kl", "w_bc", "w_mi", "w_aux", "w_infer", "w_reward")})
     for name in ("pretraining_steps", "n_heldout_demos", "pretraining_patience", "critic_warmup_updates"):
         value = merged[name]
         if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 0:
@@ -110,7 +110,7 @@ def resolve_options(variant: str, given: Mapping[str, Any], family: str | None =
         if value is not None and not (isinstance(value, (int, float)) and 0 < value < math.inf):
             raise ValueError(f"{name} must be a positive number or None, got {value!r}")
         options[name] = None if value is None else float(value)
-    for name in ("w_kl", "w_bc", "w_mi", "w_aux", "w_infer"):
+    for name in ("w_kl", "w_bc", "w_mi", "w_aux", "w_infer", "w_reward"):
         if not math.isfinite(options[name]) or options[name] < 0:
             raise ValueError(f"{name} must be a finite non-negative number, got {options[name]!r}")
     if not options["use_demo_context"] and (
@@ -194,6 +194,7 @@ class PERILSettings:
     w_mi: float
     w_aux: float
     w_infer: float
+    w_reward: float
     pretraining_steps: int
     pretraining_patience: int
     critic_warmup_updates: int

@@ -54,7 +54,7 @@ from sb3_peril.peril.updates import run_pretraining, training_step
 SelfPERIL = TypeVar("SelfPERIL", bound="PERIL")
 
 #: the names of the losses logged each update, in the order they are logged
-LOSS_NAMES = ("critic", "actor", "bc", "kl", "info", "aux", "infer", "ent_coef")
+LOSS_NAMES = ("critic", "actor", "bc", "kl", "info", "aux", "infer", "reward", "ent_coef")
 
 
 def _env_and_policy(env: Any, policy: Any, aliases: dict[str, type[BasePolicy]]) -> tuple[Any, Any]:
@@ -208,6 +208,7 @@ class PERIL(SAC, PERILSettings):
             "encoder_precision": self.encoder_precision,
             "network_precision": self.network_precision,
             "encoder_type": self.encoder_type,
+            "reward_decoder": self.w_reward > 0,
         }
         self.policy_kwargs = {**sizes, **self.policy_kwargs}
         # SB3 would allocate a ReplayBuffer of buffer_size: PERIL uses TaskBuffers (allocated lazily in learn)

@@ -31,6 +31,7 @@ from sb3_peril.peril.context_encoder import make_encoder
 from sb3_peril.peril.context_rows import thinned_rows
 from sb3_peril.peril.precision import MixedPrecisionMLP, check_precision
 from sb3_peril.peril.presets import ENCODER_TYPES, check_choice
+from sb3_peril.peril.reward_decoder import RewardDecoder
 
 
 def _checked_spaces(
@@ -73,6 +74,9 @@ class PERILPolicy(SACPolicy):
     :param encoder_type: ``"product"`` (the paper's product of Gaussians, and that of models saved before the option)
         or ``"pooled"`` (pooled evidence that tells demonstrations from the agent's own rows, see
         :mod:`sb3_peril.peril.context_encoder`).
+    :param reward_decoder: also build the reward decoder ``p_psi(r | o, a, o', z)``
+        (:class:`~sb3_peril.peril.reward_decoder.RewardDecoder`, trained with ``w_reward`` > 0; in the encoder
+        optimiser), which the particle belief of meta-test adaptation needs.
     :param use_sde: must be False (not supported).
     :param log_std_init: initial log std of the actor.
     :param use_expln: see SAC.
@@ -104,6 +108,7 @@ class PERILPolicy(SACPolicy):
         encoder_precision: str = "float32",
         network_precision: str = "float32",
         encoder_type: str = "product",
+        reward_decoder: bool = False,
         use_sde: bool = False,
         log_std_init: float = -3,
         use_expln: bool = False,
@@ -130,6 +135,7 @@ class PERILPolicy(SACPolicy):
         self.encoder_precision = check_precision(encoder_precision, "encoder_precision")
         self.network_precision = check_precision(network_precision, "network_precision")
         self.encoder_type = check_choice("encoder_type", encoder_type, ENCODER_TYPES)
+        self.use_reward_decoder = bool(reward_decoder)
         self.obs_dim = int(observation_space.shape[0])
         self.action_dim = int(action_space.shape[0])
         low = np.concatenate([observation_space.low, np.full(self.latent_dim, -np.inf)]).astype(np.float32)
@@ -178,9 +184,15 @@ class PERILPolicy(SACPolicy):
             precision=self.encoder_precision,
         ).to(self.device)
         self.belief = BeliefModule(self.latent_dim, self.descriptor_dim, self.belief_arch, self.activation_fn).to(self.device)
-        # encoder step: L_critic + w_kl L_KL + w_mi L_info + w_aux L_aux reaches phi (and lambda through L_aux)
+        self.reward_decoder: RewardDecoder | None = None
+        if self.use_reward_decoder:
+            self.reward_decoder = RewardDecoder(self.obs_dim, self.action_dim, self.latent_dim, None, self.activation_fn)
+            self.reward_decoder.to(self.device)
+        decoder = [] if self.reward_decoder is None else list(self.reward_decoder.parameters())
+        # encoder step: L_critic + w_kl L_KL + w_mi L_info + w_aux L_aux reaches phi (and lambda through L_aux), and
+        # w_reward L_reward the reward decoder psi
         self.encoder_optimizer = self.optimizer_class(
-            [*self.encoder.parameters(), *self.belief.parameters()],
+            [*self.encoder.parameters(), *self.belief.parameters(), *decoder],
             lr=lr_schedule(1),  # type: ignore[call-arg]
             **self.optimizer_kwargs,
         )
@@ -211,6 +223,7 @@ class PERILPolicy(SACPolicy):
                 "encoder_precision": self.encoder_precision,
                 "network_precision": self.network_precision,
                 "encoder_type": self.encoder_type,
+                "reward_decoder": self.use_reward_decoder,
                 "share_features_extractor": self.share_features_extractor,
             }
         )
@@ -220,6 +233,8 @@ class PERILPolicy(SACPolicy):
         super().set_training_mode(mode)
         self.encoder.train(mode)
         self.belief.train(mode)
+        if self.reward_decoder is not None:
+            self.reward_decoder.train(mode)
 
     # --------------------------------------------------------------- helpers
     @property

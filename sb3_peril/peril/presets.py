@@ -140,6 +140,13 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   success (the env's ``terminate_on_success``; the meta-test envs are left as they are). With the dense reward's
   cost per step, reaching the goal sooner is then worth more than staying near where it may be: a search pays, and
   hovering at the centre of the places the goal may be does not.
+- ``w_reward`` (paper: none; 0 in every preset): the weight of ``L_reward``, the reward decoder's cross-entropy of
+  the replay rows' sparse rewards given the ``z`` of the task's context, detached
+  (:class:`~sb3_peril.peril.reward_decoder.RewardDecoder`; it never trains the encoder). With it > 0 the model
+  has the decoder that meta-test adaptation's particle belief needs (``adapt(..., belief="particles")``,
+  :mod:`sb3_peril.peril.particle_belief`): candidate latents weighed by how well each predicts the sparse rewards
+  seen so far, updated at every step, so that a rollout that reached a place without reward rules out the latents
+  of a goal there, and the policy moves on to the most likely one left within the same episode.
 
 At meta-test, actions are stochastic by default (``deterministic=False`` in ``adapt`` / ``evaluate_tasks``), as they
 were in training and collection: in the contact families the mean action jams at the mouth where the stochastic
@@ -203,6 +210,7 @@ _PERIL_FIXED: dict[str, Any] = {
     "w_bc": 4.0,
     "w_mi": 0.0,
     "w_aux": 0.0,
+    "w_reward": 0.0,
     "demo_augmentation": True,
     "pretraining_steps": 4000,
     **_FIXED_INFERENCE,
@@ -213,6 +221,7 @@ _META_RL: dict[str, Any] = {
     "w_bc": 0.0,
     "w_mi": 0.0,
     "w_aux": 0.0,
+    "w_reward": 0.0,
     "demo_augmentation": False,
     "pretraining_steps": 0,
     **_PAPER_INFERENCE,

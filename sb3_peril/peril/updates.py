@@ -2,10 +2,10 @@
 :mod:`sb3_peril.peril.losses`.
 
 In a training step the actor optimiser takes ``L_actor + w_bc L_bc``, the critic and encoder optimisers
-``L_critic + w_kl L_KL + w_mi L_info + w_aux L_aux + w_infer L_infer`` (the critic optimiser holds ``theta_Q``, the
-encoder optimiser
-``phi`` and ``lambda``). The terms reach disjoint parameters, except ``L_critic``, which reaches the encoder through
-``z``, and ``L_bc``, which also does with ``bc_to_encoder``: one backward pass serves all.
+``L_critic + w_kl L_KL + w_mi L_info + w_aux L_aux + w_infer L_infer + w_reward L_reward`` (the critic optimiser
+holds ``theta_Q``, the encoder optimiser ``phi``, ``lambda`` and the reward decoder's ``psi``). The terms reach
+disjoint parameters, except ``L_critic``, which reaches the encoder through ``z``, and ``L_bc``, which also does with
+``bc_to_encoder``: one backward pass serves all.
 """
 
 from __future__ import annotations
@@ -146,6 +146,7 @@ def training_step(
         + settings.w_mi * losses["info"]
         + settings.w_aux * losses["aux"]
         + settings.w_infer * losses["infer"]
+        + settings.w_reward * losses["reward"]
     )
     (actor_loss + encoder_loss).backward()
     for optimizer in optimizers:
