@@ -109,17 +109,28 @@ def aux_loss(belief: BeliefModule, z: th.Tensor, descriptors: th.Tensor) -> th.T
     return belief.nll(z, descriptors).mean()
 
 
-def reward_loss(decoder: RewardDecoder, rb: ReplaySamples, z_bar: th.Tensor) -> th.Tensor:
-    """``L_reward``: ``-log p_psi(r_sparse | o, a, o', z_bar)`` over the replay rows ``[R x batch]``, ``z_bar`` each
-    row's task latent (detached: the decoder reads the encoder, never trains it)."""
-    n = z_bar.shape[0]
-    return decoder.loss(
+def reward_loss(decoder: RewardDecoder, ctx: ContextSamples, z: th.Tensor, rb: ReplaySamples | None = None) -> th.Tensor:
+    """``L_reward``: ``-log p_psi(r_sparse | o, a, o', z)`` over the real rows of the contexts ``ctx`` (the
+    demonstrations, rewarded where they reach the goal, and the agent's own rows), and over the replay rows ``rb``
+    when given (the mean of the two), ``z [R, |z|]`` each task's latent, detached: the decoder reads the encoder,
+    never trains it."""
+    od, ad = decoder.obs_dim, decoder.action_dim
+    rows, z_bar = ctx.context[ctx.mask], z.detach().unsqueeze(1).expand(-1, ctx.mask.shape[1], -1)[ctx.mask]
+    loss = decoder.loss(rows[:, :od], rows[:, od : od + ad], rows[:, od + ad + 1 :], z_bar, rows[:, od + ad])
+    if rb is None:
+        return loss
+    n, per_task = (
+        rb.observations.shape[0] * rb.observations.shape[1],
+        z.detach().unsqueeze(1).expand(-1, rb.observations.shape[1], -1),
+    )
+    replay = decoder.loss(
         rb.observations.reshape(n, -1),
         rb.actions.reshape(n, -1),
         rb.next_observations.reshape(n, -1),
-        z_bar.detach(),
+        per_task.reshape(n, -1),
         rb.sparse_rewards.reshape(n),
     )
+    return 0.5 * (loss + replay)
 
 
 def entropy_coef_loss(log_ent_coef: th.Tensor, log_prob: th.Tensor, target_entropy: float) -> th.Tensor:
@@ -189,8 +200,8 @@ def _action_dist(policy: PERILPolicy) -> SquashedDiagGaussianDistribution:
 def pretraining_losses(
     policy: PERILPolicy, buffers: TaskBuffers, tasks: np.ndarray, settings: LossSettings, rng: np.random.Generator
 ) -> dict[str, th.Tensor]:
-    """``bc``, ``kl`` and ``aux`` of one pre-training step, each context ``k`` demonstrations (``"demos"``) or drawn
-    like a meta-test context (``"mixed"``)."""
+    """``bc``, ``kl``, ``aux`` and ``reward`` of one pre-training step, each context ``k`` demonstrations
+    (``"demos"``) or drawn like a meta-test context (``"mixed"``)."""
     ctx = training_context(buffers, tasks, settings.n_demos, 0, settings, rng)
     mu, var = policy.encoder(ctx.context, ctx.mask, own_rows(ctx))
     z = policy.encoder.sample(mu, var)
@@ -200,7 +211,10 @@ def pretraining_losses(
     z_bc = z if settings.bc_to_encoder else z.detach()
     mean, log_std, _ = policy.actor.get_action_dist_params(policy.actor_input(obs_d, z_bc.unsqueeze(1)).flatten(0, 1))
     bc = bc_loss(mean, log_std, act_d.flatten(0, 1), valid, settings.bc_loss, _action_dist(policy))
-    return {"bc": bc, "kl": kl, "aux": aux}
+    reward = kl * 0.0
+    if settings.w_reward > 0 and policy.reward_decoder is not None:
+        reward = reward_loss(policy.reward_decoder, ctx, z)
+    return {"bc": bc, "kl": kl, "aux": aux, "reward": reward}
 
 
 def pretraining_validation_loss(
@@ -445,7 +459,7 @@ def training_losses(
     losses["aux"] = aux_loss(policy.belief, z, buffers.sample_descriptors(tasks)) if settings.w_aux > 0 else zero
     losses["reward"] = zero
     if settings.w_reward > 0 and policy.reward_decoder is not None:
-        losses["reward"] = reward_loss(policy.reward_decoder, rb, z_bar)
+        losses["reward"] = reward_loss(policy.reward_decoder, ctx, z, rb)
     losses["infer"] = zero
     if ctx.inference is not None and settings.w_infer > 0:
         losses["infer"] = inference_loss(policy, ctx, settings, rng, post)

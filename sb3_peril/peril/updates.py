@@ -42,7 +42,8 @@ def pretraining_step(
     rng: np.random.Generator,
     n_updates: int,
 ) -> np.ndarray:
-    """One step of ``L_bc + w_kl L_KL + w_aux L_aux`` (actor and encoder optimisers); returns the three values."""
+    """One step of ``L_bc + w_kl L_KL + w_aux L_aux + w_reward L_reward`` (actor and encoder optimisers); returns the
+    values of the first three."""
     losses = pretraining_losses(policy, buffers, tasks, settings, rng)
     values = check_finite(
         ["bc", "kl", "aux"], th.stack([losses["bc"], losses["kl"], losses["aux"]]), "pre-training", n_updates
@@ -50,7 +51,9 @@ def pretraining_step(
     optimizers = [policy.actor.optimizer, policy.encoder_optimizer]
     for optimizer in optimizers:
         optimizer.zero_grad()
-    (losses["bc"] + settings.w_kl * losses["kl"] + settings.w_aux * losses["aux"]).backward()
+    (
+        losses["bc"] + settings.w_kl * losses["kl"] + settings.w_aux * losses["aux"] + settings.w_reward * losses["reward"]
+    ).backward()
     for optimizer in optimizers:
         optimizer.step()
     return values
