@@ -10,7 +10,9 @@ a training task to its nearest neighbour): the demonstrations say roughly where 
 (:class:`~sb3_peril.peril.reward_decoder.RewardDecoder`) to each candidate, and the policy acts on the most likely
 one. A rollout that reaches the place a candidate's goal would be and gets no reward rules that candidate out within
 the same step, so the policy moves on to the next most likely place while the episode goes on: a search that spirals
-out from where the demonstrations point, which a product of Gaussian factors cannot make.
+out from where the demonstrations point, which a product of Gaussian factors cannot make. From the first rewarded row
+on, the belief keeps the candidate that was most likely after it (the task is found: the rows that follow, some
+just outside the goal as the policy hovers, no longer move it).
 """
 
 from __future__ import annotations
@@ -63,15 +65,21 @@ class ParticleBelief:
         self.latents = th.cat([mean.unsqueeze(0), bank.to(mean.device, mean.dtype)])
         self.log_weights = -0.5 * ((self.latents - mean).pow(2).sum(-1) / float(spacing) ** 2)
         self.decoder = decoder
+        #: the candidate kept from the first rewarded row on (``None`` before it)
+        self.found: th.Tensor | None = None
 
     def observe(self, rows: th.Tensor) -> None:
-        """Add the log-likelihood of the context rows ``rows [T, width]`` under each candidate."""
+        """Add the log-likelihood of the context rows ``rows [T, width]`` under each candidate; at the first rewarded
+        row, keep the most likely candidate from then on."""
         with th.no_grad():
             self.log_weights = self.log_weights + self.decoder.rows_log_likelihood(rows, self.latents)
+        if self.found is None and bool((rows[:, self.decoder.obs_dim + self.decoder.action_dim] > 0).any()):
+            self.found = self.latents[int(th.argmax(self.log_weights))]
 
     def most_likely(self) -> th.Tensor:
-        """The candidate of the highest weight ``[|z|]`` (the first of ties: the demonstrations' mean before any row)."""
-        return self.latents[int(th.argmax(self.log_weights))]
+        """The candidate of the highest weight ``[|z|]`` (the first of ties: the demonstrations' mean before any row),
+        or the one kept since the first rewarded row."""
+        return self.found if self.found is not None else self.latents[int(th.argmax(self.log_weights))]
 
     def probabilities(self) -> np.ndarray:
         """The normalised weights ``[N]``."""
