@@ -185,8 +185,9 @@ class PERILPolicy(SACPolicy):
         ).to(self.device)
         self.belief = BeliefModule(self.latent_dim, self.descriptor_dim, self.belief_arch, self.activation_fn).to(self.device)
         self.reward_decoder: RewardDecoder | None = None
-        if self.use_reward_decoder:
-            self.reward_decoder = RewardDecoder(self.obs_dim, self.action_dim, self.latent_dim, None, self.activation_fn)
+        if self.use_reward_decoder:  # initialised aside from the global generator, which the actor and critics drew from
+            with th.random.fork_rng(devices=[]):
+                self.reward_decoder = RewardDecoder(self.obs_dim, self.action_dim, self.latent_dim, None, self.activation_fn)
             self.reward_decoder.to(self.device)
         decoder = [] if self.reward_decoder is None else list(self.reward_decoder.parameters())
         # encoder step: L_critic + w_kl L_KL + w_mi L_info + w_aux L_aux reaches phi (and lambda through L_aux), and
