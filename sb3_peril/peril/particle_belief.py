@@ -4,8 +4,8 @@ rollout, Algorithm 3).
 The candidates are latents the encoder gives tasks: the posterior mean of the demonstrations shown, and a bank made
 from the training tasks' demonstrations (each task's posterior mean, and points between each and its nearest
 neighbours, so that the bank covers the places between training tasks). Their prior log-weight falls with the
-squared distance to the shown demonstrations' mean, in units of the bank's typical spacing (the median distance of
-a training task to its nearest neighbour): the demonstrations say roughly where the task is. Every observed row
+squared distance to the shown demonstrations' mean, in units of :data:`PRIOR_WIDTH` times the bank's typical spacing
+(the median distance of a training task to its nearest neighbour): the demonstrations say roughly where the task is. Every observed row
 ``(o, a, r_sparse, o')`` then adds ``log p_psi(r | o, a, o', z_i)`` of the reward decoder
 (:class:`~sb3_peril.peril.reward_decoder.RewardDecoder`) to each candidate, and the policy acts on the most likely
 one. A rollout that reaches the place a candidate's goal would be and gets no reward rules that candidate out within
@@ -26,6 +26,10 @@ from sb3_peril.peril.reward_decoder import RewardDecoder
 
 #: how many nearest neighbours of each training task's latent the bank adds points towards, and at which fractions
 BANK_NEIGHBOURS, BANK_FRACTIONS = 4, (1.0 / 3.0, 2.0 / 3.0)
+#: the prior's width in bank spacings, chosen on Reach2D's validation tasks under the altered condition (one seed,
+#: 10 tasks x 5 trials, success within 3 / within 10 rollouts): 0.5 gave 12% / 30%, 1 gave 22% / 62%, 2 gave 48% /
+#: 70%, 3, 4 and 8 gave 42% / 52%, 38% / 50% and 34% / 42% (benchmarks/results/learning_validation/beyond/particles/)
+PRIOR_WIDTH = 2.0
 #: the belief names of ``adapt(..., belief=...)``
 BELIEFS = ("posterior", "particles")
 
@@ -57,13 +61,13 @@ class ParticleBelief:
 
     :param mean: the posterior mean of the shown demonstrations ``[|z|]``.
     :param bank: candidate latents ``[M, |z|]`` (:func:`latent_bank`).
-    :param spacing: the bank's spacing, the unit of the prior's distance.
+    :param spacing: the bank's spacing (the prior's width is :data:`PRIOR_WIDTH` of them).
     :param decoder: the reward decoder that weighs the candidates.
     """
 
     def __init__(self, mean: th.Tensor, bank: th.Tensor, spacing: float, decoder: RewardDecoder) -> None:
         self.latents = th.cat([mean.unsqueeze(0), bank.to(mean.device, mean.dtype)])
-        self.log_weights = -0.5 * ((self.latents - mean).pow(2).sum(-1) / float(spacing) ** 2)
+        self.log_weights = -0.5 * ((self.latents - mean).pow(2).sum(-1) / (PRIOR_WIDTH * float(spacing)) ** 2)
         self.decoder = decoder
         #: the candidate kept from the first rewarded row on (``None`` before it)
         self.found: th.Tensor | None = None
