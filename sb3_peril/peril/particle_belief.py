@@ -5,8 +5,8 @@ The candidates are latents the encoder gives tasks: the posterior mean of the de
 from the training tasks' demonstrations (each task's posterior mean, and points between each and its nearest
 neighbours, so that the bank covers the places between training tasks). Their prior log-weight falls with the
 squared distance to the shown demonstrations' mean, in units of :data:`PRIOR_WIDTH` times the bank's typical spacing
-(the median distance of a training task to its nearest neighbour): the demonstrations say roughly where the task is. Every observed row
-``(o, a, r_sparse, o')`` then adds ``log p_psi(r | o, a, o', z_i)`` of the reward decoder
+(the median distance of a training task to its nearest neighbour): the demonstrations say roughly where the task is.
+Every observed row ``(o, a, r_sparse, o')`` then adds ``log p_psi(r | o, a, o', z_i)`` of the reward decoder
 (:class:`~sb3_peril.peril.reward_decoder.RewardDecoder`) to each candidate, and the policy acts on the most likely
 one. A rollout that reaches the place a candidate's goal would be and gets no reward rules that candidate out within
 the same step, so the policy moves on to the next most likely place while the episode goes on: a search that spirals
