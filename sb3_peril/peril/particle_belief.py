@@ -7,12 +7,14 @@ neighbours, so that the bank covers the places between training tasks). Their pr
 squared distance to the shown demonstrations' mean, in units of :data:`PRIOR_WIDTH` times the bank's typical spacing
 (the median distance of a training task to its nearest neighbour): the demonstrations say roughly where the task is.
 Every observed row ``(o, a, r_sparse, o')`` then adds ``log p_psi(r | o, a, o', z_i)`` of the reward decoder
-(:class:`~sb3_peril.peril.reward_decoder.RewardDecoder`) to each candidate, and the policy acts on the most likely
-one. A rollout that reaches the place a candidate's goal would be and gets no reward rules that candidate out within
-the same step, so the policy moves on to the next most likely place while the episode goes on: a search that spirals
-out from where the demonstrations point, which a product of Gaussian factors cannot make. From the first rewarded row
-on, the belief keeps the candidate that was most likely after it (the task is found: the rows that follow, some
-just outside the goal as the policy hovers, no longer move it).
+(:class:`~sb3_peril.peril.reward_decoder.RewardDecoder`) to each candidate, and the policy acts on one candidate
+until another is more likely by :data:`SWITCH_MARGIN` (it starts on the demonstrations' mean, and a decoder's small
+errors on the way to a goal do not make it dither between neighbours). A rollout that reaches the place a
+candidate's goal would be and gets no reward rules that candidate out within a step or two, so the policy moves on
+to the next most likely place while the episode goes on: a search that spirals out from where the demonstrations
+point, which a product of Gaussian factors cannot make. From the first rewarded row on, the belief keeps the
+candidate that was most likely after it (the task is found: the rows that follow, some just outside the goal as the
+policy hovers, no longer move it).
 """
 
 from __future__ import annotations
@@ -30,6 +32,8 @@ BANK_NEIGHBOURS, BANK_FRACTIONS = 4, (1.0 / 3.0, 2.0 / 3.0)
 #: 10 tasks x 5 trials, success within 3 / within 10 rollouts): 0.5 gave 12% / 30%, 1 gave 22% / 62%, 2 gave 48% /
 #: 70%, 3, 4 and 8 gave 42% / 52%, 38% / 50% and 34% / 42% (benchmarks/results/learning_validation/beyond/particles/)
 PRIOR_WIDTH = 2.0
+#: how much more likely (log-weight, nats) another candidate must be before the policy leaves the one it acts on
+SWITCH_MARGIN = 3.0
 #: the belief names of ``adapt(..., belief=...)``
 BELIEFS = ("posterior", "particles")
 
@@ -71,19 +75,25 @@ class ParticleBelief:
         self.decoder = decoder
         #: the candidate kept from the first rewarded row on (``None`` before it)
         self.found: th.Tensor | None = None
+        #: the index of the candidate the policy acts on
+        self.current = 0
 
     def observe(self, rows: th.Tensor) -> None:
         """Add the log-likelihood of the context rows ``rows [T, width]`` under each candidate; at the first rewarded
         row, keep the most likely candidate from then on."""
         with th.no_grad():
             self.log_weights = self.log_weights + self.decoder.rows_log_likelihood(rows, self.latents)
+        best = int(th.argmax(self.log_weights))
+        if self.log_weights[best] > self.log_weights[self.current] + SWITCH_MARGIN:
+            self.current = best
         if self.found is None and bool((rows[:, self.decoder.obs_dim + self.decoder.action_dim] > 0).any()):
-            self.found = self.latents[int(th.argmax(self.log_weights))]
+            self.found = self.latents[best]
 
     def most_likely(self) -> th.Tensor:
-        """The candidate of the highest weight ``[|z|]`` (the first of ties: the demonstrations' mean before any row),
-        or the one kept since the first rewarded row."""
-        return self.found if self.found is not None else self.latents[int(th.argmax(self.log_weights))]
+        """The candidate the policy acts on ``[|z|]``: the demonstrations' mean until another is more likely by
+        :data:`SWITCH_MARGIN`, then the most likely at each such switch, and from the first rewarded row on the most
+        likely after it."""
+        return self.found if self.found is not None else self.latents[self.current]
 
     def probabilities(self) -> np.ndarray:
         """The normalised weights ``[N]``."""
