@@ -85,6 +85,28 @@ def test_a_baselines_configuration_0_is_its_recipe_from_before_the_search(tmp_pa
     assert tune.SEARCHED_FROM["noisy_bc"] == UNTUNED and tune.SEARCHED_FROM["metail"] == "metail_paper"
 
 
+def test_the_shipped_presets_are_the_committed_searches_choices() -> None:
+    """``metail``, ``pearl``, ``peril``, ``peril_a`` and Noisy-BC's defaults are their searches' chosen configurations
+    over the recipe each search started from (``benchmarks/results/tuning/choices.json``)."""
+    import inspect
+
+    from sb3_peril import PERIL
+    from sb3_peril.noisy_bc import NoisyBC
+    from sb3_peril.peril.presets import preset_learning_rate
+
+    chosen = {m: c["chosen"]["overrides"] for m, c in json.loads((tune.RESULTS / "choices.json").read_text()).items()}
+    assert set(chosen) == set(tune.METHODS)
+    arguments = {name: p.default for name, p in inspect.signature(PERIL).parameters.items()}
+    for method in ("metail", "pearl", "peril", "peril_a"):
+        start, options = tune.SEARCHED_FROM[method], chosen[method]
+        assert PRESETS[method] == {**PRESETS[start], **{k: v for k, v in options.items() if k in PRESETS[start]}}, method
+        assert preset_learning_rate(method) == options.get("learning_rate", preset_learning_rate(start)), method
+        others = {k: v for k, v in options.items() if k not in PRESETS[start] and k != "learning_rate"}
+        assert all(arguments[k] == v for k, v in others.items()), (method, others)  # e.g. reward_scale, a PERIL argument
+    defaults = {name: p.default for name, p in inspect.signature(NoisyBC).parameters.items()}
+    assert {name: defaults[name] for name in UNTUNED} == {**UNTUNED, **chosen["noisy_bc"]}
+
+
 def _record(env: str, index: int, within3: float, finished: bool = True, **extra: Any) -> dict[str, Any]:
     point = {"timesteps": 1.0, "success_after_3": within3, "zero_shot_rate": within3 / 2}
     return {"env": env, "seed": 0, "index": index, "overrides": {"w_kl": index}, "curve": [point], "finished": finished,

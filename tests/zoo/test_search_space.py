@@ -10,7 +10,7 @@ import optuna
 import pytest
 import yaml
 
-from sb3_peril.peril.presets import PRESETS, VARIANTS
+from sb3_peril.peril.presets import PRESETS, VARIANTS, preset_learning_rate
 from sb3_peril.zoo import search_space
 from sb3_peril.zoo.search_space import WEIGHT_SPREADS, sample_peril_params, weight_ranges
 
@@ -53,8 +53,10 @@ def test_the_ranges_follow_a_changed_preset(monkeypatch: pytest.MonkeyPatch) -> 
 @pytest.mark.parametrize("budget_file", ["peril.yml", "cpu/peril.yml"])
 def test_the_budget_files_values_lie_inside_the_fixed_ranges(budget_file: str) -> None:
     entries = yaml.safe_load((REPO / "hyperparams" / budget_file).read_text())
+    for variant in PRESETS:  # the learning rate is the variant's own, not the budget's
+        assert search_space.LEARNING_RATE_RANGE[0] <= preset_learning_rate(variant) <= search_space.LEARNING_RATE_RANGE[1]
     for env_id, entry in entries.items():
-        assert search_space.LEARNING_RATE_RANGE[0] <= entry["learning_rate"] <= search_space.LEARNING_RATE_RANGE[1]
+        assert "learning_rate" not in entry, env_id
         assert entry["gamma"] in search_space.GAMMAS, env_id
         low, high = search_space.BATCH_SIZE_POWS
         assert low <= math.log2(entry["batch_size"]) <= high and entry["batch_size"] & (entry["batch_size"] - 1) == 0
