@@ -8,8 +8,8 @@ Terms (the equation numbers are the paper's):
 - :func:`truncated_importance_weights` and :func:`info_loss`, Eq. 17 with ``w = min(exp(log pi - log pi_b), 1)``;
 - :func:`kl_loss`, the KL of the posterior to the prior;
 - :func:`aux_loss`, Eq. 8 (the belief module's negative log-likelihood of the task descriptor);
-- :func:`reward_loss` (ours, no equation in the paper): the reward decoder's cross-entropy of the replay rows'
-  sparse rewards given the task's ``z``, detached;
+- :func:`reward_loss` (ours, no equation in the paper): the reward decoder's cross-entropy of the sparse rewards of
+  the training contexts' rows (and, in training, the replay rows) given the task's ``z``, detached;
 - :func:`inference_loss` (ours, no equation in the paper): with training conditions, ``L_bc`` of the true task's
   demonstrations with ``z`` drawn from the posterior of demonstrations (those shown under a condition, else the
   task's own) plus the agent's own rows, reaching the encoder only;
