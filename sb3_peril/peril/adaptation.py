@@ -23,7 +23,7 @@ from sb3_peril.demonstration_checks import check_demonstrations_for, demonstrati
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
 from sb3_peril.meta_test_conditions import SuccessTracker, check_condition, hold_steps, trial_demonstrations
 from sb3_peril.peril.collection import action_dist_params
-from sb3_peril.peril.particle_belief import ParticleBelief, check_belief, latent_bank, task_latents_of
+from sb3_peril.peril.particle_belief import ParticleBelief, check_belief, latent_bank
 from sb3_peril.peril.presets import LATENT_SCHEDULES, check_choice
 from sb3_peril.task_interface import DEFAULT_EPISODE_LIMIT, set_task, sparse_reward
 
@@ -136,8 +136,9 @@ def adapt(
         inference from jitter).
     :param belief: ``"posterior"`` (the encoder's posterior of the context, drawn as ``latent_schedule`` says) or
         ``"particles"`` (:mod:`sb3_peril.peril.particle_belief`: candidate latents weighed by the reward decoder at
-        every step, the policy acting on the most likely; needs a model trained with ``w_reward`` > 0 and its
-        training tasks' demonstrations; ``latent_schedule`` and ``std_scale`` then play no part). With ``frozen`` the
+        every step, the policy acting on one until another is clearly more likely; needs a model trained with
+        ``w_reward`` > 0 and its training tasks' demonstrations; ``latent_schedule`` and ``std_scale`` then play no
+        part). With ``frozen`` the
         posterior's path, the ablation's, is taken either way.
     :param particle_bank: the candidate latents and their spacing (:func:`~sb3_peril.peril.particle_belief.latent_bank`
         of the training tasks' latents; ``None``: made here), so that many trials share one.
@@ -253,8 +254,9 @@ def model_particle_bank(model: AdaptableModel) -> tuple[th.Tensor, float]:
         raise ValueError('belief="particles" needs a model trained with a reward decoder (w_reward > 0)')
     if not model.demonstrations:
         raise ValueError('belief="particles" needs the training tasks\' demonstrations (model.demonstrations)')
+    means, _ = model.policy.demonstration_posteriors(model.demonstrations)  # one context per training task
     with th.no_grad():
-        return latent_bank(task_latents_of(model.policy, model.demonstrations))
+        return latent_bank(th.as_tensor(means, dtype=th.float32, device=model.policy.device))
 
 
 def _rollout(

@@ -119,17 +119,8 @@ def reward_loss(decoder: RewardDecoder, ctx: ContextSamples, z: th.Tensor, rb: R
     loss = decoder.loss(rows[:, :od], rows[:, od : od + ad], rows[:, od + ad + 1 :], z_bar, rows[:, od + ad])
     if rb is None:
         return loss
-    n, per_task = (
-        rb.observations.shape[0] * rb.observations.shape[1],
-        z.detach().unsqueeze(1).expand(-1, rb.observations.shape[1], -1),
-    )
-    replay = decoder.loss(
-        rb.observations.reshape(n, -1),
-        rb.actions.reshape(n, -1),
-        rb.next_observations.reshape(n, -1),
-        per_task.reshape(n, -1),
-        rb.sparse_rewards.reshape(n),
-    )
+    z_task = z.detach().unsqueeze(1)  # [R, 1, |z|], broadcast over each task's replay rows
+    replay = decoder.loss(rb.observations, rb.actions, rb.next_observations, z_task, rb.sparse_rewards)
     return 0.5 * (loss + replay)
 
 

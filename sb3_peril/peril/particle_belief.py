@@ -19,8 +19,6 @@ policy hovers, no longer move it).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import numpy as np
 import torch as th
 
@@ -105,9 +103,3 @@ def check_belief(belief: str) -> str:
     if belief not in BELIEFS:
         raise ValueError(f"belief must be one of {', '.join(repr(b) for b in BELIEFS)}, got {belief!r}")
     return belief
-
-
-def task_latents_of(policy: object, demonstrations: Sequence[object]) -> th.Tensor:
-    """The posterior means ``[M, |z|]`` of the training tasks' demonstrations (one context per task)."""
-    means, _ = policy.demonstration_posteriors(demonstrations)  # type: ignore[attr-defined]
-    return th.as_tensor(means, dtype=th.float32, device=policy.device)  # type: ignore[attr-defined]
