@@ -2,10 +2,11 @@
 
 The report: Table 1 beside the paper's (over the families and per family), the frozen-posterior ablation, the
 Figure 4 curves, Multi2D (Figure 5) and out-of-family (Figure 6) results with t-SNE figures and a clustering score,
-the k study (Figure 7), Meta-World's ML1 (``report_metaworld``: the runs at the ``metaworld`` budget), speed and
-memory (read from the committed benchmark outputs), the paper's claims checked
-against the numbers in generated sentences, and the runs not run yet. The same JSONs give the same RESULTS.md byte
-for byte (runs sorted, bootstrap seeded, no clock read); the figures go to ``results/figures/`` beside the output.
+the k study (Figure 7), a longer budget (``report_longer``: the runs at the ``cpu5x`` budget), Meta-World's ML1
+(``report_metaworld``: the runs at the ``metaworld`` budget), speed and memory (read from the committed benchmark
+outputs), the paper's claims checked against the numbers in generated sentences, and the runs not run yet. The
+same JSONs give the same RESULTS.md byte for byte (runs sorted, bootstrap seeded, no clock read); the figures go to
+``results/figures/`` beside the output.
 
     python benchmarks/report.py                      # benchmarks/RESULTS.md and benchmarks/results/figures/*.png
     python benchmarks/report.py --no-figures --out /tmp/RESULTS.md
@@ -19,6 +20,8 @@ from pathlib import Path
 
 from report_beyond import beyond_section
 from report_claims import claims_section
+from report_longer import BUDGET as LONGER
+from report_longer import longer_section
 from report_metaworld import BUDGET as METAWORLD
 from report_metaworld import metaworld_section
 from report_presets import presets_section
@@ -69,8 +72,9 @@ def header(runs: Sequence[Run], budget: str) -> list[str]:
         "",
         "Contents: Table 1 (K-shot, zero-shot, success within 3), every family on every seed, frozen-posterior "
         "ablation, beyond the demonstrations (the altered and truncated meta-test conditions), Figure 4 curves, Multi2D "
-        "(Figure 5), out of family (Figure 6), k study (Figure 7), Meta-World, zero-shot along the run on validation "
-        "tasks, where ours differs from the paper, where each preset value comes from, speed and memory, runs not run yet.",
+        "(Figure 5), out of family (Figure 6), k study (Figure 7), a longer budget (5x), Meta-World, zero-shot along "
+        "the run on validation tasks, where ours differs from the paper, where each preset value comes from, speed and "
+        "memory, runs not run yet.",
         "",
     ]
     return out
@@ -89,13 +93,21 @@ def runs_section(groups: dict[Group, list[Run]]) -> list[str]:
     return [*out, ""]
 
 
-def render(runs: Sequence[Run], budget: str, bench_dir: Path, metaworld_runs: Sequence[Run] = ()) -> str:
-    """The whole RESULTS.md (``metaworld_runs``: the sweep's runs at the ``metaworld`` budget)."""
+def render(
+    runs: Sequence[Run],
+    budget: str,
+    bench_dir: Path,
+    metaworld_runs: Sequence[Run] = (),
+    longer_runs: Sequence[Run] = (),
+) -> str:
+    """The whole RESULTS.md (``metaworld_runs``, ``longer_runs``: the sweep's runs at the ``metaworld`` and ``cpu5x``
+    budgets)."""
     groups = group_runs(runs)
     lines = header(runs, budget)
     sections = (table1_section, seeds_section, frozen_section, beyond_section, figure4_section, multi2d_section)
     for section in (*sections, held_out_section, k_section):
         lines += section(groups)
+    lines += longer_section(runs, longer_runs)
     lines += metaworld_section(metaworld_runs)
     lines += validation_curves_section()
     lines += claims_section(groups)
@@ -117,16 +129,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     runs = load_runs(args.results, args.budget)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     metaworld_runs = load_runs(args.results, METAWORLD) if args.budget != METAWORLD else []
-    args.out.write_text(render(runs, args.budget, args.bench_dir, metaworld_runs))
+    longer_runs = load_runs(args.results, LONGER) if args.budget != LONGER else []
+    args.out.write_text(render(runs, args.budget, args.bench_dir, metaworld_runs, longer_runs))
     print(f"wrote {args.out} from {len(runs)} runs")
     if not args.no_figures:
         from report_beyond import write_beyond_figures
-        from report_figures import write_figures
+        from report_figures import write_figures, write_longer_figure
 
         groups = group_runs(runs)
         for path in [
             *write_figures(groups, args.out.parent / FIGURES),
             *write_beyond_figures(groups, args.out.parent / FIGURES),
+            *write_longer_figure(group_runs(longer_runs), args.out.parent / FIGURES),
         ]:
             print(f"wrote {path}")
     return 0

@@ -5,7 +5,8 @@
 - ``fig5_multi2d_curves.png`` and ``fig5_multi2d_tsne.png``: the same on Multi2D, and the t-SNE
   (:func:`sb3_peril.plots.embed_2d`) of each method's adaptation latents coloured by family;
 - ``fig6_out_of_family_tsne.png``: the t-SNE of the out-of-family runs' latents;
-- ``fig7_k_study.png``: PERIL's curves for each number of demonstrations k.
+- ``fig7_k_study.png``: PERIL's curves for each number of demonstrations k;
+- ``fig_cpu5x_curves.png``: the curves of the longer budget's runs (``report_longer``).
 """
 
 from __future__ import annotations
@@ -156,3 +157,13 @@ def write_figures(groups: dict[Group, list[Run]], folder: Path) -> list[Path]:
         curve_grid(groups, fig7, folder / "fig7_k_study.png"),
     ]
     return [path for path in written if path is not None]
+
+
+def write_longer_figure(groups: dict[Group, list[Run]], folder: Path) -> list[Path]:
+    """The longer budget's curves (``report_longer``), one panel per family, under ``folder``; the path, if written."""
+    from report_longer import ENVS, FIGURE
+    from report_longer import METHODS as LONGER_METHODS
+
+    panels = [(f"{env} at 5x", [(LABELS[m], env, m, "") for m in LONGER_METHODS]) for env in ENVS]
+    path = curve_grid(groups, panels, folder / FIGURE)
+    return [] if path is None else [path]
