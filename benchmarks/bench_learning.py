@@ -237,10 +237,11 @@ def protocol(
     n_rollouts: int,
     n_trials: int,
     condition: str,
-    belief: str = "posterior",
+    belief: str | None = None,
 ) -> tuple[dict[str, dict[str, Any]], dict[str, Any]]:
     """The rows of the evaluation protocol under ``condition`` (``demos``: the tasks' own demonstrations):
-    ``adaptive`` (with ``belief``: ``"particles"`` for the particle belief, ``sb3_peril.peril.particle_belief``) and
+    ``adaptive`` (with ``belief``: ``"particles"`` for the particle belief, ``sb3_peril.peril.particle_belief``;
+    ``None``: the model's option ``adaptation_belief``) and
     ``frozen`` (Noisy-BC's frozen is itself); under ``altered`` and ``truncated`` also ``frozen_wide`` (frozen, the
     posterior's std times ``WIDE_STD``: inference against jitter) and ``oracle`` (demonstrations of the true task,
     judged by the same rule); each as the JSON stores it, and ``adaptive``'s summary as
@@ -277,7 +278,7 @@ def protocol(
 
 
 def reevaluate(
-    record: dict[str, Any], model_path: Path, condition: str = "exact", belief: str = "posterior"
+    record: dict[str, Any], model_path: Path, condition: str = "exact", belief: str | None = None
 ) -> dict[str, Any]:
     """``record`` with its protocol numbers measured again on the run's saved model under ``condition``, adapting with
     ``belief`` (training fields kept)."""
@@ -288,9 +289,9 @@ def reevaluate(
     tasks, demos = meta_test_tasks(env, env_id, config["n_train_tasks"], config["n_test_tasks"], config["n_demos"], split)
     model = PERIL.load(model_path, env=env, device="cpu")
     start = time.perf_counter()
-    rows = protocol(model, tasks, demos, n_rollouts, n_trials, condition, belief)[0]
+    rows, adaptive = protocol(model, tasks, demos, n_rollouts, n_trials, condition, belief)
     kept = {k: v for k, v in record.items() if k not in ("adaptive", "frozen", "frozen_wide", "oracle")}
-    out = dict(kept, **rows, condition=condition, belief=belief, eval_wall_s=time.perf_counter() - start)
+    out = dict(kept, **rows, condition=condition, belief=adaptive["belief"], eval_wall_s=time.perf_counter() - start)
     out["evaluated"] = {
         "command": "python " + " ".join(sys.argv),
         "commit": _commit(),
@@ -491,10 +492,11 @@ def main() -> None:
     )
     parser.add_argument(
         "--belief",
-        default="posterior",
+        default=None,
         choices=BELIEFS,
-        help="the adaptive row's belief with --reevaluate: the encoder's posterior, or the particle belief (needs a model "
-        "trained with w_reward > 0); a particle JSON's name ends in _particles",
+        help="the adaptive row's belief with --reevaluate (default: the model's option adaptation_belief): the encoder's "
+        "posterior, or the particle belief (needs a model trained with w_reward > 0); the name of a JSON measured with "
+        "--belief particles ends in _particles",
     )
     parser.add_argument("--force", action="store_true", help="rerun runs whose JSON exists")
     parser.add_argument("--set", nargs="*", default=[], help="PERIL option overrides, name=value (YAML values)")

@@ -109,7 +109,7 @@ def adapt(
     allow_task_mismatch: bool = False,
     condition: str = "exact",
     std_scale: float = 1.0,
-    belief: str = "posterior",
+    belief: str | None = None,
     particle_bank: tuple[th.Tensor, float] | None = None,
 ) -> AdaptationResult:
     """Adapt ``model`` to ``task`` (Algorithm 3): one trial of ``n_rollouts`` rollouts, all from the same start.
@@ -138,8 +138,8 @@ def adapt(
         ``"particles"`` (:mod:`sb3_peril.peril.particle_belief`: candidate latents weighed by the reward decoder at
         every step, the policy acting on one until another is clearly more likely; needs a model trained with
         ``w_reward`` > 0 and its training tasks' demonstrations; ``latent_schedule`` and ``std_scale`` then play no
-        part). With ``frozen`` the
-        posterior's path, the ablation's, is taken either way.
+        part); ``None``: the model's option ``adaptation_belief``. With ``frozen`` the posterior's path, the
+        ablation's, is taken either way.
     :param particle_bank: the candidate latents and their spacing (:func:`~sb3_peril.peril.particle_belief.latent_bank`
         of the training tasks' latents; ``None``: made here), so that many trials share one.
     :raises ValueError: for demonstrations of another task or env, or actions outside the action space (the model
@@ -154,7 +154,7 @@ def adapt(
     schedule = check_choice(
         "latent_schedule", model.latent_schedule if latent_schedule is None else latent_schedule, LATENT_SCHEDULES
     )
-    particles = check_belief(belief) == "particles" and not frozen
+    particles = model_belief(model, belief) == "particles" and not frozen
     if particles and particle_bank is None:
         particle_bank = model_particle_bank(model)
     env, policy = model.make_single_env() if env is None else env, model.policy
@@ -242,6 +242,12 @@ def _demonstration_context(
     if demos is not None and model.use_demo_context:
         return policy.as_context(demos, name="demos")
     return th.zeros((0, policy.transition_dim), device=policy.device)
+
+
+def model_belief(model: AdaptableModel, belief: str | None) -> str:
+    """``belief`` checked, or for ``None`` the model's option ``adaptation_belief`` (``"posterior"`` for a model
+    without one: saved before it existed, or not a PERIL model)."""
+    return check_belief(getattr(model, "adaptation_belief", "posterior") if belief is None else belief)
 
 
 def model_particle_bank(model: AdaptableModel) -> tuple[th.Tensor, float]:
@@ -401,7 +407,7 @@ def evaluate_tasks(
     allow_task_mismatch: bool = False,
     condition: str = "exact",
     std_scale: float = 1.0,
-    belief: str = "posterior",
+    belief: str | None = None,
 ) -> dict[str, Any]:
     """``n_trials`` independent adaptation trials per task, aggregated (see :func:`summarize`).
 
@@ -416,7 +422,8 @@ def evaluate_tasks(
     :param condition: ``"exact"``, ``"altered"`` (``demos`` must be ``None``) or ``"truncated"`` (see :func:`adapt`);
         the summary records it.
     :param std_scale: factor on the posterior's std in the latent draws (see :func:`adapt`).
-    :param belief: ``"posterior"`` or ``"particles"`` (see :func:`adapt`); the summary records it.
+    :param belief: ``"posterior"``, ``"particles"`` or ``None`` for the model's (see :func:`adapt`); the summary
+        records the belief adapted with.
     :raises ValueError: before any rollout, for demonstrations of another task or env, or a particle belief the model
         cannot have (see :func:`adapt`).
     """
@@ -426,7 +433,8 @@ def evaluate_tasks(
     if int(n_trials) != n_trials or n_trials < 1:
         raise ValueError(f"n_trials must be a positive integer, got {n_trials!r}")
     env = model.make_single_env() if env is None else env
-    bank = model_particle_bank(model) if check_belief(belief) == "particles" and not frozen else None
+    belief = model_belief(model, belief)
+    bank = model_particle_bank(model) if belief == "particles" and not frozen else None
     if check_condition(condition, demos) == "altered":
         demo_list: list[Demonstrations | None] = [None] * len(tasks)
     else:
@@ -454,5 +462,5 @@ def evaluate_tasks(
     summary = summarize(results)
     summary["n_tasks"] = len(tasks)
     summary["condition"] = condition
-    summary["belief"] = belief
+    summary["belief"] = "posterior" if frozen else belief  # frozen takes the posterior's path whatever the belief
     return summary

@@ -14,6 +14,7 @@ import numpy as np
 
 from sb3_peril.demonstrations import NOISE_STARTS, Demonstrations
 from sb3_peril.peril.presets import (
+    ADAPTATION_BELIEFS,
     BC_LOSSES,
     ENCODER_TYPES,
     LATENT_SCHEDULES,
@@ -79,6 +80,7 @@ def resolve_options(variant: str, given: Mapping[str, Any], family: str | None =
     options["training_context"] = check_choice("training_context", merged["training_context"], TRAINING_CONTEXTS)
     options["latent_schedule"] = check_choice("latent_schedule", merged["latent_schedule"], LATENT_SCHEDULES)
     options["encoder_type"] = check_choice("encoder_type", merged["encoder_type"], ENCODER_TYPES)
+    options["adaptation_belief"] = check_choice("adaptation_belief", merged["adaptation_belief"], ADAPTATION_BELIEFS)
     share = merged["condition_share"]
     if not (_is_number(share) and 0.0 <= share <= 1.0):
         raise ValueError(f"condition_share must be a number in [0, 1], got {share!r}")
@@ -113,6 +115,11 @@ def resolve_options(variant: str, given: Mapping[str, Any], family: str | None =
     for name in ("w_kl", "w_bc", "w_mi", "w_aux", "w_infer", "w_reward"):
         if not math.isfinite(options[name]) or options[name] < 0:
             raise ValueError(f"{name} must be a finite non-negative number, got {options[name]!r}")
+    if options["adaptation_belief"] == "particles" and options["w_reward"] <= 0:
+        raise ValueError(
+            "adaptation_belief='particles' needs w_reward > 0 (the particle belief weighs its candidates with the reward "
+            f"decoder that L_reward trains), got w_reward={options['w_reward']!r}"
+        )
     if not options["use_demo_context"] and (
         options["w_bc"] > 0 or options["w_mi"] > 0 or options["demo_augmentation"] or options["condition_share"] > 0
     ):
@@ -202,6 +209,7 @@ class PERILSettings:
     bc_loss: str
     training_context: str
     latent_schedule: str
+    adaptation_belief: str
     critic_encoder_weight: float
     actor_q_scale: float | None
     pretraining_learning_rate: float | None

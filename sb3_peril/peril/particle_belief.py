@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 import torch as th
 
+from sb3_peril.peril.presets import ADAPTATION_BELIEFS
 from sb3_peril.peril.reward_decoder import RewardDecoder
 
 #: how many nearest neighbours of each training task's latent the bank adds points towards, and at which fractions
@@ -32,8 +33,8 @@ BANK_NEIGHBOURS, BANK_FRACTIONS = 4, (1.0 / 3.0, 2.0 / 3.0)
 PRIOR_WIDTH = 2.0
 #: how much more likely (log-weight, nats) another candidate must be before the policy leaves the one it acts on
 SWITCH_MARGIN = 3.0
-#: the belief names of ``adapt(..., belief=...)``
-BELIEFS = ("posterior", "particles")
+#: the beliefs meta-test adaptation can hold (the option ``adaptation_belief`` of :class:`~sb3_peril.PERIL`)
+BELIEFS = ADAPTATION_BELIEFS
 
 
 def latent_bank(task_latents: th.Tensor) -> tuple[th.Tensor, float]:

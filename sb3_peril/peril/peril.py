@@ -184,8 +184,8 @@ class PERIL(SAC, PERILSettings):
         # a loaded model takes its precision from its saved policy_kwargs; one saved before the option existed: float32
         self.encoder_precision = check_precision(encoder_precision, "encoder_precision") if _init_setup_model else "float32"
         self.network_precision = check_precision(network_precision, "network_precision") if _init_setup_model else "float32"
-        if not _init_setup_model:  # likewise the encoder of a model saved before encoder_type existed
-            self.encoder_type = "product"
+        if not _init_setup_model:  # likewise the encoder and the belief of a model saved before their options existed
+            self.encoder_type, self.adaptation_belief = "product", "posterior"
         if env is not None:
             env, self.env_id = make_task_env(env, n_envs)
         sac_kwargs = {name: arguments[name] for name in SAC_ARGUMENTS}
@@ -454,13 +454,14 @@ class PERIL(SAC, PERILSettings):
     def adapt(self, task: Any, *args: Any, **kwargs: Any) -> AdaptationResult:
         """Meta-test adaptation (Algorithm 3) on ``task``: :func:`sb3_peril.peril.adaptation.adapt` with this model
         (``demos``, ``n_rollouts``, ``deterministic``, ``latent_schedule``, ``env``, ``seed``, ``frozen``,
-        ``allow_task_mismatch``)."""
+        ``allow_task_mismatch``, ``condition``, ``std_scale``, ``belief``: ``None`` for the model's
+        ``adaptation_belief``)."""
         return adapt(self, task, *args, **kwargs)
 
     def evaluate_tasks(self, tasks: Sequence[Any] | None = None, *args: Any, **kwargs: Any) -> dict[str, Any]:
         """K-shot metrics over ``tasks`` (default: the test tasks): :func:`sb3_peril.peril.adaptation.evaluate_tasks`
         with this model (``demos``, ``n_rollouts``, ``deterministic``, ``latent_schedule``, ``env``, ``seed``,
-        ``n_trials``, ``frozen``, ``allow_task_mismatch``)."""
+        ``n_trials``, ``frozen``, ``allow_task_mismatch``, ``condition``, ``std_scale``, ``belief``)."""
         return evaluate_tasks(self, tasks, *args, **kwargs)
 
     def predict(  # type: ignore[override]

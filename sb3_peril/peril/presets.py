@@ -147,6 +147,9 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   :mod:`sb3_peril.peril.particle_belief`): candidate latents weighed by how well each predicts the sparse rewards
   seen so far, updated at every step, so that a rollout that reached a place without reward rules out the latents
   of a goal there, and the policy moves on to the most likely one left within the same episode.
+- ``adaptation_belief`` (paper ``"posterior"``, the encoder's posterior of the context, Algorithm 3; ``"posterior"``
+  in every preset): the belief that meta-test adaptation holds when ``adapt`` / ``evaluate_tasks`` are not told one;
+  ``"particles"`` is the particle belief above and needs ``w_reward`` > 0.
 
 At meta-test, actions are stochastic by default (``deterministic=False`` in ``adapt`` / ``evaluate_tasks``), as they
 were in training and collection: in the contact families the mean action jams at the mouth where the stochastic
@@ -162,12 +165,14 @@ BC_LOSSES = ("nll", "mse")
 ENCODER_TYPES = ("product", "pooled", "corrected")
 TRAINING_CONTEXTS = ("demos", "mixed")
 LATENT_SCHEDULES = ("sample", "mean", "explore", "explore_keep")
+ADAPTATION_BELIEFS = ("posterior", "particles")
 
 _PAPER_INFERENCE: dict[str, Any] = {
     "bc_to_encoder": False,
     "bc_loss": "nll",
     "training_context": "demos",
     "latent_schedule": "sample",
+    "adaptation_belief": "posterior",
     "n_heldout_demos": 0,
     "normalize_context": False,
     "pretraining_learning_rate": None,
@@ -188,6 +193,7 @@ _FIXED_INFERENCE: dict[str, Any] = {
     "bc_loss": "mse",
     "training_context": "mixed",
     "latent_schedule": "explore",
+    "adaptation_belief": "posterior",
     "n_heldout_demos": 3,
     "normalize_context": True,
     "pretraining_learning_rate": 1e-3,

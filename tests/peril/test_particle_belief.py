@@ -109,3 +109,27 @@ def test_particles_need_a_decoder_and_a_known_belief() -> None:
         model.evaluate_tasks(n_rollouts=1, belief="particles")
     with pytest.raises(ValueError, match="belief must be one of 'posterior', 'particles', got 'mixture'"):
         model.adapt(model.test_tasks[0], n_rollouts=1, belief="mixture")
+
+
+def test_the_option_adaptation_belief_is_what_adaptation_holds_when_not_told_and_survives_save(tmp_path: Path) -> None:
+    model = tiny_peril(w_reward=1.0, adaptation_belief="particles")
+    model.learn(200)
+    assert model.evaluate_tasks(n_rollouts=2)["belief"] == "particles"
+    assert model.evaluate_tasks(n_rollouts=2, frozen=True)["belief"] == "posterior"  # the ablation's path
+    told = model.adapt(model.test_tasks[0], n_rollouts=3, belief="particles", seed=4)
+    default = model.adapt(model.test_tasks[0], n_rollouts=3, seed=4)
+    posterior = model.adapt(model.test_tasks[0], n_rollouts=3, belief="posterior", seed=4)
+    np.testing.assert_array_equal(told.latents, default.latents)
+    assert not np.array_equal(default.latents, posterior.latents)  # the two beliefs act on different latents
+    model.save(tmp_path / "m.zip")
+    loaded = PERIL.load(tmp_path / "m.zip")
+    assert loaded.adaptation_belief == "particles"
+    np.testing.assert_array_equal(loaded.adapt(loaded.test_tasks[0], n_rollouts=3, seed=4).latents, default.latents)
+
+
+def test_adaptation_belief_particles_needs_a_reward_decoder_and_a_known_name() -> None:
+    with pytest.raises(ValueError, match=r"adaptation_belief='particles' needs w_reward > 0"):
+        tiny_peril(adaptation_belief="particles")
+    with pytest.raises(ValueError, match="adaptation_belief must be one of 'posterior', 'particles', got 'mixture'"):
+        tiny_peril(w_reward=1.0, adaptation_belief="mixture")
+    assert tiny_peril().adaptation_belief == "posterior"
