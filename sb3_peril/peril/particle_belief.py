@@ -14,7 +14,7 @@ candidate's goal would be and gets no reward rules that candidate out within a s
 to the next most likely place while the episode goes on: a search that spirals out from where the demonstrations
 point, which a product of Gaussian factors cannot make. From the first rewarded row on, the belief keeps the
 candidate that was most likely after it (the task is found: the rows that follow, some just outside the goal as the
-policy hovers, no longer move it).
+policy hovers, no longer move it, and are no longer weighed).
 """
 
 from __future__ import annotations
@@ -79,7 +79,11 @@ class ParticleBelief:
 
     def observe(self, rows: th.Tensor) -> None:
         """Add the log-likelihood of the context rows ``rows [T, width]`` under each candidate; at the first rewarded
-        row, keep the most likely candidate from then on."""
+        row, keep the most likely candidate from then on. The weights stop there too: nothing the belief does reads
+        them once the task is found, and the decoder's pass over every candidate at every later step of the trial
+        would cost most of its adaptation time."""
+        if self.found is not None:
+            return
         with th.no_grad():
             self.log_weights = self.log_weights + self.decoder.rows_log_likelihood(rows, self.latents)
         best = int(th.argmax(self.log_weights))

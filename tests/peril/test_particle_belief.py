@@ -50,9 +50,10 @@ def test_a_row_without_reward_rules_out_the_candidate_whose_goal_it_reached() ->
     belief.observe(_row([-0.5, 0.0], 1.0))  # rewarded at the other: it stays, the shown one is far behind
     weights = belief.probabilities()
     assert weights[1] > 0.9 and weights[0] < 0.05 and weights.sum() == pytest.approx(1.0)
-    for _ in range(5):  # hovering just off the goal found, unrewarded: the belief keeps it
+    for _ in range(5):  # hovering just off the goal found, unrewarded: the belief keeps it, weighing no more rows
         belief.observe(_row([-0.5, 0.0], 0.0))
-    assert th.equal(belief.most_likely(), other) and belief.probabilities()[1] < 0.5
+    assert th.equal(belief.most_likely(), other)
+    np.testing.assert_array_equal(belief.probabilities(), weights)
 
 
 def test_the_bank_holds_the_latents_and_points_between_neighbours() -> None:
