@@ -8,6 +8,7 @@ import pathlib
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch as th
 from point_tasks import ENV_ID, point_expert
 
 from sb3_peril import Demonstrations, NoisyBC, generate_demonstrations
@@ -87,6 +88,29 @@ def test_noisy_bc_clones_the_expert(env: gym.Env) -> None:
     metrics = bc.evaluate_tasks(tasks, n_rollouts=2, deterministic=True)
     assert metrics["n_tasks"] == 2 and len(metrics["success_rate_per_rollout"]) == 2
     assert metrics["success_after_3"] >= 0.5  # cloning a straight-line expert on its own task works
+
+
+def test_noisy_bc_fits_every_trial_at_once_each_as_it_would_alone(env: gym.Env) -> None:
+    bc = NoisyBC(ENV_ID, expert=point_expert, n_steps=300)
+    tasks = tasks_of(env, 3)
+    demos = generate_demonstrations(env, tasks, 2, expert=point_expert, seed=1)
+    spreads = [np.full(2, 0.5), np.full(2, 0.1), np.full(2, 1.0)]
+    together = bc.fit_many(demos, spreads, [4, 5, 6])
+    probe = th.as_tensor(np.random.default_rng(0).uniform(-1, 1, (16, 2)), dtype=th.float32)
+    for net, d, spread, seed in zip(together, demos, spreads, [4, 5, 6]):
+        alone = bc.fit(d, spread, seed=seed)
+        with th.no_grad():
+            th.testing.assert_close(net(probe), alone(probe), rtol=1e-5, atol=1e-6)
+    with th.no_grad():  # the fits differ: each has its own demonstrations, noise and seed
+        assert not th.allclose(together[0](probe), together[1](probe), atol=1e-3)
+    # evaluate_tasks' trials are adapt's: the same fit, rollouts and successes for each trial seed
+    summary = bc.evaluate_tasks(tasks[:2], demos[:2], n_rollouts=2, seed=3, n_trials=2)
+    for i, task in enumerate(tasks[:2]):
+        for trial in range(2):
+            alone = bc.adapt(task, demos[i], n_rollouts=2, deterministic=False, seed=3 + 100 * i + trial)
+            np.testing.assert_allclose(summary["results"][2 * i + trial].returns, alone.returns, rtol=1e-4)
+    with pytest.raises(ValueError, match="demos, spreads and seeds must have one entry per fit, got 3, 2, 3"):
+        bc.fit_many(demos, spreads[:2], [4, 5, 6])
 
 
 def test_disk_cache_is_used_and_checked_against_what_it_was_made_from(
