@@ -21,8 +21,9 @@ search chose its recipe as written (every drawn configuration solved no validati
 
 In the task families Peg2D and Stick2D, ``peril`` and ``peril_a`` also read the agent's own rollouts
 (:data:`FAMILY_OPTIONS`: ``encoder_type="pooled"``, ``condition_share`` 0.5, ``w_infer`` 4, below, and
-``critic_warmup_updates`` 200, above); an env of another
-family, or one without a registered id, gets the preset as the table has it.
+``critic_warmup_updates`` 200, above), and in Reach2D they adapt with the particle belief (``w_reward`` 10 and
+``adaptation_belief="particles"``, below); an env of another family, or one without a registered id, gets the preset
+as the table has it.
 
 "demo context" means the context starts from the task's demonstrations (at collection, in training and at meta-test);
 without it (PEARL) the prior context is empty and no demonstration is used anywhere. Any value given explicitly to
@@ -140,16 +141,22 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   success (the env's ``terminate_on_success``; the meta-test envs are left as they are). With the dense reward's
   cost per step, reaching the goal sooner is then worth more than staying near where it may be: a search pays, and
   hovering at the centre of the places the goal may be does not.
-- ``w_reward`` (paper: none; 0 in every preset): the weight of ``L_reward``, the reward decoder's cross-entropy of
-  the replay rows' sparse rewards given the ``z`` of the task's context, detached
-  (:class:`~sb3_peril.peril.reward_decoder.RewardDecoder`; it never trains the encoder). With it > 0 the model
-  has the decoder that meta-test adaptation's particle belief needs (``adapt(..., belief="particles")``,
-  :mod:`sb3_peril.peril.particle_belief`): candidate latents weighed by how well each predicts the sparse rewards
-  seen so far, updated at every step, so that a rollout that reached a place without reward rules out the latents
-  of a goal there, and the policy moves on to the most likely one left within the same episode.
-- ``adaptation_belief`` (paper ``"posterior"``, the encoder's posterior of the context, Algorithm 3; ``"posterior"``
-  in every preset): the belief that meta-test adaptation holds when ``adapt`` / ``evaluate_tasks`` are not told one;
-  ``"particles"`` is the particle belief above and needs ``w_reward`` > 0.
+- ``w_reward`` (paper: none; 0 in every preset but Reach2D's, 10, for its particle belief below): the weight of
+  ``L_reward``, the reward decoder's cross-entropy of the sparse rewards of the training contexts' rows and the replay
+  rows given the ``z`` of the task's context, detached (:class:`~sb3_peril.peril.reward_decoder.RewardDecoder`; it
+  never trains the encoder). With it > 0 the model has the decoder that meta-test adaptation's particle belief needs
+  (``adapt(..., belief="particles")``, :mod:`sb3_peril.peril.particle_belief`): candidate latents weighed by how well
+  each predicts the sparse rewards seen so far, updated at every step, so that a rollout that reached a place without
+  reward rules out the latents of a goal there, and the policy moves on to the most likely one left within the same
+  episode.
+- ``adaptation_belief`` (paper ``"posterior"``, the encoder's posterior of the context, Algorithm 3): the belief that
+  meta-test adaptation holds when ``adapt`` / ``evaluate_tasks`` are not told one; ``"particles"`` is the particle
+  belief above and needs ``w_reward`` > 0. ``"posterior"`` in every preset but Reach2D's (:data:`FAMILY_OPTIONS`:
+  ``"particles"`` with ``w_reward`` 10), chosen on its validation tasks (seed 0,
+  ``benchmarks/results/learning_validation/beyond/particles/``): under ``altered`` (the goal moved 60 px) 42% within
+  3 rollouts and 60% within 10 against the frozen posterior's 8% and 16% (and 8% / 20% with its std widened 10x),
+  under ``exact`` 96% zero-shot and 96% within 3 against 98% and 100% frozen. Elsewhere it costs exact figures
+  (Key2D 90% within 3 against 100%, Reach3D 30% zero-shot against 84%) or adds nothing (Peg2D).
 
 At meta-test, actions are stochastic by default (``deterministic=False`` in ``adapt`` / ``evaluate_tasks``), as they
 were in training and collection: in the contact families the mean action jams at the mouth where the stochastic
@@ -259,8 +266,11 @@ FAMILY_VARIANTS = ("peril", "peril_a")
 #: per task family (an env id's name, ``"Peg2D"`` for ``Peg2D-v0``), the options of :data:`FAMILY_VARIANTS` that
 #: differ from their presets, each chosen on validation tasks (see the module's docstring, ``encoder_type``)
 FAMILY_OPTIONS: dict[str, dict[str, Any]] = {
-    family: {"encoder_type": "pooled", "condition_share": 0.5, "w_infer": 4.0, "critic_warmup_updates": 200}
-    for family in ("Peg2D", "Stick2D")
+    **{
+        family: {"encoder_type": "pooled", "condition_share": 0.5, "w_infer": 4.0, "critic_warmup_updates": 200}
+        for family in ("Peg2D", "Stick2D")
+    },
+    "Reach2D": {"w_reward": 10.0, "adaptation_belief": "particles"},
 }
 
 

@@ -32,7 +32,7 @@ def test_the_fixed_presets_take_their_family_options_from_the_env() -> None:
     from sb3_peril.peril.presets import FAMILY_OPTIONS
 
     sizes = {"n_train_tasks": 4, "n_test_tasks": 2, "meta_batch_size": 2, "tasks_per_epoch": 2}
-    assert FAMILY_OPTIONS["Peg2D"]["encoder_type"] == "pooled" and "Reach2D" not in FAMILY_OPTIONS
+    assert FAMILY_OPTIONS["Peg2D"]["encoder_type"] == "pooled" and "Key2D" not in FAMILY_OPTIONS
     for env in ("Peg2D-v0", gym.make("Peg2D-v0"), make_vec_env("Peg2D-v0", n_envs=2)):
         model = PERIL(env, n_envs=2 if not isinstance(env, (str, gym.Env)) else 1, **sizes)
         assert {name: getattr(model, name) for name in FAMILY_OPTIONS["Peg2D"]} == FAMILY_OPTIONS["Peg2D"]
@@ -41,13 +41,16 @@ def test_the_fixed_presets_take_their_family_options_from_the_env() -> None:
         ("metail", "Peg2D-v0"),
         ("pearl", "Peg2D-v0"),
         ("peril_paper", "Peg2D-v0"),
-        ("peril", "Reach2D-v0"),
+        ("peril", "Key2D-v0"),
     ):
         model = PERIL(env_id, variant=variant, **sizes)
         assert (model.encoder_type, model.condition_share) == (
             PRESETS[variant]["encoder_type"],
             PRESETS[variant]["condition_share"],
         )
+    reach = PERIL("Reach2D-v0", **sizes)  # Reach2D's own: the particle belief, with the reward decoder it needs
+    assert (reach.adaptation_belief, reach.w_reward, reach.encoder_type) == ("particles", 10.0, "product")
+    assert PERIL("Reach2D-v0", variant="metail", **sizes).adaptation_belief == "posterior"
     explicit = PERIL("Peg2D-v0", encoder_type="product", condition_share=0.0, **sizes)
     assert (explicit.encoder_type, explicit.condition_share, explicit.w_infer) == ("product", 0.0, 4.0)
 
