@@ -121,7 +121,7 @@ def presets_section(results: Path = RESULTS) -> list[str]:
         "value: folders of `benchmarks/results/` holding runs made with the option set explicitly, or tuning trials "
         "that searched it (`benchmarks/report_presets.py`; the searches: `benchmarks/tune.py`, `tuning/`). Noisy-BC's "
         "defaults are against the settings it had before its search. PERIL-A is PERIL's preset with the rows of its "
-        "own. Family options (" + " and ".join(FAMILY_OPTIONS) + ") are marked so.",
+        "own. Family options (" + ", ".join(FAMILY_OPTIONS) + ") are marked so.",
         "",
         "| preset | option | value (paper's or before tuning) | validation runs |",
         "| --- | --- | --- | --- |",

@@ -157,8 +157,9 @@ def tag_settings(tag: str) -> dict[str, Any]:
 def recipe_differences(run: Run) -> dict[str, tuple[Any, Any]] | None:
     """Where the options and budget values ``run`` recorded differ from today's for its method, family and budget
     (the preset with its family options, the budget's file, both with what the run's tag sets): ``{name: (the
-    run's, today's)}``; ``None`` when the JSON records no options (runs made before they were recorded). Only names
-    both sides hold are compared: an option added later is off by default, as the runs before it had it."""
+    run's, today's)}``; ``None`` when the JSON records no options (runs made before they were recorded). An option
+    the run does not record was added after it, and the run had it off (its value in the paper's recipe, as every
+    option has when it is added): it differs where today's value is another."""
     options = run.record.get("options")
     if run.method not in PRESETS or not isinstance(options, dict):
         return None
@@ -167,6 +168,8 @@ def recipe_differences(run: Run) -> dict[str, tuple[Any, Any]] | None:
     today.setdefault("learning_rate", preset_learning_rate(run.method))
     today.update({name: value for name, value in settings.items() if name in today})
     recorded = {**run.record.get("config", {}), **options}
+    off = PRESETS["peril_paper"]
+    recorded.update({name: off[name] for name in off if name not in recorded})
     return {name: (value, today[name]) for name, value in sorted(recorded.items()) if name in today and today[name] != value}
 
 

@@ -219,12 +219,20 @@ def test_runs_at_another_recipe_than_todays_are_listed_with_what_differs() -> No
         run("Key2D-v0", 0, options=get_preset("peril", "Key2D"), ent_coef=0.1),  # the budget's value counts too
         run("Reach2D-v0", 0, options=peg),  # Peg2D's family options are not Reach2D's
         run("Reach3D-v0", 0, options=None),
+        # made before adaptation_belief existed: the run had it off, which is Key2D's today and not Reach2D's
+        run("Key2D-v0", 1, options={k: v for k, v in get_preset("peril", "Key2D").items() if k != "adaptation_belief"}),
+        run("Reach2D-v0", 1, options={k: v for k, v in get_preset("peril").items() if k != "adaptation_belief"}),
     ]
     assert recipe_differences(runs[0]) == {} and recipe_differences(runs[2]) == {}
     assert recipe_differences(runs[1]) == {"critic_warmup_updates": (0, 200)}
     assert recipe_differences(runs[3]) == {"ent_coef": (0.1, 0.03)}
-    assert set(recipe_differences(runs[4]) or {}) == {"encoder_type", "condition_share", "w_infer", "critic_warmup_updates"}
+    assert set(recipe_differences(runs[4]) or {}) == {
+        *("encoder_type", "condition_share", "w_infer", "critic_warmup_updates"),
+        *("w_reward", "adaptation_belief"),  # Reach2D's own
+    }
     assert recipe_differences(runs[5]) is None
+    assert recipe_differences(runs[6]) == {}
+    assert recipe_differences(runs[7]) == {"adaptation_belief": ("posterior", "particles"), "w_reward": (0.0, 10.0)}
     lines = recipe_lines(group_runs(runs))
     assert "- `Peg2D-v0` PERIL: seeds 1 at `critic_warmup_updates` 0 (today 200)" in lines
     assert "- `Key2D-v0` PERIL: seeds 0 at `ent_coef` 0.1 (today 0.03)" in lines
