@@ -107,11 +107,15 @@ def resolve_options(variant: str, given: Mapping[str, Any], family: str | None =
     options["critic_encoder_weight"] = float(merged["critic_encoder_weight"])
     if not 0.0 <= options["critic_encoder_weight"] < math.inf:
         raise ValueError(f"critic_encoder_weight must be a finite number >= 0, got {merged['critic_encoder_weight']!r}")
-    for name in ("actor_q_scale", "pretraining_learning_rate"):
-        value = merged[name]
-        if value is not None and not (isinstance(value, (int, float)) and 0 < value < math.inf):
-            raise ValueError(f"{name} must be a positive number or None, got {value!r}")
-        options[name] = None if value is None else float(value)
+    rate = merged["pretraining_learning_rate"]
+    if rate is not None and not (_is_number(rate) and 0 < rate < math.inf):
+        raise ValueError(f"pretraining_learning_rate must be a positive number or None (the learning rate), got {rate!r}")
+    options["pretraining_learning_rate"] = None if rate is None else float(rate)
+    # 0 switches the scaling off (the paper's L_actor), stored as the paper preset's None; None given: the preset's
+    scale = merged["actor_q_scale"]
+    if scale is not None and not (_is_number(scale) and 0 <= scale < math.inf):
+        raise ValueError(f"actor_q_scale must be a finite number >= 0 (0: L_actor unscaled, as the paper), got {scale!r}")
+    options["actor_q_scale"] = float(scale) if scale else None
     for name in ("w_kl", "w_bc", "w_mi", "w_aux", "w_infer", "w_reward"):
         if not math.isfinite(options[name]) or options[name] < 0:
             raise ValueError(f"{name} must be a finite non-negative number, got {options[name]!r}")

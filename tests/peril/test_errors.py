@@ -114,7 +114,12 @@ def test_unknown_task_inference_option_lists_the_accepted_values(name: str, valu
 
 @pytest.mark.parametrize(
     ("name", "value"),
-    [("critic_encoder_weight", -1.0), ("actor_q_scale", float("inf")), ("pretraining_learning_rate", 0.0)],
+    [
+        ("critic_encoder_weight", -1.0),
+        ("actor_q_scale", float("inf")),
+        ("actor_q_scale", -1.0),
+        ("pretraining_learning_rate", 0.0),
+    ],
 )
 def test_bad_task_inference_numbers_are_named(name: str, value: float) -> None:
     with pytest.raises(ValueError, match=name):

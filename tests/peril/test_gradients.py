@@ -135,3 +135,16 @@ def test_critic_warmup_keeps_l_actor_off_the_actor_for_its_updates() -> None:
     assert not all(th.equal(c, p) for c, p in zip(critic_before, model.critic.parameters()))  # the critic fits
     model.train(1, model.batch_size)  # the first update after it: L_actor reaches the actor
     assert not all(th.equal(a, p) for a, p in zip(actor_before, model.actor.parameters()))
+
+
+def test_actor_q_scale_zero_is_the_papers_unscaled_l_actor() -> None:
+    from sb3_peril.peril.losses import actor_loss
+    from sb3_peril.peril.options import resolve_options
+
+    assert resolve_options("peril", {})["actor_q_scale"] == 1.0
+    assert resolve_options("peril", {"actor_q_scale": 0})["actor_q_scale"] is None  # off, as the paper preset
+    assert resolve_options("peril", {"actor_q_scale": None})["actor_q_scale"] == 1.0  # None: the preset's
+    log_prob, q_pi, alpha = th.tensor([[-1.0], [0.5]]), th.tensor([[4.0, 6.0], [-8.0, 2.0]]), th.tensor(0.1)
+    plain = (alpha * log_prob - th.tensor([[4.0], [-8.0]])).mean()
+    assert th.allclose(actor_loss(log_prob, q_pi, alpha, None), plain)
+    assert th.allclose(actor_loss(log_prob, q_pi, alpha, 2.0), plain * 2.0 / 6.0)  # mean |min_j Q_j| = 6
