@@ -86,7 +86,8 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
 - ``actor_q_scale`` 1 (paper: none): ``L_actor`` is divided by the batch's mean ``|Q|`` (as TD3+BC, Fujimoto and
   Gu 2021), so that ``w_bc L_bc`` keeps its weight as ``Q`` grows and RL refines the cloned policy instead of
   drifting away from it. ``actor_q_scale=0`` switches the scaling off (the paper's ``L_actor``; ``None`` means the
-  preset's, as for every option).
+  preset's, as for every option): on Key2D validation tasks (seed 0) that gave 40% zero-shot / 70% within 3 rollouts
+  against 74% / 94% (``benchmarks/results/learning_validation/paper_values/``).
 
 - ``demo_noise`` and ``demo_noise_from`` (paper: none; 0 and ``"start"`` in every preset): the training tasks'
   demonstrations recorded under Gaussian action noise of that std (one, or one per action dimension) from the first
