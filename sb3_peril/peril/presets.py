@@ -69,7 +69,10 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   keeps through the first epoch; see ``benchmarks/results/learning_validation/critic_warmup/contact/NOTES.md``.
 - ``n_heldout_demos`` (paper 0): ``L_bc`` clones demonstrations of the task that are not in the context ``z`` was
   inferred from (3 more are generated per training task). Cloning the context's own demonstrations lets ``z``
-  memorise those trajectories instead of the task, and the encoder then fails on new demonstrations.
+  memorise those trajectories instead of the task, and the encoder then fails on new demonstrations. Not validated at
+  today's recipe: on Key2D (2 seeds) and Reach3D validation tasks the paper's 0 gave 83% zero-shot / 97% within 3
+  rollouts against 81% / 95% and trains 9-14% faster
+  (``benchmarks/results/learning_validation/paper_values/NOTES.md``).
 - ``normalize_context`` (paper ``False``): the encoder standardises each transition feature by the mean and std of
   the training demonstrations. A goal moves the raw observations by a few percent of their range (Peg2D's hole
   needs its height to within 4 px of 720), too fine for an MLP on raw inputs to resolve.
