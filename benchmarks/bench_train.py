@@ -53,6 +53,7 @@ PARTS = (
     (losses, "critic_loss", "critic loss (given Q)"),
     (losses, "_frozen_critic_q", "critic on the actor's actions (L_actor)"),
     (losses, "inference_loss", "L_infer (its own rows' encoder pass, frozen actor)"),
+    (losses, "reward_loss", "L_reward (the reward decoder, where w_reward > 0)"),
     (importlib.import_module("sb3_peril.peril.peril"), "training_step", "backward pass + optimiser steps"),
 )
 
@@ -279,7 +280,8 @@ def main() -> None:
     lines.append(
         f"encoder precision: {args.encoder_precision} ({resolved(args.encoder_precision)} here), actor and critics' "
         f"hidden layers: {args.network_precision} ({resolved(args.network_precision)} here); SAC float32, "
-        f"encoder type: {peril.encoder_type}, condition_share {peril.condition_share:g}, w_infer {peril.w_infer:g}"
+        f"encoder type: {peril.encoder_type}, condition_share {peril.condition_share:g}, w_infer {peril.w_infer:g}, "
+        f"w_reward {peril.w_reward:g}"
     )
     fill_peril(peril, rng, per_task=1200)
     peril.set_logger(configure(None, []))
