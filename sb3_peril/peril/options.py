@@ -108,12 +108,12 @@ def resolve_options(variant: str, given: Mapping[str, Any], family: str | None =
     if not 0.0 <= options["critic_encoder_weight"] < math.inf:
         raise ValueError(f"critic_encoder_weight must be a finite number >= 0, got {merged['critic_encoder_weight']!r}")
     rate = merged["pretraining_learning_rate"]
-    if rate is not None and not (_is_number(rate) and 0 < rate < math.inf):
+    if rate is not None and not (_is_number(rate) and rate > 0):
         raise ValueError(f"pretraining_learning_rate must be a positive number or None (the learning rate), got {rate!r}")
     options["pretraining_learning_rate"] = None if rate is None else float(rate)
     # 0 switches the scaling off (the paper's L_actor), stored as the paper preset's None; None given: the preset's
     scale = merged["actor_q_scale"]
-    if scale is not None and not (_is_number(scale) and 0 <= scale < math.inf):
+    if scale is not None and not (_is_number(scale) and scale >= 0):
         raise ValueError(f"actor_q_scale must be a finite number >= 0 (0: L_actor unscaled, as the paper), got {scale!r}")
     options["actor_q_scale"] = float(scale) if scale else None
     for name in ("w_kl", "w_bc", "w_mi", "w_aux", "w_infer", "w_reward"):

@@ -9,6 +9,8 @@ from point_tasks import tiny_peril
 
 from sb3_peril import PERIL
 from sb3_peril.peril.collection import action_and_log_prob
+from sb3_peril.peril.losses import actor_loss
+from sb3_peril.peril.options import resolve_options
 
 
 @pytest.fixture(scope="module")
@@ -138,9 +140,6 @@ def test_critic_warmup_keeps_l_actor_off_the_actor_for_its_updates() -> None:
 
 
 def test_actor_q_scale_zero_is_the_papers_unscaled_l_actor() -> None:
-    from sb3_peril.peril.losses import actor_loss
-    from sb3_peril.peril.options import resolve_options
-
     assert resolve_options("peril", {})["actor_q_scale"] == 1.0
     assert resolve_options("peril", {"actor_q_scale": 0})["actor_q_scale"] is None  # off, as the paper preset
     assert resolve_options("peril", {"actor_q_scale": None})["actor_q_scale"] == 1.0  # None: the preset's
