@@ -19,6 +19,7 @@ from sb3_peril.peril.presets import (
     ENCODER_TYPES,
     LATENT_SCHEDULES,
     PRESETS,
+    REWARD_DECODER_INPUTS,
     TRAINING_CONTEXTS,
     check_choice,
     get_preset,
@@ -81,6 +82,9 @@ def resolve_options(variant: str, given: Mapping[str, Any], family: str | None =
     options["latent_schedule"] = check_choice("latent_schedule", merged["latent_schedule"], LATENT_SCHEDULES)
     options["encoder_type"] = check_choice("encoder_type", merged["encoder_type"], ENCODER_TYPES)
     options["adaptation_belief"] = check_choice("adaptation_belief", merged["adaptation_belief"], ADAPTATION_BELIEFS)
+    options["reward_decoder_input"] = check_choice(
+        "reward_decoder_input", merged["reward_decoder_input"], REWARD_DECODER_INPUTS
+    )
     share = merged["condition_share"]
     if not (_is_number(share) and 0.0 <= share <= 1.0):
         raise ValueError(f"condition_share must be a number in [0, 1], got {share!r}")
@@ -214,6 +218,7 @@ class PERILSettings:
     training_context: str
     latent_schedule: str
     adaptation_belief: str
+    reward_decoder_input: str
     critic_encoder_weight: float
     actor_q_scale: float | None
     pretraining_learning_rate: float | None

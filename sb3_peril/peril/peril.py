@@ -185,7 +185,7 @@ class PERIL(SAC, PERILSettings):
         self.encoder_precision = check_precision(encoder_precision, "encoder_precision") if _init_setup_model else "float32"
         self.network_precision = check_precision(network_precision, "network_precision") if _init_setup_model else "float32"
         if not _init_setup_model:  # likewise the encoder and the belief of a model saved before their options existed
-            self.encoder_type, self.adaptation_belief = "product", "posterior"
+            self.encoder_type, self.adaptation_belief, self.reward_decoder_input = "product", "posterior", "transition"
         if env is not None:
             env, self.env_id = make_task_env(env, n_envs)
         sac_kwargs = {name: arguments[name] for name in SAC_ARGUMENTS}
@@ -209,6 +209,7 @@ class PERIL(SAC, PERILSettings):
             "network_precision": self.network_precision,
             "encoder_type": self.encoder_type,
             "reward_decoder": self.w_reward > 0,
+            "reward_decoder_input": self.reward_decoder_input,
         }
         self.policy_kwargs = {**sizes, **self.policy_kwargs}
         # SB3 would allocate a ReplayBuffer of buffer_size: PERIL uses TaskBuffers (allocated lazily in learn)

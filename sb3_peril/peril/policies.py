@@ -31,7 +31,7 @@ from sb3_peril.peril.context_encoder import make_encoder
 from sb3_peril.peril.context_rows import thinned_rows
 from sb3_peril.peril.precision import MixedPrecisionMLP, check_precision
 from sb3_peril.peril.presets import ENCODER_TYPES, check_choice
-from sb3_peril.peril.reward_decoder import RewardDecoder
+from sb3_peril.peril.reward_decoder import DECODER_INPUTS, RewardDecoder
 
 
 def _checked_spaces(
@@ -77,6 +77,8 @@ class PERILPolicy(SACPolicy):
     :param reward_decoder: also build the reward decoder ``p_psi(r | o, a, o', z)``
         (:class:`~sb3_peril.peril.reward_decoder.RewardDecoder`, trained with ``w_reward`` > 0; in the encoder
         optimiser), which the particle belief of meta-test adaptation needs.
+    :param reward_decoder_input: what the decoder reads of a row: ``"transition"`` ``(o, a, o')`` (that of models
+        saved before the option) or ``"next_obs"`` ``o'`` alone.
     :param use_sde: must be False (not supported).
     :param log_std_init: initial log std of the actor.
     :param use_expln: see SAC.
@@ -109,6 +111,7 @@ class PERILPolicy(SACPolicy):
         network_precision: str = "float32",
         encoder_type: str = "product",
         reward_decoder: bool = False,
+        reward_decoder_input: str = "transition",
         use_sde: bool = False,
         log_std_init: float = -3,
         use_expln: bool = False,
@@ -136,6 +139,7 @@ class PERILPolicy(SACPolicy):
         self.network_precision = check_precision(network_precision, "network_precision")
         self.encoder_type = check_choice("encoder_type", encoder_type, ENCODER_TYPES)
         self.use_reward_decoder = bool(reward_decoder)
+        self.reward_decoder_input = check_choice("reward_decoder_input", reward_decoder_input, DECODER_INPUTS)
         self.obs_dim = int(observation_space.shape[0])
         self.action_dim = int(action_space.shape[0])
         low = np.concatenate([observation_space.low, np.full(self.latent_dim, -np.inf)]).astype(np.float32)
@@ -187,7 +191,9 @@ class PERILPolicy(SACPolicy):
         self.reward_decoder: RewardDecoder | None = None
         if self.use_reward_decoder:  # initialised aside from the global generator, which the actor and critics drew from
             with th.random.fork_rng(devices=[]):
-                self.reward_decoder = RewardDecoder(self.obs_dim, self.action_dim, self.latent_dim, None, self.activation_fn)
+                self.reward_decoder = RewardDecoder(
+                    self.obs_dim, self.action_dim, self.latent_dim, None, self.activation_fn, self.reward_decoder_input
+                )
             self.reward_decoder.to(self.device)
         decoder = [] if self.reward_decoder is None else list(self.reward_decoder.parameters())
         # encoder step: L_critic + w_kl L_KL + w_mi L_info + w_aux L_aux reaches phi (and lambda through L_aux), and
@@ -225,6 +231,7 @@ class PERILPolicy(SACPolicy):
                 "network_precision": self.network_precision,
                 "encoder_type": self.encoder_type,
                 "reward_decoder": self.use_reward_decoder,
+                "reward_decoder_input": self.reward_decoder_input,
                 "share_features_extractor": self.share_features_extractor,
             }
         )

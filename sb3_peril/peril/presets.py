@@ -154,6 +154,12 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   each predicts the sparse rewards seen so far, updated at every step, so that a rollout that reached a place without
   reward rules out the latents of a goal there, and the policy moves on to the most likely one left within the same
   episode.
+- ``reward_decoder_input`` (paper: none; ``"transition"`` in every preset): what the reward decoder reads of a row,
+  ``"transition"`` ``(o, a, o')`` or ``"next_obs"`` ``o'`` alone (:mod:`sb3_peril.peril.reward_decoder`). On a Reach3D
+  validation model trained with ``"transition"`` (seed 0, ``w_reward`` 10) the decoder gave the sparse reward the
+  same probability 0 cm and 10 cm from the goal of a latent's task (0.30 and 0.27 for actions of a third of their
+  range, 0.10 and 0.09 for full ones, 1.00 for none): it read the action's size, which the expert's stop at the goal
+  gives away, and no place. ``"next_obs"`` leaves it nothing but the place reached.
 - ``adaptation_belief`` (paper ``"posterior"``, the encoder's posterior of the context, Algorithm 3): the belief that
   meta-test adaptation holds when ``adapt`` / ``evaluate_tasks`` are not told one; ``"particles"`` is the particle
   belief above and needs ``w_reward`` > 0. ``"posterior"`` in every preset but Reach2D's (:data:`FAMILY_OPTIONS`:
@@ -178,6 +184,7 @@ ENCODER_TYPES = ("product", "pooled", "corrected")
 TRAINING_CONTEXTS = ("demos", "mixed")
 LATENT_SCHEDULES = ("sample", "mean", "explore", "explore_keep")
 ADAPTATION_BELIEFS = ("posterior", "particles")
+REWARD_DECODER_INPUTS = ("transition", "next_obs")
 
 _PAPER_INFERENCE: dict[str, Any] = {
     "bc_to_encoder": False,
@@ -185,6 +192,7 @@ _PAPER_INFERENCE: dict[str, Any] = {
     "training_context": "demos",
     "latent_schedule": "sample",
     "adaptation_belief": "posterior",
+    "reward_decoder_input": "transition",
     "n_heldout_demos": 0,
     "normalize_context": False,
     "pretraining_learning_rate": None,
@@ -206,6 +214,7 @@ _FIXED_INFERENCE: dict[str, Any] = {
     "training_context": "mixed",
     "latent_schedule": "explore",
     "adaptation_belief": "posterior",
+    "reward_decoder_input": "transition",
     "n_heldout_demos": 3,
     "normalize_context": True,
     "pretraining_learning_rate": 1e-3,

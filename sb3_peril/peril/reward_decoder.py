@@ -1,5 +1,6 @@
 """The reward decoder ``p_psi(r | o, a, o', z)``: the probability that a transition earns the sparse reward in the task
-that ``z`` stands for (ours; the paper has no such module).
+that ``z`` stands for (ours; the paper has no such module). With ``inputs="next_obs"`` it reads the state reached
+alone, ``p_psi(r | o', z)``.
 
 The context encoder's product of Gaussian factors can only add precision: a failed rollout cannot say "the goal is not
 here". The decoder can: under the belief ``z`` of a goal at the place a rollout reached, it predicts the sparse reward
@@ -15,19 +16,29 @@ from stable_baselines3.common.torch_layers import create_mlp
 from torch import nn
 from torch.nn import functional as F
 
+from sb3_peril.peril.presets import REWARD_DECODER_INPUTS
+
 #: the decoder's probabilities are kept within ``[PROB_FLOOR, 1 - PROB_FLOOR]`` in a likelihood: one row never makes
 #: a latent impossible, so a decoder that is wrong on a row costs a bounded amount of belief
 PROB_FLOOR = 0.02
+#: what the decoder reads of a transition: ``"transition"`` ``(o, a, o')``, or ``"next_obs"`` ``o'`` alone. A family
+#: whose sparse reward is a function of the state reached loses nothing with ``o'``, and the decoder cannot take the
+#: shortcut that an expert's small actions at the goal offer it: on Reach3D, with ``(o, a, o')``, it predicted the
+#: reward from the action's size and not from where the effector was (the option ``reward_decoder_input`` of PERIL)
+DECODER_INPUTS = REWARD_DECODER_INPUTS
 
 
 class RewardDecoder(nn.Module):
-    """``p_psi(r = 1 | o, a, o', z)`` as an MLP ``[2|o| + |a| + |z|, 64, 64, 1]`` with a logit output.
+    """``p_psi(r = 1 | o, a, o', z)`` as an MLP ``[2|o| + |a| + |z|, 64, 64, 1]`` with a logit output (``[|o| + |z|,
+    64, 64, 1]`` of ``o'`` and ``z`` with ``inputs="next_obs"``).
 
     :param obs_dim: size of an observation.
     :param action_dim: size of an action (scaled to [-1, 1], as in the context rows).
     :param latent_dim: size of ``z``.
     :param net_arch: hidden layers.
     :param activation_fn: activation between layers.
+    :param inputs: what it reads of a transition, one of :data:`DECODER_INPUTS`.
+    :raises ValueError: for another ``inputs``, naming the accepted values.
     """
 
     def __init__(
@@ -37,17 +48,23 @@ class RewardDecoder(nn.Module):
         latent_dim: int,
         net_arch: list[int] | None = None,
         activation_fn: type[nn.Module] = nn.ReLU,
+        inputs: str = "transition",
     ) -> None:
         super().__init__()
+        if inputs not in DECODER_INPUTS:
+            raise ValueError(f"inputs must be one of {', '.join(repr(i) for i in DECODER_INPUTS)}, got {inputs!r}")
         self.obs_dim, self.action_dim, self.latent_dim = int(obs_dim), int(action_dim), int(latent_dim)
+        self.inputs = inputs
         self.net_arch = [64, 64] if net_arch is None else list(net_arch)
-        width = 2 * self.obs_dim + self.action_dim + self.latent_dim
-        self.net = nn.Sequential(*create_mlp(width, 1, self.net_arch, activation_fn))
+        read = 2 * self.obs_dim + self.action_dim if inputs == "transition" else self.obs_dim
+        self.net = nn.Sequential(*create_mlp(read + self.latent_dim, 1, self.net_arch, activation_fn))
 
     def forward(self, obs: th.Tensor, actions: th.Tensor, next_obs: th.Tensor, z: th.Tensor) -> th.Tensor:
-        """The logit of the sparse reward of each transition ``[...]`` (``z`` broadcast over the rows)."""
-        z = z.expand(*obs.shape[:-1], self.latent_dim)
-        return self.net(th.cat([obs, actions, next_obs, z], dim=-1)).squeeze(-1)
+        """The logit of the sparse reward of each transition ``[...]`` (``z`` broadcast over the rows); with
+        ``inputs="next_obs"``, ``obs`` and ``actions`` are not read."""
+        z = z.expand(*next_obs.shape[:-1], self.latent_dim)
+        read = [obs, actions, next_obs] if self.inputs == "transition" else [next_obs]
+        return self.net(th.cat([*read, z], dim=-1)).squeeze(-1)
 
     def rows_log_likelihood(self, rows: th.Tensor, latents: th.Tensor) -> th.Tensor:
         """``sum_t log p_psi(r_t | o_t, a_t, o'_t, z_i)`` for each latent: ``rows [T, 2|o| + |a| + 1]`` context rows
