@@ -66,21 +66,25 @@ class RewardDecoder(nn.Module):
         read = [obs, actions, next_obs] if self.inputs == "transition" else [next_obs]
         return self.net(th.cat([*read, z], dim=-1)).squeeze(-1)
 
-    def rows_log_likelihood(self, rows: th.Tensor, latents: th.Tensor) -> th.Tensor:
-        """``sum_t log p_psi(r_t | o_t, a_t, o'_t, z_i)`` for each latent: ``rows [T, 2|o| + |a| + 1]`` context rows
-        ``(o, a, r_sparse, o')``, ``latents [N, |z|]``; returns ``[N]``, each probability kept off 0 and 1
-        (:data:`PROB_FLOOR`)."""
+    def rows_logits(self, rows: th.Tensor, latents: th.Tensor) -> th.Tensor:
+        """The logits ``[N, T]`` of the sparse reward of context rows ``rows [T, 2|o| + |a| + 1]`` ``(o, a, r_sparse,
+        o')`` under each of ``latents [N, |z|]``."""
         od, ad = self.obs_dim, self.action_dim
-        obs, actions = rows[:, :od], rows[:, od : od + ad]
-        rewards, next_obs = (rows[:, od + ad] > 0).to(rows.dtype), rows[:, od + ad + 1 :]
+        obs, actions, next_obs = rows[:, :od], rows[:, od : od + ad], rows[:, od + ad + 1 :]
         n, t = latents.shape[0], rows.shape[0]
 
         def tiled(x: th.Tensor) -> th.Tensor:
             return x.unsqueeze(0).expand(n, t, x.shape[-1])
 
-        logits = self(tiled(obs), tiled(actions), tiled(next_obs), latents.unsqueeze(1))  # [N, T]
-        p = th.sigmoid(logits).clamp(PROB_FLOOR, 1.0 - PROB_FLOOR)
-        return th.where(rewards.bool(), p.log(), (1.0 - p).log()).sum(dim=1)
+        return self(tiled(obs), tiled(actions), tiled(next_obs), latents.unsqueeze(1))
+
+    def rows_log_likelihood(self, rows: th.Tensor, latents: th.Tensor) -> th.Tensor:
+        """``sum_t log p_psi(r_t | o_t, a_t, o'_t, z_i)`` for each latent: ``rows [T, 2|o| + |a| + 1]`` context rows
+        ``(o, a, r_sparse, o')``, ``latents [N, |z|]``; returns ``[N]``, each probability kept off 0 and 1
+        (:data:`PROB_FLOOR`)."""
+        rewards = rows[:, self.obs_dim + self.action_dim] > 0
+        p = th.sigmoid(self.rows_logits(rows, latents)).clamp(PROB_FLOOR, 1.0 - PROB_FLOOR)
+        return th.where(rewards, p.log(), (1.0 - p).log()).sum(dim=1)
 
     def loss(self, obs: th.Tensor, actions: th.Tensor, next_obs: th.Tensor, z: th.Tensor, rewards: th.Tensor) -> th.Tensor:
         """The binary cross-entropy of the predicted sparse rewards against ``rewards`` (> 0: rewarded), mean over
