@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -31,13 +32,14 @@ import peril_envs  # noqa: F401  (registers the ids)
 from sb3_peril import PERIL, generate_demonstrations
 
 
-def probe(model: PERIL, env: gym.Env, n_tasks: int, seed: int = 0) -> dict[str, float]:
-    """The decoder's probabilities on ``n_tasks`` validation tasks' demonstrations (see the module's docstring)."""
+def probe(model: PERIL, env: gym.Env, n_tasks: int, seed: int = 0, expert: Any = None) -> dict[str, float]:
+    """The decoder's probabilities on ``n_tasks`` validation tasks' demonstrations (see the module's docstring), made
+    by ``expert`` (``None``: the family's registered expert)."""
     decoder = model.policy.reward_decoder
     if decoder is None:
         raise ValueError("the model has no reward decoder (it was trained with w_reward 0)")
     tasks = env.unwrapped.sample_tasks(n_tasks, rng=np.random.default_rng(VALIDATION_SEED))  # type: ignore[attr-defined]
-    demos = generate_demonstrations(env, tasks, model.n_demos, seed=VALIDATION_DEMO_SEED)
+    demos = generate_demonstrations(env, tasks, model.n_demos, seed=VALIDATION_DEMO_SEED, expert=expert)
     means, _ = model.policy.demonstration_posteriors(demos)
     latents = th.as_tensor(means, dtype=th.float32, device=model.policy.device)
     od, ad = decoder.obs_dim, decoder.action_dim
