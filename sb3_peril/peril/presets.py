@@ -155,11 +155,13 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   reward rules out the latents of a goal there, and the policy moves on to the most likely one left within the same
   episode.
 - ``reward_decoder_input`` (paper: none; ``"transition"`` in every preset): what the reward decoder reads of a row,
-  ``"transition"`` ``(o, a, o')`` or ``"next_obs"`` ``o'`` alone (:mod:`sb3_peril.peril.reward_decoder`). On a Reach3D
-  validation model trained with ``"transition"`` (seed 0, ``w_reward`` 10) the decoder gave the sparse reward the
-  same probability 0 cm and 10 cm from the goal of a latent's task (0.30 and 0.27 for actions of a third of their
-  range, 0.10 and 0.09 for full ones, 1.00 for none): it read the action's size, which the expert's stop at the goal
-  gives away, and no place. ``"next_obs"`` leaves it nothing but the place reached.
+  ``"transition"`` ``(o, a, o')`` or ``"next_obs"`` ``o'`` alone (:mod:`sb3_peril.peril.reward_decoder`). On Reach3D's
+  validation tasks (seed 0, ``w_reward`` 10, ``benchmarks/results/learning_validation/beyond/reward_decoder_input/``)
+  the transition decoder gave the demonstrations' rewarded rows 0.97 under their task's latent, 0.64 under other
+  tasks' and 0.11 with random actions in place of theirs: it read the action's size (the expert stops at the goal),
+  hardly the place. ``"next_obs"`` reads the place (0.74 against 0.02) but is blurred at the 1 cm success radius: with
+  it the particle belief finds 14% of the moved goals within 10 rollouts under ``altered`` (4% with the transition
+  decoder) and loses 40 points of exact zero-shot, so no preset uses it.
 - ``adaptation_belief`` (paper ``"posterior"``, the encoder's posterior of the context, Algorithm 3): the belief that
   meta-test adaptation holds when ``adapt`` / ``evaluate_tasks`` are not told one; ``"particles"`` is the particle
   belief above and needs ``w_reward`` > 0. ``"posterior"`` in every preset but Reach2D's (:data:`FAMILY_OPTIONS`:

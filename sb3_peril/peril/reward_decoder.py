@@ -24,7 +24,7 @@ PROB_FLOOR = 0.02
 #: what the decoder reads of a transition: ``"transition"`` ``(o, a, o')``, or ``"next_obs"`` ``o'`` alone. A family
 #: whose sparse reward is a function of the state reached loses nothing with ``o'``, and the decoder cannot take the
 #: shortcut that an expert's small actions at the goal offer it: on Reach3D, with ``(o, a, o')``, it predicted the
-#: reward from the action's size and not from where the effector was (the option ``reward_decoder_input`` of PERIL)
+#: reward mostly from the action's size (the option ``reward_decoder_input`` of PERIL, whose docs give the figures)
 DECODER_INPUTS = REWARD_DECODER_INPUTS
 
 
