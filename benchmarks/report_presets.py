@@ -50,7 +50,7 @@ VALIDATION_RUNS: dict[tuple[str, str], tuple[str, ...]] = {
     **{("peril", option): ("learning_validation/beyond/particles",) for option in ("w_reward", "adaptation_belief")},
     **{
         ("peril", option): ("learning_validation/paper_values",)
-        for option in ("bc_to_encoder", "bc_loss", "pretraining_learning_rate", "actor_q_scale")
+        for option in ("bc_to_encoder", "bc_loss", "pretraining_learning_rate", "actor_q_scale", "n_heldout_demos")
     },
     ("peril_a", "w_aux"): (TUNING["peril_a"], "learning_validation/peril_a_key2d/w_aux"),
     ("pearl", "w_kl"): (TUNING["pearl"],),

@@ -69,10 +69,11 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   keeps through the first epoch; see ``benchmarks/results/learning_validation/critic_warmup/contact/NOTES.md``.
 - ``n_heldout_demos`` (paper 0): ``L_bc`` clones demonstrations of the task that are not in the context ``z`` was
   inferred from (3 more are generated per training task). Cloning the context's own demonstrations lets ``z``
-  memorise those trajectories instead of the task, and the encoder then fails on new demonstrations. Not validated at
-  today's recipe: on Key2D (2 seeds) and Reach3D validation tasks the paper's 0 gave 83% zero-shot / 97% within 3
-  rollouts against 81% / 95% and trains 9-14% faster
-  (``benchmarks/results/learning_validation/paper_values/NOTES.md``).
+  memorise those trajectories instead of the task, and the encoder then fails on new demonstrations. Four pairs of
+  validation runs against the paper's 0 (``benchmarks/results/learning_validation/paper_values/NOTES.md``: Key2D
+  seeds 0 and 1, Reach3D and Peg2D seed 0) tie: 85% zero-shot / 96% within 3 rollouts with 3 against 84% / 97% with
+  0, two pairs each way; Peg2D's pooled encoder keeps 10 points of zero-shot with 3 (96% against 86%), and 0 trains
+  9-14% faster on Key2D and Reach3D (no faster on Peg2D). So 3 stays, the value every result was made with.
 - ``normalize_context`` (paper ``False``): the encoder standardises each transition feature by the mean and std of
   the training demonstrations. A goal moves the raw observations by a few percent of their range (Peg2D's hole
   needs its height to within 4 px of 720), too fine for an MLP on raw inputs to resolve.
