@@ -37,7 +37,7 @@ TUNING = {method: f"tuning/{method}" for method in SHIPPED}
 VALIDATION_RUNS: dict[tuple[str, str], tuple[str, ...]] = {
     ("peril", "w_bc"): ("learning_validation", "learning_validation/w_bc_reach3d"),
     ("peril", "w_mi"): ("learning_validation/l_info",),
-    ("peril", "pretraining_steps"): ("learning_validation",),
+    ("peril", "pretraining_steps"): ("learning_validation", "learning_validation/pretraining_steps"),
     ("peril", "encoder_type"): ("learning_validation/beyond/infer_all", "learning_validation/beyond/isolate"),
     ("peril", "condition_share"): ("learning_validation/beyond/infer_all", "learning_validation/beyond/infer_bc_share"),
     ("peril", "w_infer"): ("learning_validation/beyond/infer", "learning_validation/beyond/infer_bc"),
