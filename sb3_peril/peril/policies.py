@@ -30,8 +30,8 @@ from sb3_peril.peril.belief import BeliefModule
 from sb3_peril.peril.context_encoder import make_encoder
 from sb3_peril.peril.context_rows import thinned_rows
 from sb3_peril.peril.precision import MixedPrecisionMLP, check_precision
-from sb3_peril.peril.presets import ENCODER_TYPES, check_choice
-from sb3_peril.peril.reward_decoder import DECODER_INPUTS, RewardDecoder
+from sb3_peril.peril.presets import ENCODER_TYPES, REWARD_DECODER_INPUTS, check_choice
+from sb3_peril.peril.reward_decoder import RewardDecoder
 
 
 def _checked_spaces(
@@ -139,7 +139,7 @@ class PERILPolicy(SACPolicy):
         self.network_precision = check_precision(network_precision, "network_precision")
         self.encoder_type = check_choice("encoder_type", encoder_type, ENCODER_TYPES)
         self.use_reward_decoder = bool(reward_decoder)
-        self.reward_decoder_input = check_choice("reward_decoder_input", reward_decoder_input, DECODER_INPUTS)
+        self.reward_decoder_input = check_choice("reward_decoder_input", reward_decoder_input, REWARD_DECODER_INPUTS)
         self.obs_dim = int(observation_space.shape[0])
         self.action_dim = int(action_space.shape[0])
         low = np.concatenate([observation_space.low, np.full(self.latent_dim, -np.inf)]).astype(np.float32)

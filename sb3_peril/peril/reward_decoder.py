@@ -16,16 +16,11 @@ from stable_baselines3.common.torch_layers import create_mlp
 from torch import nn
 from torch.nn import functional as F
 
-from sb3_peril.peril.presets import REWARD_DECODER_INPUTS
+from sb3_peril.peril.presets import REWARD_DECODER_INPUTS, check_choice
 
 #: the decoder's probabilities are kept within ``[PROB_FLOOR, 1 - PROB_FLOOR]`` in a likelihood: one row never makes
 #: a latent impossible, so a decoder that is wrong on a row costs a bounded amount of belief
 PROB_FLOOR = 0.02
-#: what the decoder reads of a transition: ``"transition"`` ``(o, a, o')``, or ``"next_obs"`` ``o'`` alone. A family
-#: whose sparse reward is a function of the state reached loses nothing with ``o'``, and the decoder cannot take the
-#: shortcut that an expert's small actions at the goal offer it: on Reach3D, with ``(o, a, o')``, it predicted the
-#: reward mostly from the action's size (the option ``reward_decoder_input`` of PERIL, whose docs give the figures)
-DECODER_INPUTS = REWARD_DECODER_INPUTS
 
 
 class RewardDecoder(nn.Module):
@@ -37,7 +32,12 @@ class RewardDecoder(nn.Module):
     :param latent_dim: size of ``z``.
     :param net_arch: hidden layers.
     :param activation_fn: activation between layers.
-    :param inputs: what it reads of a transition, one of :data:`DECODER_INPUTS`.
+    :param inputs: what it reads of a transition, one of
+        :data:`~sb3_peril.peril.presets.REWARD_DECODER_INPUTS`: ``"transition"`` ``(o, a, o')``, or ``"next_obs"``
+        ``o'`` alone. A family whose sparse reward is a function of the state reached loses nothing with ``o'``, and
+        the decoder cannot take the shortcut that an expert's small actions at the goal offer it: on Reach3D, with
+        ``(o, a, o')``, it predicted the reward mostly from the action's size (the option ``reward_decoder_input`` of
+        PERIL, whose docs give the figures).
     :raises ValueError: for another ``inputs``, naming the accepted values.
     """
 
@@ -51,10 +51,8 @@ class RewardDecoder(nn.Module):
         inputs: str = "transition",
     ) -> None:
         super().__init__()
-        if inputs not in DECODER_INPUTS:
-            raise ValueError(f"inputs must be one of {', '.join(repr(i) for i in DECODER_INPUTS)}, got {inputs!r}")
+        self.inputs = check_choice("inputs", inputs, REWARD_DECODER_INPUTS)
         self.obs_dim, self.action_dim, self.latent_dim = int(obs_dim), int(action_dim), int(latent_dim)
-        self.inputs = inputs
         self.net_arch = [64, 64] if net_arch is None else list(net_arch)
         read = 2 * self.obs_dim + self.action_dim if inputs == "transition" else self.obs_dim
         self.net = nn.Sequential(*create_mlp(read + self.latent_dim, 1, self.net_arch, activation_fn))
