@@ -7,11 +7,12 @@ The runs are the reproduction sweep's at that budget (:data:`COMMAND`).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 from bench_learning import budget_config
-from report_runs import LABELS, Group, Run, cell, estimate, group_runs, matrix
+from report_runs import LABELS, Group, Run, cell, estimate, group_runs, matrix, paired
 
 BUDGET = "metaworld"
 #: the ML1 environments of the study, and the methods in the order of the tables
@@ -28,27 +29,32 @@ PUBLISHED = (
     ("ML10", {"MAML": 31.6, "RL2": 35.8, "PEARL": 13.0}),
     ("ML45", {"MAML": 39.9, "RL2": 33.3, "PEARL": 22.0}),
 )
+#: the sweep's command; ``--eval-freq`` past the budget's 185,000 steps leaves out the curve, whose every point would
+#: be the protocol's 250,000 env steps of 500-step rollouts (the cpu budget's default of one every 10,000 steps would
+#: make 18 of them), so a run is evaluated once, at its end
 COMMAND = (
     "python benchmarks/reproduce.py --families ML1-reach-v3 ML1-push-v3 ML1-pick-place-v3 "
-    "--methods peril metail pearl noisy_bc --seeds 0 1 --budget metaworld"
+    "--methods peril metail pearl noisy_bc --seeds 0 1 --budget metaworld --eval-freq 1000000"
 )
 
 
 def verdict(peril: Sequence[Run], noisy_bc: Sequence[Run]) -> str:
-    """Issue 20's bar on one environment: PERIL's success within 3 trials >= :data:`BAR` with its interval, and its
-    interval above Noisy-BC's (``not run`` until both have every seed of :data:`SEEDS`, so that both have intervals)."""
+    """Issue 20's bar on one environment: PERIL's success within 3 trials >= :data:`BAR`, and above Noisy-BC's, the
+    interval of their difference paired by seed and test task above 0 (as every "ahead of" of this report; ``not
+    run`` until both have every seed of :data:`SEEDS`)."""
     if len(peril) < len(SEEDS) or len(noisy_bc) < len(SEEDS):
         return "not run"
-    ours, low, _ = estimate(matrix(peril, "within_3"))
-    _, _, theirs_high = estimate(matrix(noisy_bc, "within_3"))
-    holds = ours >= BAR and low > theirs_high
+    ours, _, _ = estimate(matrix(peril, "within_3"))
+    difference = paired(peril, noisy_bc, "within_3")
+    low = estimate(difference)[1] if difference is not None else math.nan
+    holds = ours >= BAR and not math.isnan(low) and low > 0
     return "holds" if holds else "fails"
 
 
 def wall_text(runs: Sequence[Run]) -> str:
     """Mean wall-clock of the runs (their JSONs' ``wall_s``), in minutes, with how many runs."""
     walls = [float(r.record["wall_s"]["total"]) for r in runs if "wall_s" in r.record]
-    return f"{np.mean(walls) / 60:.0f} min over {len(walls)} runs" if walls else "-"
+    return f"{np.mean(walls) / 60:.0f} min over {len(walls)} run{'' if len(walls) == 1 else 's'}" if walls else "-"
 
 
 def env_table(env_id: str, groups: dict[Group, list[Run]]) -> list[str]:
@@ -64,9 +70,11 @@ def env_table(env_id: str, groups: dict[Group, list[Run]]) -> list[str]:
         zero, within = cell(matrix(runs, "zero_shot")), cell(matrix(runs, "within_3"))
         out.append(f"| {LABELS[method]} | {seeds} | {zero} | {within} | {wall_text(runs)} |")
     peril, noisy_bc = groups.get((env_id, "peril", ""), []), groups.get((env_id, "noisy_bc", ""), [])
+    difference = paired(peril, noisy_bc, "within_3")
     out += [
         "",
-        f"PERIL's success within 3 trials >= {BAR:.0%} with its interval above Noisy-BC's: **{verdict(peril, noisy_bc)}**.",
+        f"PERIL - Noisy-BC within 3 trials, paired by seed and task: {cell(difference, signed=True)}. PERIL's success "
+        f"within 3 trials >= {BAR:.0%} and above Noisy-BC's (that interval above 0): **{verdict(peril, noisy_bc)}**.",
         "",
     ]
     return out
@@ -83,7 +91,9 @@ def metaworld_section(runs: Sequence[Run]) -> list[str]:
         "from Meta-World's scripted experts with the hidden goal given to them, at the `metaworld` budget "
         f"(`hyperparams/metaworld/peril.yml`): {steps:,} env steps a run, {steps / PUBLISHED_SAMPLES:.1%} of the "
         f"{PUBLISHED_SAMPLES:,} of the published ML1 curves. Seeds {' and '.join(map(str, SEEDS))}; 10 test tasks x 5 "
-        f"trials x 10 rollouts of 500 steps; cells: mean [95% stratified-bootstrap interval]. Made by `{COMMAND}`.",
+        f"trials x 10 rollouts of 500 steps, once at the end of a run (no curve); cells: mean [95% stratified-bootstrap "
+        "interval]; wall-clock: the whole run, evaluation included, as Ray trials at 1 thread, two at a time on 2 "
+        f"cores. Made by `{COMMAND}`.",
         "",
     ]
     for env_id in ENVS:

@@ -1,5 +1,6 @@
 """``benchmarks/report_metaworld.py``: the Meta-World section's tables and the verdict of issue 20's bar, which must
-flip both ways on synthetic runs (PERIL within 3 against 80%, and its interval against Noisy-BC's)."""
+flip both ways on synthetic runs (PERIL within 3 against 80%, and the interval of its difference from Noisy-BC's,
+paired by seed and task, against 0)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
 from report_metaworld import BUDGET, ENVS, SEEDS, metaworld_section, verdict
-from report_runs import Run
+from report_runs import Run, estimate, matrix
 
 N_TASKS = 10
 
@@ -30,13 +31,21 @@ def runs_of(env: str, method: str, rates: list[float]) -> list[Run]:
     return [run(env, method, seed, np.clip(rate + spread, 0.0, 1.0)) for seed, rate in zip(SEEDS, rates, strict=True)]
 
 
-def test_the_bar_holds_only_at_80_percent_with_the_interval_above_noisy_bc() -> None:
+def test_the_bar_holds_only_at_80_percent_with_the_paired_interval_above_noisy_bc() -> None:
     env = ENVS[0]
     noisy = runs_of(env, "noisy_bc", [0.30, 0.35])
     assert verdict(runs_of(env, "peril", [0.90, 0.92]), noisy) == "holds"
     assert verdict(runs_of(env, "peril", [0.76, 0.78]), noisy) == "fails"  # above Noisy-BC, below 80%
-    close = runs_of(env, "noisy_bc", [0.80, 0.95])  # PERIL's mean is above 80% but the intervals overlap
+    close = runs_of(env, "noisy_bc", [0.80, 0.95])  # PERIL ahead on seed 0, behind on seed 1: the difference holds 0
     assert verdict(runs_of(env, "peril", [0.88, 0.90]), close) == "fails"
+    # seeds that differ by 10 points, PERIL 3 points ahead on every seed and task: the two intervals overlap, the
+    # paired difference's does not hold 0
+    tasks = np.linspace(0.70, 0.85, N_TASKS)
+    strong = [run(env, "noisy_bc", seed, tasks + 0.10 * seed) for seed in SEEDS]
+    ahead = [run(env, "peril", seed, tasks + 0.10 * seed + 0.03) for seed in SEEDS]
+    assert estimate(matrix(ahead, "within_3"))[1] < estimate(matrix(strong, "within_3"))[2]
+    assert verdict(ahead, strong) == "holds"
+    assert verdict(strong, strong) == "fails"  # the same as Noisy-BC
     assert verdict(runs_of(env, "peril", [0.90, 0.92])[:1], noisy) == "not run"
     assert verdict([], noisy) == "not run"
 
@@ -50,6 +59,7 @@ def test_the_section_tables_every_method_of_every_env_and_ignores_other_budgets(
     reach = text.split(f"### {ENVS[0]}")[1].split("###")[0]
     assert "| PERIL | 0,1 | 46% [" in reach and "| 60 min over 2 runs |" in reach
     assert "| MetaIL | - | not run | not run | - |" in reach and "**holds**" in reach
+    assert "paired by seed and task: +58% [" in reach
     push = text.split(f"### {ENVS[1]}")[1].split("###")[0]
     assert "| PERIL | - | not run |" in push and "**not run**" in push
     assert "185,000 env steps" in text and "MAML 31.6%" in text
