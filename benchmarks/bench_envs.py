@@ -17,18 +17,14 @@ Usage: ``python benchmarks/bench_envs.py [--steps 20000] [--ml1-steps 4000] [--r
 from __future__ import annotations
 
 import argparse
-import datetime
-import os
-import platform
-import shlex
 import statistics
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from bench_log import BenchLog
 
 import peril_envs
 from peril_envs.metaworld import INSTALL_HINT, ML1_ENVS, ml1_env_id
@@ -82,13 +78,6 @@ def ml1_steps_per_second(env_name: str, steps: int, seed: int = 0) -> tuple[floa
     return rates[0], rates[1]
 
 
-def _load() -> str:
-    try:
-        return ", ".join(f"{value:.2f}" for value in os.getloadavg())
-    except OSError:  # pragma: no cover - not on every platform
-        return "unknown"
-
-
 def ml1_report(steps: int, rounds: int, say: Callable[[str], None]) -> list[str]:
     """The Meta-World adapters against their raw envs (nothing where metaworld is absent); the ids missing the goal."""
     try:
@@ -123,18 +112,8 @@ def main() -> int:
     parser.add_argument("--note", default="", help="a line about the conditions (written to the results)")
     args = parser.parse_args()
 
-    lines: list[str] = []
-
-    def say(line: str) -> None:
-        print(line, flush=True)
-        lines.append(line)
-
-    say(f"command: python {shlex.join(sys.argv)}")
-    say(f"date: {datetime.datetime.now(datetime.timezone.utc).isoformat(timespec='seconds')}")
-    say(f"machine: {platform.machine()}, {os.cpu_count()} cpus, {platform.platform()}, Python {platform.python_version()}")
-    if args.note:
-        say(f"note: {args.note}")
-    say(f"load average (1, 5, 15 min) before: {_load()}")
+    log = BenchLog(args.note)
+    say = log.say
     ids = [REFERENCE, *peril_envs.ENV_IDS]
     rates: dict[str, list[float]] = {env_id: [] for env_id in ids}
     for round_index in range(args.rounds):
@@ -153,9 +132,7 @@ def main() -> int:
         say(f"{env_id:12s} {rate:17,.0f} {ratio:20.2f} {'>=' if ok else '<'}{GOALS[env_id]:.1f}")
     failed += ml1_report(args.ml1_steps, args.rounds, say)
     say("all goals met" if not failed else f"goals missed: {', '.join(failed)}")
-    say(f"load average (1, 5, 15 min) after: {_load()}")
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    args.output.write_text("\n".join(lines) + "\n")
+    log.write(args.output)
     return 0
 
 

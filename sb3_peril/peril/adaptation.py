@@ -45,6 +45,8 @@ class AdaptableModel(Protocol):
 
     def make_single_env(self) -> gym.Env: ...
 
+    def make_eval_envs(self, n: int) -> list[gym.Env]: ...
+
 
 @dataclass
 class AdaptationResult:
@@ -72,6 +74,11 @@ def k_shot_of(successes: Sequence[bool]) -> float:
     """Index of the first ``True`` in ``successes``, ``inf`` if none."""
     hits = np.flatnonzero(np.asarray(successes, dtype=bool))
     return float(hits[0]) if len(hits) else float("inf")
+
+
+#: the most trials :func:`evaluate_tasks` runs side by side by default (its ``n_envs``): at one trial a step, the
+#: policy's forward pass and its tensor conversions cost more than the env's step (benchmarks/bench_evaluation.py)
+PARALLEL_TRIALS = 16
 
 
 def _demos_for(model: AdaptableModel, env: gym.Env, tasks: Sequence[Any], seed: int) -> list[Demonstrations]:
@@ -146,60 +153,119 @@ def adapt(
         and the env are left as they were); for ``belief="particles"`` without a reward decoder or training
         demonstrations.
     """
+    schedule = _checked_schedule(model, n_rollouts, std_scale, condition, latent_schedule)
+    particles = model_belief(model, belief) == "particles" and not frozen
+    if particles and particle_bank is None:
+        particle_bank = model_particle_bank(model)
+    env = model.make_single_env() if env is None else env
+    trial = _new_trial(model, env, task, demos, seed, allow_task_mismatch, condition, particle_bank if particles else None)
+    _run_trials(model, [trial], int(n_rollouts), deterministic, schedule, frozen, float(std_scale))
+    return trial.result()
+
+
+def _checked_schedule(
+    model: AdaptableModel, n_rollouts: int, std_scale: float, condition: str, latent_schedule: str | None
+) -> str:
+    """The trial's latent schedule, after checking the arguments of :func:`adapt` (``ValueError`` naming the bad one)."""
     if int(n_rollouts) != n_rollouts or n_rollouts < 1:
         raise ValueError(f"n_rollouts must be a positive integer, got {n_rollouts!r}")
     if not (isinstance(std_scale, (int, float)) and 0 < std_scale < np.inf):
         raise ValueError(f"std_scale must be a positive number, got {std_scale!r}")
     check_condition(condition)
-    schedule = check_choice(
-        "latent_schedule", model.latent_schedule if latent_schedule is None else latent_schedule, LATENT_SCHEDULES
-    )
-    particles = model_belief(model, belief) == "particles" and not frozen
-    if particles and particle_bank is None:
-        particle_bank = model_particle_bank(model)
-    env, policy = model.make_single_env() if env is None else env, model.policy
+    schedule = model.latent_schedule if latent_schedule is None else latent_schedule
+    return check_choice("latent_schedule", schedule, LATENT_SCHEDULES)
+
+
+@dataclass
+class _Trial:
+    """One adaptation trial under way in its own env: its prior context, the agent's own rows so far (the context
+    update of Algorithm 3, line 5), its generator of latent draws and its rollouts' outcomes."""
+
+    task: Any
+    shown: Any
+    env: gym.Env
+    seed: int | None
+    hold: int
+    demo_rows: th.Tensor
+    generator: th.Generator
+    belief: ParticleBelief | None
+    explore_rows: th.Tensor
+    latent_of_success: th.Tensor
+    rollouts: list[tuple[float, bool, np.ndarray, int]] = field(default_factory=list)  # return, success, z, length
+
+    def solved(self) -> bool:
+        return any(success for _, success, _, _ in self.rollouts)
+
+    def result(self) -> AdaptationResult:
+        returns, successes, latents, lengths = zip(*self.rollouts)
+        return AdaptationResult(
+            task=self.task,
+            returns=np.asarray(returns),
+            successes=np.asarray(successes, dtype=bool),
+            latents=np.stack(latents),
+            k_shot=k_shot_of(successes),
+            lengths=np.asarray(lengths, dtype=np.int64),
+            demonstrated_task=self.shown,
+        )
+
+
+def _new_trial(
+    model: AdaptableModel,
+    env: gym.Env,
+    task: Any,
+    demos: Demonstrations | None,
+    seed: int | None,
+    allow_task_mismatch: bool,
+    condition: str,
+    particle_bank: tuple[th.Tensor, float] | None,
+) -> _Trial:
+    """A trial of ``task`` in ``env`` (set to it), before its first rollout; with a ``particle_bank``, its belief is
+    the particle belief."""
+    policy = model.policy
     hold = hold_steps(condition, env, task)
     demo_rows, generator, shown = _start_trial(model, env, task, demos, seed, allow_task_mismatch, condition)
-    particle_belief = None
-    if particles:
-        assert particle_bank is not None and policy.reward_decoder is not None
+    belief = None
+    if particle_bank is not None:
+        assert policy.reward_decoder is not None
         with th.no_grad():
             mean, _ = policy.posterior(demo_rows)
-        particle_belief = ParticleBelief(mean, *particle_bank, policy.reward_decoder)
-    explore_rows = demo_rows[:0]
-    latent_of_success = th.zeros(policy.latent_dim, device=policy.device)
-    rollouts: list[tuple[float, bool, np.ndarray, int]] = []  # return, success, z, length
-    for r in range(int(n_rollouts)):
-        solved = any(success for _, success, _, _ in rollouts)
-        with th.no_grad():
-            if particle_belief is not None:
-                z = particle_belief.most_likely()
-            elif schedule == "explore_keep" and solved:
-                z = latent_of_success  # act again on the belief that last succeeded
-            else:
-                z = _episode_latent(
-                    policy,
-                    policy.cap_context(demo_rows, explore_rows),
-                    schedule,
-                    r > 0 and not solved,
-                    generator,
-                    float(std_scale),
-                )
-        rows, total, success = _rollout(model, env, z, seed, deterministic, r, hold, particle_belief)
-        if not frozen:  # context update c <- c U tau (Algorithm 3, line 5)
-            explore_rows = th.cat([explore_rows, policy.as_context(rows)])
-        latent_of_success = z if success else latent_of_success
-        rollouts.append((total, success, z.cpu().numpy(), len(rows)))
-    returns, successes, latents, lengths = zip(*rollouts)
-    return AdaptationResult(
-        task=task,
-        returns=np.asarray(returns),
-        successes=np.asarray(successes, dtype=bool),
-        latents=np.stack(latents),
-        k_shot=k_shot_of(successes),
-        lengths=np.asarray(lengths, dtype=np.int64),
-        demonstrated_task=shown,
+        belief = ParticleBelief(mean, *particle_bank, policy.reward_decoder)
+    latent_dim = policy.latent_dim
+    return _Trial(
+        task, shown, env, seed, hold, demo_rows, generator, belief, demo_rows[:0], th.zeros(latent_dim, device=policy.device)
     )
+
+
+def _run_trials(
+    model: AdaptableModel,
+    trials: Sequence[_Trial],
+    n_rollouts: int,
+    deterministic: bool,
+    schedule: str,
+    frozen: bool,
+    std_scale: float,
+) -> None:
+    """Run ``n_rollouts`` rollouts of every trial, side by side (rollout ``r`` of all of them at once, one forward
+    pass of the policy a step), each trial choosing its ``z`` from its own context before each rollout."""
+    policy = model.policy
+    for r in range(n_rollouts):
+        latents = []
+        for trial in trials:
+            solved = trial.solved()
+            with th.no_grad():
+                if trial.belief is not None:
+                    z = trial.belief.most_likely()
+                elif schedule == "explore_keep" and solved:
+                    z = trial.latent_of_success  # act again on the belief that last succeeded
+                else:
+                    context = policy.cap_context(trial.demo_rows, trial.explore_rows)
+                    z = _episode_latent(policy, context, schedule, r > 0 and not solved, trial.generator, std_scale)
+            latents.append(z)
+        for trial, z, (rows, total, success) in zip(trials, latents, _rollouts(model, trials, latents, deterministic, r)):
+            if not frozen:  # context update c <- c U tau (Algorithm 3, line 5)
+                trial.explore_rows = th.cat([trial.explore_rows, policy.as_context(rows)])
+            trial.latent_of_success = z if success else trial.latent_of_success
+            trial.rollouts.append((total, success, z.cpu().numpy(), len(rows)))
 
 
 def _start_trial(
@@ -265,54 +331,65 @@ def model_particle_bank(model: AdaptableModel) -> tuple[th.Tensor, float]:
         return latent_bank(th.as_tensor(means, dtype=th.float32, device=model.policy.device))
 
 
-def _rollout(
-    model: AdaptableModel,
-    env: gym.Env,
-    z: th.Tensor,
-    seed: int | None,
-    deterministic: bool,
-    rollout: int,
-    hold: int,
-    belief: ParticleBelief | None = None,
-) -> tuple[np.ndarray, float, bool]:
-    """One episode of ``pi(a|o, z)`` from the trial's start (``reset(seed=seed)``): its transitions as context rows
-    ``[T, 2|o| + |a| + 1]`` with their true sparse rewards, its dense return and whether it succeeded (its success held
-    for ``hold`` consecutive steps). With a particle ``belief``, each row updates it as soon as it is observed and the
-    next step acts on its most likely latent.
-
-    The action noise of rollout ``r`` of a seeded trial comes from its own generator, seeded by ``(seed, r)``: the
-    same trial run adapting and frozen then draws the same noise, so that the two are compared pair by pair."""
-    policy = model.policy
-    noise = th.Generator(device=policy.device)
+def _action_noise(seed: int | None, rollout: int, shape: tuple[int, int], device: th.device) -> th.Tensor:
+    """The standard normal noise ``shape = [steps, |a|]`` of rollout ``rollout`` of a trial: from its own generator,
+    seeded by ``(seed, rollout)`` (unseeded for ``seed=None``), so that the same trial run adapting and frozen draws
+    the same noise and the two are compared pair by pair."""
+    noise = th.Generator(device=device)
     if seed is None:
         noise.seed()
     else:
         noise.manual_seed(int(np.random.SeedSequence([int(seed), rollout]).generate_state(1)[0]))
-    obs, _ = env.reset(seed=None if seed is None else int(seed))
-    rows, total, tracker = [], 0.0, SuccessTracker(hold)
-    for _ in range(int(model.max_episode_steps or DEFAULT_EPISODE_LIMIT)):
-        with th.no_grad():
-            obs_t = th.as_tensor(np.asarray(obs, dtype=np.float32), device=policy.device).unsqueeze(0)
-            mean, log_std = action_dist_params(policy.actor, policy.actor_input(obs_t, z.unsqueeze(0)))
-            if not deterministic:  # a draw of the squashed Gaussian, as SB3's actor makes it
-                mean = mean + log_std.exp() * th.randn(mean.shape, generator=noise, device=policy.device)
-            action = th.tanh(mean)
-        scaled = action.cpu().numpy()[0]
-        next_obs, reward, terminated, truncated, info = env.step(policy.unscale_action(scaled))
-        tracker.update(info)
-        rows.append(
-            np.concatenate(
-                [np.asarray(obs, dtype=np.float32), scaled, [sparse_reward(info)], np.asarray(next_obs, dtype=np.float32)]
-            )
-        )
-        if belief is not None:
-            belief.observe(th.as_tensor(rows[-1], dtype=th.float32, device=policy.device).unsqueeze(0))
-            z = belief.most_likely()
-        total += float(reward)
-        obs = next_obs
-        if terminated or truncated:
+    return th.randn(shape, generator=noise, device=device)
+
+
+def _rollouts(
+    model: AdaptableModel, trials: Sequence[_Trial], latents: Sequence[th.Tensor], deterministic: bool, rollout: int
+) -> list[tuple[np.ndarray, float, bool]]:
+    """One episode of ``pi(a|o, z)`` in each trial's env from the trial's start (``reset(seed=seed)``), all stepped
+    together: one forward pass of the policy over the trials still running at each step. For each trial: its
+    transitions as context rows ``[T, 2|o| + |a| + 1]`` with their true sparse rewards, its dense return and whether
+    it succeeded (its success held for the trial's ``hold`` consecutive steps). With a particle belief, each row
+    updates the trial's belief as soon as it is observed and its next step acts on the most likely latent."""
+    policy = model.policy
+    horizon = int(model.max_episode_steps or DEFAULT_EPISODE_LIMIT)
+    z = th.stack(list(latents))
+    noise = None
+    if not deterministic:
+        shape = (horizon, policy.action_dim)
+        noise = th.stack([_action_noise(trial.seed, rollout, shape, policy.device) for trial in trials])
+    obs = [trial.env.reset(seed=None if trial.seed is None else int(trial.seed))[0] for trial in trials]
+    rows: list[list[np.ndarray]] = [[] for _ in trials]
+    totals = [0.0] * len(trials)
+    trackers = [SuccessTracker(trial.hold) for trial in trials]
+    running = list(range(len(trials)))
+    for step in range(horizon):
+        if not running:
             break
-    return np.stack(rows), total, tracker.solved
+        with th.no_grad():
+            obs_t = th.as_tensor(np.stack([np.asarray(obs[i], dtype=np.float32) for i in running]), device=policy.device)
+            mean, log_std = action_dist_params(policy.actor, policy.actor_input(obs_t, z[running]))
+            if noise is not None:  # a draw of the squashed Gaussian, as SB3's actor makes it
+                mean = mean + log_std.exp() * noise[running, step]
+            actions = th.tanh(mean).cpu().numpy()
+        still_running = []
+        for i, scaled in zip(running, actions):
+            next_obs, reward, terminated, truncated, info = trials[i].env.step(policy.unscale_action(scaled))
+            trackers[i].update(info)
+            row = np.concatenate(
+                [np.asarray(obs[i], dtype=np.float32), scaled, [sparse_reward(info)], np.asarray(next_obs, dtype=np.float32)]
+            )
+            rows[i].append(row)
+            belief = trials[i].belief
+            if belief is not None:
+                belief.observe(th.as_tensor(row, dtype=th.float32, device=policy.device).unsqueeze(0))
+                z[i] = belief.most_likely()
+            totals[i] += float(reward)
+            obs[i] = next_obs
+            if not (terminated or truncated):
+                still_running.append(i)
+        running = still_running
+    return [(np.stack(r), total, tracker.solved) for r, total, tracker in zip(rows, totals, trackers)]
 
 
 def summarize(results: Sequence[AdaptationResult]) -> dict[str, Any]:
@@ -408,10 +485,13 @@ def evaluate_tasks(
     condition: str = "exact",
     std_scale: float = 1.0,
     belief: str | None = None,
+    n_envs: int | None = None,
 ) -> dict[str, Any]:
     """``n_trials`` independent adaptation trials per task, aggregated (see :func:`summarize`).
 
     Every rollout of a trial starts from the same pose; each trial has its own (seed ``seed + 100 * task + trial``).
+    Up to ``n_envs`` trials run side by side, each in its own env (:meth:`~sb3_peril.PERIL.make_eval_envs`): their
+    rollouts step together, with one forward pass of the policy over them at each step.
 
     :param tasks: the tasks (default: the model's test tasks).
     :param demos: one ``Demonstrations`` per task (list in order, or dict by task); ``None`` generates them.
@@ -424,6 +504,8 @@ def evaluate_tasks(
     :param std_scale: factor on the posterior's std in the latent draws (see :func:`adapt`).
     :param belief: ``"posterior"``, ``"particles"`` or ``None`` for the model's (see :func:`adapt`); the summary
         records the belief adapted with.
+    :param n_envs: most trials run side by side (``None``: :data:`PARALLEL_TRIALS`, or 1 with ``env`` given, the one
+        env they then share).
     :raises ValueError: before any rollout, for demonstrations of another task or env, or a particle belief the model
         cannot have (see :func:`adapt`).
     """
@@ -432,33 +514,30 @@ def evaluate_tasks(
         raise ValueError("tasks: no tasks to evaluate (the model has no test tasks)")
     if int(n_trials) != n_trials or n_trials < 1:
         raise ValueError(f"n_trials must be a positive integer, got {n_trials!r}")
-    env = model.make_single_env() if env is None else env
+    if env is not None and n_envs not in (None, 1):
+        raise ValueError(f"n_envs must be 1 (or None) when env is given (the trials can only share that env), got {n_envs!r}")
+    width = 1 if env is not None else PARALLEL_TRIALS if n_envs is None else n_envs
+    if isinstance(width, bool) or not isinstance(width, (int, np.integer)) or width < 1:
+        raise ValueError(f"n_envs must be a positive integer, got {n_envs!r}")
+    schedule = _checked_schedule(model, n_rollouts, std_scale, condition, latent_schedule)
+    given_env, env = env, model.make_single_env() if env is None else env
     belief = model_belief(model, belief)
     bank = model_particle_bank(model) if belief == "particles" and not frozen else None
     if check_condition(condition, demos) == "altered":
         demo_list: list[Demonstrations | None] = [None] * len(tasks)
     else:
         demo_list = _demo_list(model, env, tasks, demos, seed, allow_task_mismatch)
-    results = [
-        adapt(
-            model,
-            task,
-            d,
-            n_rollouts,
-            deterministic,
-            latent_schedule,
-            env,
-            seed + 100 * i + trial,
-            frozen,
-            allow_task_mismatch=allow_task_mismatch,
-            condition=condition,
-            std_scale=std_scale,
-            belief=belief,
-            particle_bank=bank,
-        )
-        for i, (task, d) in enumerate(zip(tasks, demo_list))
-        for trial in range(int(n_trials))
-    ]
+    trials = [(task, d, seed + 100 * i + t) for i, (task, d) in enumerate(zip(tasks, demo_list)) for t in range(int(n_trials))]
+    n_chunks = -(-len(trials) // int(width))  # the trials split evenly over the fewest chunks of at most n_envs
+    envs = [given_env] if given_env is not None else model.make_eval_envs(-(-len(trials) // n_chunks))
+    results: list[AdaptationResult] = []
+    for chunk in np.array_split(np.arange(len(trials)), n_chunks):
+        running = []
+        for trial_env, j in zip(envs, chunk):
+            task, d, trial_seed = trials[j]
+            running.append(_new_trial(model, trial_env, task, d, trial_seed, allow_task_mismatch, condition, bank))
+        _run_trials(model, running, int(n_rollouts), deterministic, schedule, frozen, float(std_scale))
+        results.extend(trial.result() for trial in running)
     summary = summarize(results)
     summary["n_tasks"] = len(tasks)
     summary["condition"] = condition

@@ -225,7 +225,7 @@ class PERIL(SAC, PERILSettings):
         self.belief = self.policy.belief
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "encoder", "belief", "task_buffers", "_rng", "_eval_env"]
+        return [*super()._excluded_save_params(), "encoder", "belief", "task_buffers", "_rng", "_eval_env", "_more_eval_envs"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts, variables = super()._get_torch_save_params()
@@ -254,6 +254,14 @@ class PERIL(SAC, PERILSettings):
         if getattr(self, "_eval_env", None) is None:
             self._eval_env = single_env_like(self.env, self.env_id)
         return self._eval_env
+
+    def make_eval_envs(self, n: int) -> list[gym.Env]:
+        """``n`` single envs like the training env, for trials run side by side: :meth:`make_single_env`'s first, then
+        others made as it is; made once and kept for the next evaluation."""
+        envs = [self.make_single_env(), *getattr(self, "_more_eval_envs", [])]
+        envs += [single_env_like(self.env, self.env_id) for _ in range(int(n) - len(envs))]
+        self._more_eval_envs = envs[1:]
+        return envs[: int(n)]
 
     def _default_total_timesteps(self) -> int:
         steps = 0 if self._initial_collection_done else self.initial_steps * len(self.train_tasks)

@@ -64,6 +64,33 @@ def test_every_rollout_of_a_trial_starts_from_the_trials_pose(model: PERIL) -> N
     assert not np.array_equal(starts[0], starts[3])  # each trial has its own pose
 
 
+@pytest.mark.parametrize("frozen", [False, True])
+def test_trials_run_side_by_side_give_what_they_give_one_at_a_time(model: PERIL, frozen: bool) -> None:
+    # 3 tasks x 2 trials in 2 chunks of 3 side by side: each trial keeps its own env, context, latent draws and
+    # action noise (a trial given another's would change its returns and latents)
+    kwargs: dict[str, Any] = {"n_rollouts": 3, "n_trials": 2, "seed": 5, "latent_schedule": "sample", "frozen": frozen}
+    alone = model.evaluate_tasks(n_envs=1, **kwargs)["results"]
+    side = model.evaluate_tasks(n_envs=4, **kwargs)["results"]
+    assert len(side) == len(alone) == 6
+    for a, b in zip(alone, side, strict=True):
+        assert a.task == b.task
+        np.testing.assert_array_equal(a.successes, b.successes)
+        np.testing.assert_allclose(a.returns, b.returns, rtol=1e-4, atol=1e-4)
+        np.testing.assert_allclose(a.latents, b.latents, rtol=1e-4, atol=1e-5)
+    assert not np.allclose(side[0].returns, side[1].returns)  # the two trials of a task differ
+    single = model.adapt(model.test_tasks[1], n_rollouts=3, seed=5 + 100 + 1, latent_schedule="sample", frozen=frozen)
+    np.testing.assert_allclose(single.returns, side[3].returns, rtol=1e-4, atol=1e-4)
+    assert len(model.make_eval_envs(3)) == 3 and model.make_eval_envs(3)[0] is model.make_single_env()
+
+
+def test_n_envs_is_a_positive_integer_and_one_with_a_given_env(model: PERIL) -> None:
+    for bad in (0, -1, 2.5, True):
+        with pytest.raises(ValueError, match=f"n_envs must be a positive integer, got {bad!r}"):
+            model.evaluate_tasks(n_rollouts=1, n_envs=bad)
+    with pytest.raises(ValueError, match="n_envs must be 1 \\(or None\\) when env is given"):
+        model.evaluate_tasks(n_rollouts=1, env=model.make_single_env(), n_envs=2)
+
+
 def test_frozen_posterior_keeps_the_latent_and_adapting_moves_it(model: PERIL) -> None:
     task = model.test_tasks[0]
     frozen = model.adapt(task, n_rollouts=3, latent_schedule="mean", frozen=True, seed=1)

@@ -89,6 +89,11 @@ def test_a_model_with_a_decoder_adapts_with_particles_and_keeps_it_through_save(
     model.learn(200)
     summary = model.evaluate_tasks(n_rollouts=2, belief="particles", condition="truncated")
     assert summary["belief"] == "particles" and summary["n_trials"] == len(model.test_tasks)
+    # the trials run side by side each keep their own belief: as one at a time
+    alone = model.evaluate_tasks(n_rollouts=2, belief="particles", condition="truncated", n_envs=1)
+    for a, b in zip(alone["results"], summary["results"], strict=True):
+        np.testing.assert_allclose(a.latents, b.latents, rtol=1e-4, atol=1e-5)
+        np.testing.assert_allclose(a.returns, b.returns, rtol=1e-4, atol=1e-4)
     model.save(tmp_path / "m.zip")
     loaded = PERIL.load(tmp_path / "m.zip")
     assert loaded.policy.reward_decoder is not None
