@@ -34,6 +34,7 @@ from bench_learning import VALIDATION_DEMO_SEED, VALIDATION_SEED, budget_config
 
 from sb3_peril import PERIL
 from sb3_peril.demonstrations import generate_demonstrations
+from sb3_peril.peril.collection import action_dist_params
 from sb3_peril.zoo import BUDGETS
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -88,6 +89,20 @@ def write_new(path: Path, report: str, force: bool) -> None:
     path.write_text(report + "\n")
 
 
+def actor_std_on_demonstrations(model: PERIL, demos: list[Any]) -> float:
+    """The median std (pre-tanh) of the actor's Gaussian over the states of ``demos`` (one set per task), each task's
+    with the posterior mean of its demonstrations: what the stochastic rollouts add to the actor's mean."""
+    stds = []
+    with th.no_grad():
+        for task_demos in demos:
+            mean, _ = model.policy.posterior(model.policy.as_context(task_demos))
+            valid = np.arange(task_demos.observations.shape[1])[None, :] < task_demos.lengths[:, None]
+            obs = th.as_tensor(task_demos.observations[valid], dtype=th.float32)
+            _, log_std = action_dist_params(model.policy.actor, model.policy.actor_input(obs, mean.unsqueeze(0)))
+            stds.append(log_std.exp().flatten())
+    return float(th.cat(stds).median())
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--env", default="Peg2D-v0")
@@ -114,6 +129,9 @@ def main() -> None:
     tasks = env.unwrapped.sample_tasks(args.n_validation, rng=np.random.default_rng(VALIDATION_SEED))  # type: ignore[attr-defined]
     demos = generate_demonstrations(env, tasks, model.n_demos, seed=VALIDATION_DEMO_SEED)
     metrics = model.evaluate_tasks(tasks, demos, n_rollouts=1, seed=VALIDATION_SEED)
+    # the same rollouts on the actor's mean: pre-training's mse L_bc does not train the actor's std
+    mean_metrics = model.evaluate_tasks(tasks, demos, n_rollouts=1, seed=VALIDATION_SEED, deterministic=True)
+    actor_std = actor_std_on_demonstrations(model, demos)
     means, stds = model.policy.demonstration_posteriors(demos)
     separations = [
         float(np.linalg.norm(means[i] - means[j]) / max(stds[i].max(), stds[j].max()))
@@ -125,8 +143,9 @@ def main() -> None:
         f"{os.cpu_count()} cpus, torch {th.__version__} with {th.get_num_threads()} threads",
         f"{args.env} {args.variant} {parse_overrides(args.set)}: {model.pretraining_steps} pre-training steps over "
         f"{len(model.train_tasks)} training tasks, {wall:.0f} s; validation zero-shot {metrics['zero_shot_rate']:.2f} "
-        f"({len(tasks)} tasks); posterior means apart by {np.min(separations):.1f} (min) / {np.median(separations):.1f} "
-        f"(median) posterior stds, mean posterior std {np.mean(stds):.4f}",
+        f"({len(tasks)} tasks; {mean_metrics['zero_shot_rate']:.2f} acting on the actor's mean); posterior means apart "
+        f"by {np.min(separations):.1f} (min) / {np.median(separations):.1f} (median) posterior stds, mean posterior std "
+        f"{np.mean(stds):.4f}; the actor's std on the demonstrations' states (pre-tanh, median) {actor_std:.3f}",
         "",
     ]
     report = "\n".join(lines)
