@@ -50,6 +50,7 @@ from sb3_peril import PERIL, PRESETS, NoisyBC
 from sb3_peril.demonstrations import generate_demonstrations
 from sb3_peril.meta_test_conditions import CONDITIONS, HOLD_STEPS
 from sb3_peril.peril.particle_belief import BELIEFS
+from sb3_peril.peril.presets import ADAPTATION_ACTIONS
 from sb3_peril.zoo import BUDGETS, default_config
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -238,6 +239,7 @@ def protocol(
     n_trials: int,
     condition: str,
     belief: str | None = None,
+    deterministic: bool | None = None,
 ) -> tuple[dict[str, dict[str, Any]], dict[str, Any]]:
     """The rows of the evaluation protocol under ``condition`` (``demos``: the tasks' own demonstrations):
     ``adaptive`` (with ``belief``: ``"particles"`` for the particle belief, ``sb3_peril.peril.particle_belief``;
@@ -245,10 +247,12 @@ def protocol(
     ``frozen`` (Noisy-BC's frozen is itself); under ``altered`` and ``truncated`` also ``frozen_wide`` (frozen, the
     posterior's std times ``WIDE_STD``: inference against jitter) and ``oracle`` (demonstrations of the true task,
     judged by the same rule); each as the JSON stores it, and ``adaptive``'s summary as
-    :meth:`~sb3_peril.PERIL.evaluate_tasks` returns it."""
+    :meth:`~sb3_peril.PERIL.evaluate_tasks` returns it. A PERIL model's rows act on the actor's mean with
+    ``deterministic`` (``None``: its option ``adaptation_actions``); Noisy-BC's rollouts keep their own noise."""
     given = None if condition == "altered" else demos
     bc = isinstance(model, NoisyBC)
-    extra = {} if bc else {"belief": belief}
+    extra = {} if bc else {"belief": belief, "deterministic": deterministic}
+    acting = {} if bc else {"deterministic": deterministic}
     rows = {
         "adaptive": model.evaluate_tasks(
             tasks, given, n_rollouts, seed=EVAL_SEED, n_trials=n_trials, condition=condition, **extra
@@ -258,7 +262,7 @@ def protocol(
         rows["adaptive"]
         if bc
         else model.evaluate_tasks(
-            tasks, given, n_rollouts, seed=EVAL_SEED, n_trials=n_trials, frozen=True, condition=condition
+            tasks, given, n_rollouts, seed=EVAL_SEED, n_trials=n_trials, frozen=True, condition=condition, **acting
         )
     )
     if condition in ("altered", "truncated"):
@@ -272,16 +276,24 @@ def protocol(
                 frozen=True,
                 condition=condition,
                 std_scale=WIDE_STD,
+                **acting,
             )
-        rows["oracle"] = model.evaluate_tasks(tasks, demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials, condition="oracle")
+        rows["oracle"] = model.evaluate_tasks(
+            tasks, demos, n_rollouts, seed=EVAL_SEED, n_trials=n_trials, condition="oracle", **acting
+        )
     return {name: _strip(summary, len(tasks), n_trials) for name, summary in rows.items()}, rows["adaptive"]
 
 
 def reevaluate(
-    record: dict[str, Any], model_path: Path, condition: str = "exact", belief: str | None = None
+    record: dict[str, Any],
+    model_path: Path,
+    condition: str = "exact",
+    belief: str | None = None,
+    actions: str | None = None,
 ) -> dict[str, Any]:
     """``record`` with its protocol numbers measured again on the run's saved model under ``condition``, adapting with
-    ``belief`` (training fields kept)."""
+    ``belief`` and acting with ``actions`` (``"sample"``, ``"mean"``; ``None``: the model's option
+    ``adaptation_actions``), training fields kept."""
     env_id, n_trials, n_rollouts = record["env"], record["n_trials"], record["n_rollouts"]
     config = record["config"]
     env = gym.make(env_id)
@@ -289,9 +301,11 @@ def reevaluate(
     tasks, demos = meta_test_tasks(env, env_id, config["n_train_tasks"], config["n_test_tasks"], config["n_demos"], split)
     model = PERIL.load(model_path, env=env, device="cpu")
     start = time.perf_counter()
-    rows, adaptive = protocol(model, tasks, demos, n_rollouts, n_trials, condition, belief)
+    deterministic = None if actions is None else actions == "mean"
+    rows, adaptive = protocol(model, tasks, demos, n_rollouts, n_trials, condition, belief, deterministic)
     kept = {k: v for k, v in record.items() if k not in ("adaptive", "frozen", "frozen_wide", "oracle")}
     out = dict(kept, **rows, condition=condition, belief=adaptive["belief"], eval_wall_s=time.perf_counter() - start)
+    out["actions"] = adaptive["actions"]
     out["evaluated"] = {
         "command": "python " + " ".join(sys.argv),
         "commit": _commit(),
@@ -498,6 +512,13 @@ def main() -> None:
         "posterior, or the particle belief (needs a model trained with w_reward > 0); the name of a JSON measured with "
         "--belief particles ends in _particles",
     )
+    parser.add_argument(
+        "--actions",
+        default=None,
+        choices=ADAPTATION_ACTIONS,
+        help="how the PERIL rows act with --reevaluate (default: the model's option adaptation_actions): drawn from the "
+        "actor's Gaussian, or its mean; the name of a JSON measured with --actions mean ends in _mean",
+    )
     parser.add_argument("--force", action="store_true", help="rerun runs whose JSON exists")
     parser.add_argument("--set", nargs="*", default=[], help="PERIL option overrides, name=value (YAML values)")
     parser.add_argument("--summary", action="store_true", help="only aggregate the JSONs into the summary (see summary_path)")
@@ -519,8 +540,9 @@ def main() -> None:
                 print(f"{path.name}: {'Noisy-BC' if record['variant'] == 'noisy_bc' else 'no saved model'}, kept", flush=True)
                 continue
             suffix = _condition_suffix(args.condition) + ("_particles" if args.belief == "particles" else "")
+            suffix += "_mean" if args.actions == "mean" else ""
             out = path.with_name(path.stem + suffix + ".json")
-            out.write_text(json.dumps(reevaluate(record, model_path, args.condition, args.belief), indent=1))
+            out.write_text(json.dumps(reevaluate(record, model_path, args.condition, args.belief, args.actions), indent=1))
             print(f"{out.name}: evaluated {'again' if out == path else 'under ' + args.condition}", flush=True)
     elif not args.summary:
         args.out_dir.mkdir(parents=True, exist_ok=True)

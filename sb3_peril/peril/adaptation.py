@@ -108,7 +108,7 @@ def adapt(
     task: Any,
     demos: Demonstrations | None = None,
     n_rollouts: int = 3,
-    deterministic: bool = False,
+    deterministic: bool | None = None,
     latent_schedule: str | None = None,
     env: gym.Env | None = None,
     seed: int | None = 0,
@@ -126,8 +126,9 @@ def adapt(
     :param demos: its demonstrations (``None``: generated with the model's expert unless the model uses no
         demonstration context, e.g. PEARL).
     :param n_rollouts: number ``R`` of rollouts.
-    :param deterministic: act on the mean of the squashed Gaussian. The default acts stochastically, as in training:
-        in the contact families the mean action jams where the stochastic one slides in.
+    :param deterministic: act on the mean of the squashed Gaussian, or draw from it (``False``, as in training: in the
+        contact families the mean action jams where the stochastic one slides in); ``None``: the model's option
+        ``adaptation_actions`` (``"mean"`` or ``"sample"``).
     :param latent_schedule: ``"sample"`` (a fresh ``z ~ q(z|c)`` each rollout, Algorithm 3), ``"mean"``, ``"explore"``
         (the mean at the first rollout and once one succeeded, else sampled) or ``"explore_keep"`` (after a success
         the ``z`` that succeeded); ``None``: the model's.
@@ -159,8 +160,16 @@ def adapt(
         particle_bank = model_particle_bank(model)
     env = model.make_single_env() if env is None else env
     trial = _new_trial(model, env, task, demos, seed, allow_task_mismatch, condition, particle_bank if particles else None)
-    _run_trials(model, [trial], int(n_rollouts), deterministic, schedule, frozen, float(std_scale))
+    _run_trials(model, [trial], int(n_rollouts), model_deterministic(model, deterministic), schedule, frozen, float(std_scale))
     return trial.result()
+
+
+def model_deterministic(model: AdaptableModel, deterministic: bool | None) -> bool:
+    """``deterministic``, or for ``None`` whether the model's option ``adaptation_actions`` is ``"mean"`` (``"sample"``
+    for a model without one: saved before it existed, or not a PERIL model)."""
+    if deterministic is None:
+        return getattr(model, "adaptation_actions", "sample") == "mean"
+    return bool(deterministic)
 
 
 def _checked_schedule(
@@ -475,7 +484,7 @@ def evaluate_tasks(
     tasks: Sequence[Any] | None = None,
     demos: Sequence[Demonstrations] | dict[Any, Demonstrations] | None = None,
     n_rollouts: int = 10,
-    deterministic: bool = False,
+    deterministic: bool | None = None,
     latent_schedule: str | None = None,
     env: gym.Env | None = None,
     seed: int = 0,
@@ -495,6 +504,8 @@ def evaluate_tasks(
 
     :param tasks: the tasks (default: the model's test tasks).
     :param demos: one ``Demonstrations`` per task (list in order, or dict by task); ``None`` generates them.
+    :param deterministic: act on the actor's mean (``None``: the model's option ``adaptation_actions``; see
+        :func:`adapt`).
     :param n_trials: trials per task.
     :param frozen: keep every trial's context at the demonstrations (see :func:`adapt`).
     :param allow_task_mismatch: use demonstrations that record other tasks than those they are given for (a
@@ -520,6 +531,7 @@ def evaluate_tasks(
     if isinstance(width, bool) or not isinstance(width, (int, np.integer)) or width < 1:
         raise ValueError(f"n_envs must be a positive integer, got {n_envs!r}")
     schedule = _checked_schedule(model, n_rollouts, std_scale, condition, latent_schedule)
+    acting_on_mean = model_deterministic(model, deterministic)
     given_env, env = env, model.make_single_env() if env is None else env
     belief = model_belief(model, belief)
     bank = model_particle_bank(model) if belief == "particles" and not frozen else None
@@ -536,10 +548,11 @@ def evaluate_tasks(
         for trial_env, j in zip(envs, chunk):
             task, d, trial_seed = trials[j]
             running.append(_new_trial(model, trial_env, task, d, trial_seed, allow_task_mismatch, condition, bank))
-        _run_trials(model, running, int(n_rollouts), deterministic, schedule, frozen, float(std_scale))
+        _run_trials(model, running, int(n_rollouts), acting_on_mean, schedule, frozen, float(std_scale))
         results.extend(trial.result() for trial in running)
     summary = summarize(results)
     summary["n_tasks"] = len(tasks)
     summary["condition"] = condition
     summary["belief"] = "posterior" if frozen else belief  # frozen takes the posterior's path whatever the belief
+    summary["actions"] = "mean" if acting_on_mean else "sample"
     return summary

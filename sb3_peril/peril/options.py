@@ -14,6 +14,7 @@ import numpy as np
 
 from sb3_peril.demonstrations import NOISE_STARTS, Demonstrations
 from sb3_peril.peril.presets import (
+    ADAPTATION_ACTIONS,
     ADAPTATION_BELIEFS,
     BC_LOSSES,
     ENCODER_TYPES,
@@ -82,6 +83,7 @@ def resolve_options(variant: str, given: Mapping[str, Any], family: str | None =
     options["latent_schedule"] = check_choice("latent_schedule", merged["latent_schedule"], LATENT_SCHEDULES)
     options["encoder_type"] = check_choice("encoder_type", merged["encoder_type"], ENCODER_TYPES)
     options["adaptation_belief"] = check_choice("adaptation_belief", merged["adaptation_belief"], ADAPTATION_BELIEFS)
+    options["adaptation_actions"] = check_choice("adaptation_actions", merged["adaptation_actions"], ADAPTATION_ACTIONS)
     options["reward_decoder_input"] = check_choice(
         "reward_decoder_input", merged["reward_decoder_input"], REWARD_DECODER_INPUTS
     )
@@ -218,6 +220,7 @@ class PERILSettings:
     training_context: str
     latent_schedule: str
     adaptation_belief: str
+    adaptation_actions: str
     reward_decoder_input: str
     critic_encoder_weight: float
     actor_q_scale: float | None

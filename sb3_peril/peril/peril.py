@@ -186,6 +186,7 @@ class PERIL(SAC, PERILSettings):
         self.network_precision = check_precision(network_precision, "network_precision") if _init_setup_model else "float32"
         if not _init_setup_model:  # likewise the encoder and the belief of a model saved before their options existed
             self.encoder_type, self.adaptation_belief, self.reward_decoder_input = "product", "posterior", "transition"
+            self.adaptation_actions = "sample"
         if env is not None:
             env, self.env_id = make_task_env(env, n_envs)
         sac_kwargs = {name: arguments[name] for name in SAC_ARGUMENTS}

@@ -172,9 +172,15 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   under ``exact`` 96% zero-shot and 96% within 3 against 98% and 100% frozen. Elsewhere it costs exact figures
   (Key2D 90% within 3 against 100%, Reach3D 30% zero-shot against 84%) or adds nothing (Peg2D).
 
-At meta-test, actions are stochastic by default (``deterministic=False`` in ``adapt`` / ``evaluate_tasks``), as they
-were in training and collection: in the contact families the mean action jams at the mouth where the stochastic
-policy slides in (an ad-hoc measurement on Peg2D validation tasks: 70% zero-shot deterministic, 97% stochastic).
+- ``adaptation_actions`` (paper: not said; ``"sample"`` in every preset): how meta-test adaptation acts when ``adapt``
+  / ``evaluate_tasks`` are not told (their ``deterministic``): ``"sample"`` draws each action from the actor's squashed
+  Gaussian, as in training and collection; ``"mean"`` acts on its mean (``deterministic=True``). In the contact
+  families the mean action jams at the mouth where the stochastic policy slides in (an ad-hoc measurement on Peg2D
+  validation tasks: 70% zero-shot on the mean, 97% sampled). The std that ``"sample"`` adds is the actor's own, which
+  ``bc_loss="mse"`` leaves untrained in pre-training (about 1, pre-tanh): on ML1's push-v3 after pre-training alone
+  the sampled actions solved 20% of 30 validation tasks and the mean 93%
+  (``benchmarks/results/pretraining/ML1-push-v3_peril_s0_metaworld.txt``); which one a budget's runs take is chosen
+  on validation tasks after the whole run (the budget's file names it, for every variant alike).
 """
 
 from __future__ import annotations
@@ -187,6 +193,7 @@ ENCODER_TYPES = ("product", "pooled", "corrected")
 TRAINING_CONTEXTS = ("demos", "mixed")
 LATENT_SCHEDULES = ("sample", "mean", "explore", "explore_keep")
 ADAPTATION_BELIEFS = ("posterior", "particles")
+ADAPTATION_ACTIONS = ("sample", "mean")
 REWARD_DECODER_INPUTS = ("transition", "next_obs")
 
 _PAPER_INFERENCE: dict[str, Any] = {
@@ -195,6 +202,7 @@ _PAPER_INFERENCE: dict[str, Any] = {
     "training_context": "demos",
     "latent_schedule": "sample",
     "adaptation_belief": "posterior",
+    "adaptation_actions": "sample",
     "reward_decoder_input": "transition",
     "n_heldout_demos": 0,
     "normalize_context": False,
@@ -217,6 +225,7 @@ _FIXED_INFERENCE: dict[str, Any] = {
     "training_context": "mixed",
     "latent_schedule": "explore",
     "adaptation_belief": "posterior",
+    "adaptation_actions": "sample",
     "reward_decoder_input": "transition",
     "n_heldout_demos": 3,
     "normalize_context": True,

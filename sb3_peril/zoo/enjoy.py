@@ -10,8 +10,8 @@ starting from the prior (no demonstrations); the loop never sees the sparse rewa
 (``predict`` never invents a reward) and the agent acts task-agnostically on tasks the env draws at each reset. For
 meta-test adaptation from demonstrations on the held-out test tasks, with the true sparse rewards entering the
 context, use ``--meta-test`` (an sb3-peril flag): it loads the same model and prints the K-shot metrics of
-``PERIL.evaluate_tasks`` over ``--n-rollouts`` rollouts (stochastic actions as in training, ``--deterministic`` for the
-mean action).
+``PERIL.evaluate_tasks`` over ``--n-rollouts`` rollouts (acting as the model's option ``adaptation_actions`` says,
+``--deterministic`` for the mean action).
 """
 
 from __future__ import annotations
@@ -97,7 +97,7 @@ def meta_test(argv: Sequence[str], n_rollouts: int) -> dict[str, float]:
     model = ALGOS[args.algo].load(model_path, device=args.device)
     if not hasattr(model, "evaluate_tasks"):
         raise SystemExit(f"--meta-test needs a PERIL model (--algo {', '.join(ZOO_ALGOS)}), got --algo {args.algo}")
-    summary = model.evaluate_tasks(n_rollouts=n_rollouts, deterministic=args.deterministic, seed=args.seed)
+    summary = model.evaluate_tasks(n_rollouts=n_rollouts, deterministic=True if args.deterministic else None, seed=args.seed)
     metrics = {key: float(summary[key]) for key in ("k_min", "k_mean", "k_max", "zero_shot_rate", "success_after_3")}
     print(f"Meta-test on {summary['n_tasks']} held-out test tasks, {n_rollouts} rollouts each:")
     for key, value in metrics.items():

@@ -66,7 +66,7 @@ class MetaTestEvalCallback(EvalCallback):
     :param eval_freq: evaluate every ``eval_freq`` calls (environment steps / ``n_envs``).
     :param log_path: folder of ``evaluations.npz`` and ``latents.npz``.
     :param best_model_save_path: folder of ``best_model.zip``.
-    :param deterministic: deterministic actions.
+    :param deterministic: act on the actor's mean (``None``: the model's option ``adaptation_actions``).
     :param render: unused (kept for the zoo's signature).
     :param verbose: verbosity.
     :param warn: unused for PERIL models.
@@ -83,7 +83,7 @@ class MetaTestEvalCallback(EvalCallback):
         eval_freq: int = 10000,
         log_path: str | None = None,
         best_model_save_path: str | None = None,
-        deterministic: bool = False,
+        deterministic: bool | None = None,
         render: bool = False,
         verbose: int = 1,
         warn: bool = True,
@@ -98,11 +98,13 @@ class MetaTestEvalCallback(EvalCallback):
             eval_freq=eval_freq,
             log_path=log_path,
             best_model_save_path=best_model_save_path,
-            deterministic=deterministic,
+            deterministic=bool(deterministic),
             render=render,
             verbose=verbose,
             warn=warn,
         )
+        #: what meta-test evaluation is told (``None``: the model's option ``adaptation_actions``)
+        self.meta_test_deterministic = deterministic
         self.n_eval_tasks = n_eval_tasks
         self.eval_seed = int(seed)
         self.latents_path = None if log_path is None else os.path.join(log_path, "latents.npz")
@@ -150,7 +152,7 @@ class MetaTestEvalCallback(EvalCallback):
         summary = model.evaluate_tasks(
             tasks,
             n_rollouts=self.n_rollouts,
-            deterministic=self.deterministic,
+            deterministic=self.meta_test_deterministic,
             env=self._single_env(model),
             seed=self.eval_seed,
         )
@@ -290,7 +292,7 @@ class MetaTestTrialEvalCallback(TrialEvalCallback, MetaTestEvalCallback):
     :param trial: the Optuna trial.
     :param n_eval_episodes: adaptation rollouts per test task (at least 3).
     :param eval_freq: evaluate every ``eval_freq`` calls.
-    :param deterministic: deterministic actions.
+    :param deterministic: act on the actor's mean (``None``: the model's option ``adaptation_actions``).
     :param verbose: verbosity.
     :param best_model_save_path: folder of the trial's best model (``--optimization-log-path``).
     :param log_path: folder of the trial's ``evaluations.npz``.
@@ -302,7 +304,7 @@ class MetaTestTrialEvalCallback(TrialEvalCallback, MetaTestEvalCallback):
         trial: optuna.Trial,
         n_eval_episodes: int = 5,
         eval_freq: int = 10000,
-        deterministic: bool = False,
+        deterministic: bool | None = None,
         verbose: int = 0,
         best_model_save_path: str | None = None,
         log_path: str | None = None,
@@ -312,7 +314,7 @@ class MetaTestTrialEvalCallback(TrialEvalCallback, MetaTestEvalCallback):
             trial,
             n_eval_episodes=n_eval_episodes,
             eval_freq=eval_freq,
-            deterministic=deterministic,
+            deterministic=deterministic,  # type: ignore[arg-type]  # forwarded to MetaTestEvalCallback, which takes None
             verbose=verbose,
             best_model_save_path=best_model_save_path,
             log_path=log_path,

@@ -72,7 +72,7 @@ class PERILExperimentManager(ExperimentManager):
                     n_eval_episodes=self.n_eval_episodes,
                     log_path=self.save_path,
                     eval_freq=self.eval_freq,
-                    deterministic=False,  # meta-test acts as the policy was trained (see PERIL.evaluate_tasks)
+                    deterministic=None,  # meta-test acts as the model's option adaptation_actions says
                     verbose=self.verbose,
                 )
             )

@@ -3,6 +3,7 @@ the frozen-posterior ablation, and the K-shot summary."""
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -133,3 +134,24 @@ def test_summary_counts_k_shots_and_caps_unsolved_trials() -> None:
     assert summary["unsolved_rate"] == pytest.approx(1 / 3)
     assert summary["zero_shot_rate"] == pytest.approx(1 / 3) and summary["success_after_3"] == pytest.approx(2 / 3)
     np.testing.assert_allclose(summary["success_rate_per_rollout"], [1 / 3, 0.0, 1 / 3, 1 / 3])
+
+
+def test_adaptation_actions_mean_acts_on_the_actors_mean_and_is_kept_through_save(model: PERIL, tmp_path: Path) -> None:
+    task = model.test_tasks[0]
+    sampled = model.adapt(task, n_rollouts=2, seed=3)
+    on_mean = model.adapt(task, n_rollouts=2, seed=3, deterministic=True)
+    assert not np.allclose(sampled.returns, on_mean.returns)
+    assert model.evaluate_tasks(n_rollouts=1)["actions"] == "sample"  # the preset's
+    model.save(tmp_path / "m.zip")
+    loaded = PERIL.load(tmp_path / "m.zip", adaptation_actions="mean")
+    assert loaded.adaptation_actions == "mean"
+    np.testing.assert_allclose(loaded.adapt(task, n_rollouts=2, seed=3).returns, on_mean.returns, rtol=1e-5)
+    assert loaded.evaluate_tasks(n_rollouts=1)["actions"] == "mean"
+    assert loaded.evaluate_tasks(n_rollouts=1, deterministic=False)["actions"] == "sample"  # told, it samples
+    loaded.save(tmp_path / "mean.zip")
+    assert PERIL.load(tmp_path / "mean.zip").adaptation_actions == "mean"
+
+
+def test_adaptation_actions_is_sample_or_mean() -> None:
+    with pytest.raises(ValueError, match="adaptation_actions must be one of 'sample', 'mean', got 'greedy'"):
+        tiny_peril(adaptation_actions="greedy")
