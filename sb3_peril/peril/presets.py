@@ -178,8 +178,8 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   families the mean action jams at the mouth where the stochastic policy slides in (an ad-hoc measurement on Peg2D
   validation tasks: 70% zero-shot on the mean, 97% sampled). The std that ``"sample"`` adds is the actor's own, which
   ``bc_loss="mse"`` leaves untrained in pre-training (about 1, pre-tanh): on ML1's push-v3 after pre-training alone
-  the sampled actions solved 20% of 30 validation tasks and the mean 93%
-  (``benchmarks/results/pretraining/ML1-push-v3_peril_s0_metaworld.txt``); which one a budget's runs take is chosen
+  the sampled actions solved 20% of 30 validation tasks and the mean 93% (pick-place-v3: 7% and 87%;
+  ``benchmarks/results/pretraining/ML1-*_peril_s0_metaworld.txt``); which one a budget's runs take is chosen
   on validation tasks after the whole run (the budget's file names it, for every variant alike).
 """
 
