@@ -251,8 +251,8 @@ def protocol(
     ``deterministic`` (``None``: its option ``adaptation_actions``); Noisy-BC's rollouts keep their own noise."""
     given = None if condition == "altered" else demos
     bc = isinstance(model, NoisyBC)
-    extra = {} if bc else {"belief": belief, "deterministic": deterministic}
     acting = {} if bc else {"deterministic": deterministic}
+    extra = {} if bc else {**acting, "belief": belief}
     rows = {
         "adaptive": model.evaluate_tasks(
             tasks, given, n_rollouts, seed=EVAL_SEED, n_trials=n_trials, condition=condition, **extra
