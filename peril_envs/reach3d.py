@@ -128,17 +128,31 @@ class Reach3DEnv(TaskEnv):
     :param width: width of the rendered frames, pixels (at most 1280).
     :param height: height of the rendered frames, pixels (at most 960).
     :param terminate_on_success: end the episode (``terminated=True``) on the first successful step.
+    :param alteration_distance: how far the ``altered`` meta-test condition moves the goal (:meth:`altered_task`),
+        metres; the protocol's is ``ALTERATION_DISTANCE`` (5 cm), another size is for measuring how the condition's
+        difficulty grows with the move (``benchmarks/probe_alteration.py``).
     """
 
     families = ("Reach3D",)
     metadata = {"render_modes": ["rgb_array"], "render_fps": round(1.0 / CONTROL_DT)}
 
     def __init__(
-        self, render_mode: str | None = None, width: int = 480, height: int = 360, terminate_on_success: bool = False
+        self,
+        render_mode: str | None = None,
+        width: int = 480,
+        height: int = 360,
+        terminate_on_success: bool = False,
+        alteration_distance: float = ALTERATION_DISTANCE,
     ) -> None:
         super().__init__()
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        try:
+            self.alteration_distance = float(alteration_distance)
+        except (TypeError, ValueError):
+            self.alteration_distance = math.nan
+        if not (math.isfinite(self.alteration_distance) and self.alteration_distance > 0.0):
+            raise ValueError(f"alteration_distance must be a positive number of metres, got {alteration_distance!r}")
         self.render_mode = render_mode
         self.width = int(width)
         self.height = int(height)
@@ -193,7 +207,7 @@ class Reach3DEnv(TaskEnv):
         return Task("Reach3D", tuple(float(g) for g in goal))
 
     def altered_task(self, task: Task, rng: np.random.Generator, tries: int = 100) -> Task:
-        """``task`` with its goal moved by ``ALTERATION_DISTANCE`` in a random direction, drawn from ``rng`` until it
+        """``task`` with its goal moved by ``alteration_distance`` in a random direction, drawn from ``rng`` until it
         stays in the goal region (the ``altered`` meta-test condition: demonstrations of this task, the agent in
         ``task``).
 
@@ -202,7 +216,7 @@ class Reach3DEnv(TaskEnv):
         goal = np.asarray(self._check_task(task).goal, dtype=np.float64)
         for _ in range(tries):
             direction = rng.normal(size=3)
-            moved = goal + ALTERATION_DISTANCE * direction / np.linalg.norm(direction)
+            moved = goal + self.alteration_distance * direction / np.linalg.norm(direction)
             if np.all(moved - BASE >= GOAL_LOW) and np.all(moved - BASE <= GOAL_HIGH):
                 return Task("Reach3D", tuple(float(g) for g in moved))
         raise ValueError(f"Reach3D: no move of {task} stays in the goal region in {tries} draws")

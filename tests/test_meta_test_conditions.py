@@ -51,6 +51,20 @@ def test_altered_tasks_are_seeded_valid_moves_of_the_stated_size(env_id: str) ->
         assert new.alpha == task.alpha
 
 
+def test_reach3d_moves_its_goal_by_the_env_s_alteration_distance() -> None:
+    tasks = peril_envs.task_split("Reach3D-v0", 0, 5)[1]
+    for distance in (0.022, 0.035):
+        env = gym.make("Reach3D-v0", alteration_distance=distance)
+        for seed, task in enumerate(tasks):
+            assert np.linalg.norm(np.subtract(altered_task(env, task, seed).goal, task.goal)) == pytest.approx(distance)
+    # the same trial seed moves the goal the same way, only farther
+    near, far = (altered_task(gym.make("Reach3D-v0", alteration_distance=d), tasks[0], 7) for d in (0.02, 0.04))
+    np.testing.assert_allclose(np.subtract(far.goal, tasks[0].goal), 2.0 * np.subtract(near.goal, tasks[0].goal))
+    for bad in (0.0, -0.01, float("nan"), "far"):
+        with pytest.raises(ValueError, match="alteration_distance must be a positive number of metres"):
+            gym.make("Reach3D-v0", alteration_distance=bad)
+
+
 def test_truncated_demonstrations_stop_before_the_first_reward() -> None:
     sparse = np.zeros((3, 6))
     sparse[0, 4:] = 1.0  # first rewarded at step 4
