@@ -378,6 +378,19 @@ def _condition_columns(runs: list[dict[str, Any]]) -> list[str]:
     return [within("frozen_wide", 3), within("oracle", 3), within("adaptive", 10), within("frozen", 10)]
 
 
+def record_variant(record: dict[str, Any]) -> str:
+    """The variant of a run's JSON: ``variant`` in this script's, ``method`` in a ``reproduce.py`` run's."""
+    return str(record["variant"] if "variant" in record else record["method"])
+
+
+def train_seconds(record: dict[str, Any]) -> float:
+    """The training wall-clock of a run's JSON: ``train_wall_s`` in this script's; a ``reproduce.py`` run's whole
+    wall-clock less its evaluations."""
+    if "train_wall_s" in record:
+        return float(record["train_wall_s"])
+    return float(record["wall_s"]["total"] - record["wall_s"]["evaluation"])
+
+
 def summarize(out_dir: Path, budget: str, split: str = "test", condition: str = "exact") -> str:
     suffix = _condition_suffix(condition)
     records = [json.loads(p.read_text()) for p in sorted(out_dir.glob(f"*_{budget}{suffix}.json"))]
@@ -408,7 +421,7 @@ def summarize(out_dir: Path, budget: str, split: str = "test", condition: str = 
     ]
     by_env: dict[str, dict[str, list[dict[str, Any]]]] = {}
     for r in records:
-        by_env.setdefault(r["env"], {}).setdefault(r["variant"], []).append(r)
+        by_env.setdefault(r["env"], {}).setdefault(record_variant(r), []).append(r)
     for env_id, variants in by_env.items():
         lines += [
             f"## {env_id}",
@@ -435,7 +448,7 @@ def summarize(out_dir: Path, budget: str, split: str = "test", condition: str = 
             unsolved = np.mean([r["adaptive"]["unsolved_rate"] for r in runs])
             per_rollout = np.mean([r["adaptive"]["success_rate_per_rollout"] for r in runs], axis=0)
             seeds = ",".join(str(r["seed"]) for r in runs)
-            train_s = np.mean([r["train_wall_s"] for r in runs])
+            train_s = np.mean([train_seconds(r) for r in runs])
             extra = "" if condition == "exact" else " | ".join(_condition_columns(runs)) + " | "
             lines.append(
                 f"| {variant} | {seeds} | {_fmt(zs)} | {_fmt(s3)} | {_fmt(f3)} | {_fmt(s3 - f3)} | {extra}"
@@ -536,8 +549,9 @@ def main() -> None:
                 continue
             record = json.loads(path.read_text())
             model_path = args.out_dir / "models" / path.with_suffix(".zip").name
-            if record["variant"] == "noisy_bc" or not model_path.is_file():
-                print(f"{path.name}: {'Noisy-BC' if record['variant'] == 'noisy_bc' else 'no saved model'}, kept", flush=True)
+            variant = record_variant(record)
+            if variant == "noisy_bc" or not model_path.is_file():
+                print(f"{path.name}: {'Noisy-BC' if variant == 'noisy_bc' else 'no saved model'}, kept", flush=True)
                 continue
             suffix = _condition_suffix(args.condition) + ("_particles" if args.belief == "particles" else "")
             suffix += "_mean" if args.actions == "mean" else ""

@@ -84,6 +84,9 @@ def planned_runs(args: argparse.Namespace) -> list[dict[str, Any]]:
             "condition": condition,
             "extra_conditions": extra_conditions,
             "path": str(args.out_dir / f"{run_name(env_id, method, seed, args.budget, tag)}.json"),
+            "model_path": None
+            if method == "noisy_bc"
+            else str(args.out_dir / "models" / f"{run_name(env_id, method, seed, args.budget, tag)}.zip"),
             "command": "python " + " ".join(sys.argv),
         }
         for env_id in args.families

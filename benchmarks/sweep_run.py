@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -79,8 +80,9 @@ def measure_run(config: dict[str, Any]) -> dict[str, Any]:
     """The record of one run (see ``reproduce.py``) for ``config``: ``env_id``, ``method``, ``seed``, ``budget``,
     ``eval_freq``, ``n_trials``, ``n_rollouts``, ``n_timesteps`` (``None``: the budget's), ``overrides``, ``command``,
     ``condition`` (of the curve and the record's rows), ``extra_conditions`` (the final model's protocol under each,
-    in ``record["conditions"]``), and ``held_out`` (``None``, or a 2D family left out of Multi2D's meta-training and
-    evaluated on: its own family's test tasks, the same as its in-family runs')."""
+    in ``record["conditions"]``), ``held_out`` (``None``, or a 2D family left out of Multi2D's meta-training and
+    evaluated on: its own family's test tasks, the same as its in-family runs'), and ``model_path`` (where the trained
+    model is saved before its final evaluation; absent or ``None``: not saved)."""
     env_id, method, seed = config["env_id"], config["method"], int(config["seed"])
     variant = method if method != "noisy_bc" else "peril"
     settings = budget_config(env_id, variant, config["budget"])
@@ -139,6 +141,9 @@ def measure_run(config: dict[str, Any]) -> dict[str, Any]:
         )
         model.learn(total_timesteps=total, callback=curve)
         train_s, times = time.perf_counter() - start, epoch_times.totals
+        if config.get("model_path"):  # kept before the final evaluation, for measuring it again (--reevaluate)
+            Path(config["model_path"]).parent.mkdir(parents=True, exist_ok=True)
+            model.save(config["model_path"])
         curve_s, curve_epoch_s = curve.seconds, curve.epoch_seconds
         record["curve"] = curve.points
         record["num_timesteps"] = int(model.num_timesteps)

@@ -3,6 +3,7 @@ started again, runs only the missing one."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -115,3 +116,43 @@ def test_one_run_evaluates_its_final_model_under_every_condition_asked() -> None
         assert set(rows) == {"adaptive", "frozen", "frozen_wide", "oracle"}
         assert rows["adaptive"]["condition"] == condition and rows["oracle"]["condition"] == "oracle"
         assert len(rows["adaptive"]["per_task_success_per_rollout"]) == 2  # n_test_tasks
+
+
+def test_a_run_s_saved_model_measures_again_to_its_own_rows(tmp_path: Path) -> None:
+    """The sweep keeps each PERIL run's model (``<out-dir>/models/<run>.zip``), and ``bench_learning.py
+    --reevaluate`` on it gives the run's rows again (the protocol is seeded)."""
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    from bench_learning import write_json
+    from sweep_run import measure_run
+
+    name = "Reach2D-v0_peril_s0_cpu"
+    config = {
+        "env_id": "Reach2D-v0",
+        "method": "peril",
+        "seed": 0,
+        "budget": "cpu",
+        "eval_freq": 10_000,
+        "n_trials": 1,
+        "n_rollouts": 2,
+        "n_timesteps": 200,
+        "overrides": {k: int(v) for k, v in (pair.split("=") for pair in TINY)},
+        "held_out": None,
+        "condition": "exact",
+        "command": "test",
+        "model_path": str(tmp_path / "models" / f"{name}.zip"),
+    }
+    record = measure_run(config)
+    assert (tmp_path / "models" / f"{name}.zip").is_file()
+    write_json(tmp_path / f"{name}.json", record)
+    again = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "bench_learning.py"), "--reevaluate", "--out-dir", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
+    assert again.returncode == 0, again.stdout[-2000:] + again.stderr[-2000:]
+    assert f"{name}.json: evaluated again" in again.stdout
+    measured = json.loads((tmp_path / f"{name}.json").read_text())
+    for row in ("adaptive", "frozen"):
+        assert measured[row]["per_task_success_per_rollout"] == record[row]["per_task_success_per_rollout"]
+        assert measured[row]["mean_return_per_rollout"] == pytest.approx(record[row]["mean_return_per_rollout"])
