@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -46,6 +47,25 @@ def _sweep(out_dir: Path) -> list[str]:
         "--set",
         *TINY,
     ]
+
+
+def _tiny_run(**extra: Any) -> dict[str, Any]:
+    """The config of one tiny Reach2D PERIL run of the sweep (``sweep_run.measure_run``), with ``extra``."""
+    return {
+        "env_id": "Reach2D-v0",
+        "method": "peril",
+        "seed": 0,
+        "budget": "cpu",
+        "eval_freq": 10_000,
+        "n_trials": 1,
+        "n_rollouts": 2,
+        "n_timesteps": 200,
+        "overrides": {k: int(v) for k, v in (pair.split("=") for pair in TINY)},
+        "held_out": None,
+        "condition": "exact",
+        "command": "test",
+        **extra,
+    }
 
 
 @pytest.mark.timeout(300)
@@ -94,21 +114,7 @@ def test_one_run_evaluates_its_final_model_under_every_condition_asked() -> None
     sys.path.insert(0, str(REPO / "benchmarks"))
     from sweep_run import measure_run
 
-    config = {
-        "env_id": "Reach2D-v0",
-        "method": "peril",
-        "seed": 0,
-        "budget": "cpu",
-        "eval_freq": 10_000,
-        "n_trials": 1,
-        "n_rollouts": 2,
-        "n_timesteps": 200,
-        "overrides": {k: int(v) for k, v in (pair.split("=") for pair in TINY)},
-        "held_out": None,
-        "condition": "exact",
-        "extra_conditions": ["altered", "truncated"],
-        "command": "test",
-    }
+    config = _tiny_run(extra_conditions=["altered", "truncated"])
     record = measure_run(config)
     assert record["condition"] == "exact" and record["adaptive"]["condition"] == "exact"
     assert set(record["conditions"]) == {"altered", "truncated"}
@@ -126,21 +132,7 @@ def test_a_run_s_saved_model_measures_again_to_its_own_rows(tmp_path: Path) -> N
     from sweep_run import measure_run
 
     name = "Reach2D-v0_peril_s0_cpu"
-    config = {
-        "env_id": "Reach2D-v0",
-        "method": "peril",
-        "seed": 0,
-        "budget": "cpu",
-        "eval_freq": 10_000,
-        "n_trials": 1,
-        "n_rollouts": 2,
-        "n_timesteps": 200,
-        "overrides": {k: int(v) for k, v in (pair.split("=") for pair in TINY)},
-        "held_out": None,
-        "condition": "exact",
-        "command": "test",
-        "model_path": str(tmp_path / "models" / f"{name}.zip"),
-    }
+    config = _tiny_run(model_path=str(tmp_path / "models" / f"{name}.zip"))
     record = measure_run(config)
     assert (tmp_path / "models" / f"{name}.zip").is_file()
     write_json(tmp_path / f"{name}.json", record)
