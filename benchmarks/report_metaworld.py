@@ -29,6 +29,8 @@ PUBLISHED = (
     ("ML10", {"MAML": 31.6, "RL2": 35.8, "PEARL": 13.0}),
     ("ML45", {"MAML": 39.9, "RL2": 33.3, "PEARL": 22.0}),
 )
+#: how the budget's acting reads in the section's text
+ACTING_TEXT = {"mean": "on the actor's mean", "sample": "on actions drawn from the actor's Gaussian"}
 #: the sweep's command; ``--eval-freq`` past the budget's 185,000 steps leaves out the curve, whose every point would
 #: be the protocol's 250,000 env steps of 500-step rollouts (the cpu budget's default of one every 10,000 steps would
 #: make 18 of them), so a run is evaluated once, at its end
@@ -38,10 +40,24 @@ COMMAND = (
 )
 
 
+def acting(run: Run) -> str:
+    """How a run's meta-test rows acted: ``"mean"`` or ``"sample"`` (a PERIL variant's ``adaptation_actions``; a JSON
+    made before the option recorded it sampled), or ``"own noise"`` (Noisy-BC)."""
+    if run.method == "noisy_bc":
+        return "own noise"
+    return str(run.record["adaptive"].get("actions", "sample"))
+
+
+def budget_acting() -> str:
+    """How the ``metaworld`` budget's runs act at meta-test (its ``adaptation_actions``; PERIL's default: sampled)."""
+    return str(budget_config(ENVS[0], "peril", BUDGET).get("adaptation_actions", "sample"))
+
+
 def verdict(peril: Sequence[Run], noisy_bc: Sequence[Run]) -> str:
     """Issue 20's bar on one environment: PERIL's success within 3 trials >= :data:`BAR`, and above Noisy-BC's, the
     interval of their difference paired by seed and test task above 0 (as every "ahead of" of this report; ``not
-    run`` until both have every seed of :data:`SEEDS`)."""
+    run`` until both have every seed of :data:`SEEDS`, PERIL's acting as the budget says)."""
+    peril = [r for r in peril if acting(r) == budget_acting()]
     if len(peril) < len(SEEDS) or len(noisy_bc) < len(SEEDS):
         return "not run"
     ours, _, _ = estimate(matrix(peril, "within_3"))
@@ -59,17 +75,21 @@ def wall_text(runs: Sequence[Run]) -> str:
 
 def env_table(env_id: str, groups: dict[Group, list[Run]]) -> list[str]:
     """One environment's rows: each method's zero-shot and success within 3 trials, and the bar's verdict."""
-    header = "| method | seeds | zero-shot | within 3 | run wall-clock |"
-    out = [f"### {env_id}", "", header, "| --- | --- | --- | --- | --- |"]
+    header = "| method | acting | seeds | zero-shot | within 3 | run wall-clock |"
+    out = [f"### {env_id}", "", header, "| --- | --- | --- | --- | --- | --- |"]
     for method in METHODS:
         runs = sorted(groups.get((env_id, method, ""), []), key=lambda r: r.seed)
         if not runs:
-            out.append(f"| {LABELS[method]} | - | not run | not run | - |")
+            out.append(f"| {LABELS[method]} | - | - | not run | not run | - |")
             continue
-        seeds = ",".join(str(r.seed) for r in runs)
-        zero, within = cell(matrix(runs, "zero_shot")), cell(matrix(runs, "within_3"))
-        out.append(f"| {LABELS[method]} | {seeds} | {zero} | {within} | {wall_text(runs)} |")
+        for how in sorted({acting(r) for r in runs}):  # one row per way of acting (a budget that changed it)
+            these = [r for r in runs if acting(r) == how]
+            seeds = ",".join(str(r.seed) for r in these)
+            zero, within = cell(matrix(these, "zero_shot")), cell(matrix(these, "within_3"))
+            stale = "" if how in (budget_acting(), "own noise") else " (not the budget's: to run again)"
+            out.append(f"| {LABELS[method]} | {how}{stale} | {seeds} | {zero} | {within} | {wall_text(these)} |")
     peril, noisy_bc = groups.get((env_id, "peril", ""), []), groups.get((env_id, "noisy_bc", ""), [])
+    peril = [r for r in peril if acting(r) == budget_acting()]
     difference = paired(peril, noisy_bc, "within_3")
     out += [
         "",
@@ -93,7 +113,9 @@ def metaworld_section(runs: Sequence[Run]) -> list[str]:
         f"{PUBLISHED_SAMPLES:,} of the published ML1 curves. Seeds {' and '.join(map(str, SEEDS))}; 10 test tasks x 5 "
         f"trials x 10 rollouts of 500 steps, once at the end of a run (no curve); cells: mean [95% stratified-bootstrap "
         "interval]; wall-clock: the whole run, evaluation included, as Ray trials at 1 thread, two at a time on 2 "
-        f"cores. Made by `{COMMAND}`.",
+        f"cores. Made by `{COMMAND}`. At meta-test the budget's runs act {ACTING_TEXT[budget_acting()]} "
+        "(`adaptation_actions`; Noisy-BC keeps its own noise); a row that acted otherwise is marked, and the verdicts "
+        "use PERIL's rows that act as the budget says.",
         "",
     ]
     for env_id in ENVS:

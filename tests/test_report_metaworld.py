@@ -11,16 +11,18 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
-from report_metaworld import BUDGET, ENVS, SEEDS, metaworld_section, verdict
+from report_metaworld import BUDGET, ENVS, SEEDS, budget_acting, metaworld_section, verdict
 from report_runs import Run, estimate, matrix
 
 N_TASKS = 10
 
 
-def run(env: str, method: str, seed: int, within_3: np.ndarray, budget: str = BUDGET) -> Run:
-    """A run whose test tasks have these within-3 rates (and half of them as zero-shot)."""
+def run(env: str, method: str, seed: int, within_3: np.ndarray, budget: str = BUDGET, actions: str | None = None) -> Run:
+    """A run whose test tasks have these within-3 rates (and half of them as zero-shot), acting as ``actions`` says
+    (default: as the budget does)."""
     within = np.asarray(within_3, dtype=float)
     part: dict[str, Any] = {"per_task_zero_shot": (within / 2).tolist(), "per_task_success_after_3": within.tolist()}
+    part["actions"] = budget_acting() if actions is None else actions
     record = {"env": env, "method": method, "seed": seed, "budget": budget, "adaptive": part, "wall_s": {"total": 3600.0}}
     return Run(f"{env}_{method}_s{seed}_{budget}", record)
 
@@ -45,7 +47,8 @@ def test_the_bar_holds_only_at_80_percent_with_the_paired_interval_above_noisy_b
     ahead = [run(env, "peril", seed, tasks + 0.10 * seed + 0.03) for seed in SEEDS]
     assert estimate(matrix(ahead, "within_3"))[1] < estimate(matrix(strong, "within_3"))[2]
     assert verdict(ahead, strong) == "holds"
-    assert verdict(strong, strong) == "fails"  # the same as Noisy-BC
+    same = [run(env, "peril", seed, tasks + 0.10 * seed) for seed in SEEDS]
+    assert verdict(same, strong) == "fails"  # the same as Noisy-BC
     assert verdict(runs_of(env, "peril", [0.90, 0.92])[:1], noisy) == "not run"
     assert verdict([], noisy) == "not run"
 
@@ -57,9 +60,22 @@ def test_the_section_tables_every_method_of_every_env_and_ignores_other_budgets(
     for env in ENVS:
         assert f"### {env}" in text
     reach = text.split(f"### {ENVS[0]}")[1].split("###")[0]
-    assert "| PERIL | 0,1 | 46% [" in reach and "| 60 min over 2 runs |" in reach
-    assert "| MetaIL | - | not run | not run | - |" in reach and "**holds**" in reach
+    assert f"| PERIL | {budget_acting()} | 0,1 | 46% [" in reach and "| 60 min over 2 runs |" in reach
+    assert "| MetaIL | - | - | not run | not run | - |" in reach and "**holds**" in reach
     assert "paired by seed and task: +58% [" in reach
     push = text.split(f"### {ENVS[1]}")[1].split("###")[0]
-    assert "| PERIL | - | not run |" in push and "**not run**" in push
+    assert "| PERIL | - | - | not run |" in push and "**not run**" in push
     assert "185,000 env steps" in text and "MAML 31.6%" in text
+
+
+def test_runs_that_acted_otherwise_than_the_budget_are_marked_and_left_out_of_the_verdict() -> None:
+    other = "sample" if budget_acting() == "mean" else "mean"
+    env = ENVS[0]
+    noisy = runs_of(env, "noisy_bc", [0.30, 0.35])
+    stale = [run(env, "peril", seed, np.full(N_TASKS, 0.95), actions=other) for seed in SEEDS]
+    assert verdict(stale, noisy) == "not run"
+    assert verdict([*stale, *runs_of(env, "peril", [0.90, 0.92])], noisy) == "holds"
+    text = "\n".join(metaworld_section([*stale, *noisy]))
+    reach = text.split(f"### {env}")[1].split("###")[0]
+    assert f"| PERIL | {other} (not the budget's: to run again) | 0,1 |" in reach and "**not run**" in reach
+    assert "| Noisy-BC | own noise | 0,1 |" in reach

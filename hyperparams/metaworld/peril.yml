@@ -35,6 +35,13 @@ ML1-reach-v3: &metaworld
   tau: 0.005
   ent_coef: 0.1
   reward_scale: 0.1
+  # meta-test acting, not a budget, but an option that sits here for every variant (as Key2D's ent_coef does in
+  # hyperparams/cpu/peril.yml) so that they act alike: on the actor's mean (adaptation_actions; Noisy-BC keeps its own
+  # noise). Pre-training with bc_loss="mse" leaves the actor's std about 1 (pre-tanh), and sampled actions miss the
+  # object. On ML1-push-v3's validation tasks after whole runs, two seeds, the same models measured both ways
+  # (benchmarks/results/learning_validation/metaworld_actions/): zero-shot / within 3 trials 100% / 100% and
+  # 100% / 100% on the mean against 24% / 62% and 20% / 46% sampled.
+  adaptation_actions: mean
 
 ML1-push-v3:
   # budget: as ML1-reach-v3

@@ -179,8 +179,10 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   validation tasks: 70% zero-shot on the mean, 97% sampled). The std that ``"sample"`` adds is the actor's own, which
   ``bc_loss="mse"`` leaves untrained in pre-training (about 1, pre-tanh): on ML1's push-v3 after pre-training alone
   the sampled actions solved 20% of 30 validation tasks and the mean 93% (pick-place-v3: 7% and 87%;
-  ``benchmarks/results/pretraining/ML1-*_peril_s0_metaworld.txt``); which one a budget's runs take is chosen
-  on validation tasks after the whole run (the budget's file names it, for every variant alike).
+  ``benchmarks/results/pretraining/ML1-*_peril_s0_metaworld.txt``), and after whole runs on push's validation tasks
+  (two seeds) the mean solved 100% within 3 trials against 62% and 46% sampled
+  (``benchmarks/results/learning_validation/metaworld_actions/``): the ``metaworld`` budget's file sets ``"mean"``
+  for every variant alike (:data:`BUDGET_OPTIONS`).
 """
 
 from __future__ import annotations
@@ -281,6 +283,9 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 #: variant names
 VARIANTS = tuple(PRESETS)
+#: the options a budget's file may set for every variant alike, over their presets: how meta-test acts, which the
+#: methods of a comparison must share (``hyperparams/metaworld/peril.yml`` sets it; see ``adaptation_actions`` above)
+BUDGET_OPTIONS = ("adaptation_actions",)
 
 #: the learning rate a variant's optimisers take when none is given: SB3's and the paper's 3e-4
 DEFAULT_LEARNING_RATE = 3e-4

@@ -23,6 +23,7 @@ import yaml
 import peril_envs
 from sb3_peril import PERIL, PRESETS
 from sb3_peril.peril.options import OPTION_NAMES
+from sb3_peril.peril.presets import BUDGET_OPTIONS
 from sb3_peril.zoo import (
     BUDGETS,
     ZOO_ALGOS,
@@ -272,7 +273,8 @@ def test_hyperparameter_files_have_valid_entries_for_every_env(algo: str, budget
     path = default_config(algo, budget)
     entries = yaml.safe_load(path.read_text())
     assert set(entries) == set(peril_envs.ML1_IDS if budget == "metaworld" else peril_envs.ENV_IDS)
-    accepted = set(inspect.signature(PERIL.__init__).parameters) | {"n_timesteps", "n_envs"}
+    assert set(BUDGET_OPTIONS) <= set(OPTION_NAMES)  # options PERIL takes (through **options)
+    accepted = set(inspect.signature(PERIL.__init__).parameters) | {"n_timesteps", "n_envs"} | set(BUDGET_OPTIONS)
     lines = path.read_text().splitlines()
     for env_id, entry in entries.items():
         assert set(entry) <= accepted, (env_id, set(entry) - accepted)
@@ -292,8 +294,10 @@ def test_hyperparameter_files_have_valid_entries_for_every_env(algo: str, budget
                 "tasks_per_epoch"
             ] * (entry["steps_prior"] + entry["steps_posterior"])
         assert entry["meta_batch_size"] <= entry["n_train_tasks"]
-        # a file holds a budget only: the variant's recipe is its preset (one source of truth)
-        assert not set(entry) & set(PRESETS[algo]), (env_id, set(entry) & set(PRESETS[algo]))
+        # a file holds a budget only: the variant's recipe is its preset (one source of truth), but for how meta-test
+        # acts, which every variant of a budget shares
+        recipe = set(PRESETS[algo]) - set(BUDGET_OPTIONS)
+        assert not set(entry) & recipe, (env_id, set(entry) & recipe)
 
 
 def test_the_cpu5x_budget_is_the_cpu_budget_with_five_times_its_epochs() -> None:
