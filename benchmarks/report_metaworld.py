@@ -7,6 +7,7 @@ The runs are the reproduction sweep's at that budget (:data:`COMMAND`).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 
@@ -48,8 +49,10 @@ def acting(run: Run) -> str:
     return str(run.record["adaptive"].get("actions", "sample"))
 
 
+@functools.cache
 def budget_acting() -> str:
-    """How the ``metaworld`` budget's runs act at meta-test (its ``adaptation_actions``; PERIL's default: sampled)."""
+    """How the ``metaworld`` budget's runs act at meta-test (its ``adaptation_actions``; PERIL's default: sampled);
+    the budget's file is read once."""
     return str(budget_config(ENVS[0], "peril", BUDGET).get("adaptation_actions", "sample"))
 
 
