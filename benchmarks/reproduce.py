@@ -69,8 +69,10 @@ def planned_runs(args: argparse.Namespace) -> list[dict[str, Any]]:
     tag += f"+held_out={args.held_out}" if args.held_out else ""
     condition, *extra_conditions = args.condition
     tag += "" if condition == "exact" else f"+condition={condition}"
-    return [
-        {
+
+    def config(env_id: str, method: str, seed: int) -> dict[str, Any]:
+        name = run_name(env_id, method, seed, args.budget, tag)
+        return {
             "env_id": env_id,
             "method": method,
             "seed": seed,
@@ -83,16 +85,12 @@ def planned_runs(args: argparse.Namespace) -> list[dict[str, Any]]:
             "held_out": args.held_out,
             "condition": condition,
             "extra_conditions": extra_conditions,
-            "path": str(args.out_dir / f"{run_name(env_id, method, seed, args.budget, tag)}.json"),
-            "model_path": None
-            if method == "noisy_bc"
-            else str(args.out_dir / "models" / f"{run_name(env_id, method, seed, args.budget, tag)}.zip"),
+            "path": str(args.out_dir / f"{name}.json"),
+            "model_path": None if method == "noisy_bc" else str(args.out_dir / "models" / f"{name}.zip"),
             "command": "python " + " ".join(sys.argv),
         }
-        for env_id in args.families
-        for method in args.methods
-        for seed in args.seeds
-    ]
+
+    return [config(env_id, method, seed) for env_id in args.families for method in args.methods for seed in args.seeds]
 
 
 def planned_timesteps(run: dict[str, Any]) -> int | None:
