@@ -1,7 +1,7 @@
-# A budget for Meta-World's ML1 environments (peril_envs/metaworld.py; the extra sb3-peril[metaworld]), shared by
+# A budget for Meta-World's ML1 environments and ML10 (peril_envs/metaworld.py; the extra sb3-peril[metaworld]), shared by
 # every variant as hyperparams/cpu/peril.yml is (the variant's recipe is its preset in sb3_peril/peril/presets.py):
 #   python benchmarks/bench_learning.py --env ML1-reach-v3 --variant peril --budget metaworld
-# Sized for one run on 2 CPU cores in under 2 h (README, "Meta-World (ML1)": the estimate and what is measured).
+# Sized for one run on 2 CPU cores in under 2 h (README, "Meta-World (ML1, ML10)": the estimate and what is measured).
 # Against the cpu budget: ML1's 50 training tasks (its own split: sample_tasks gives ML1's training tasks first) and
 # its test tasks (the first 10 of ML1's 50, for the evaluation protocol's cost: 10 tasks x 5 trials x 10 rollouts of
 # 500 steps, twice with the frozen ablation, is 500,000 env steps), Meta-World's 500-step horizon, one initial episode
@@ -49,4 +49,9 @@ ML1-push-v3:
 
 ML1-pick-place-v3:
   # budget: as ML1-reach-v3
+  <<: *metaworld
+
+ML10-v3:
+  # budget: as ML1-reach-v3, over ML10's classes: the registered env gives 5 training tasks of each of its 10 training
+  # classes first (n_train_tasks 50 is that split), then its test tasks, 2 of each of its 5 test classes in the first 10
   <<: *metaworld

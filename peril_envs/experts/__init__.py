@@ -21,7 +21,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv
 
-from peril_envs import ENV_IDS, ML1_IDS
+from peril_envs import ENV_IDS, METAWORLD_IDS
 from peril_envs.experts.planar import insertion_action, reach2d_action
 from peril_envs.experts.reach3d import reach3d_action
 from peril_envs.tasks import Task
@@ -163,7 +163,8 @@ def expert_for(env: gym.Env | VecEnv) -> Any:
     return factory(env)
 
 
-for _env_id in (*ENV_IDS, *ML1_IDS):
+for _env_id in (*ENV_IDS, *METAWORLD_IDS):
     register_expert(
-        _env_id.rsplit("-v", 1)[0], "peril_envs.experts.metaworld:ML1Expert" if _env_id in ML1_IDS else ScriptedExpert
+        _env_id.rsplit("-v", 1)[0],
+        "peril_envs.experts.metaworld:MetaWorldExpert" if _env_id in METAWORLD_IDS else ScriptedExpert,
     )

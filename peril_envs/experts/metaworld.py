@@ -1,6 +1,6 @@
-"""The expert of the Meta-World adapter: Meta-World's own scripted policy of the ML1 environment, given the hidden
-goal (privileged, as the paper's expert is), with seeded Gaussian action noise so that the ``k`` demonstrations of a
-task differ (Meta-World's reset is deterministic per task)."""
+"""The expert of the Meta-World adapter: Meta-World's own scripted policy of the current task's environment class,
+given the hidden goal (privileged, as the paper's expert is), with seeded Gaussian action noise so that the ``k``
+demonstrations of a task differ (Meta-World's reset is deterministic per task)."""
 
 from __future__ import annotations
 
@@ -9,20 +9,21 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from peril_envs.metaworld import GOAL_SLOT, ML1Env
+from peril_envs.metaworld import GOAL_SLOT, MetaWorldEnv
 
-__all__ = ["DEMONSTRATION_NOISE", "ML1Expert"]
+__all__ = ["DEMONSTRATION_NOISE", "MetaWorldExpert"]
 
 #: std of the expert's action noise (actions are in [-1, 1]); push still succeeded 9 of 9 times with it
 DEMONSTRATION_NOISE = 0.1
 
 
-class ML1Expert:
-    """Meta-World's scripted policy (``metaworld.policies.ENV_POLICY_MAP``) of an ML1 env of the package.
+class MetaWorldExpert:
+    """Meta-World's scripted policy (``metaworld.policies.ENV_POLICY_MAP``) of the current task's class, in a Meta-World
+    env of the package (ML1's or ML10's).
 
     The noise is drawn from the env's ``np_random``, so a seeded ``reset`` makes a demonstration reproducible.
 
-    :param env: an env of ``ML1-<name>-v3`` (wrapped or not).
+    :param env: an env of ``ML1-<name>-v3`` or ``ML10-v3`` (wrapped or not).
     :param noise: std of the Gaussian action noise (0: Meta-World's policy as it is).
     """
 
@@ -30,12 +31,21 @@ class ML1Expert:
         from metaworld.policies import ENV_POLICY_MAP
 
         world = env.unwrapped
-        if not isinstance(world, ML1Env):
-            raise TypeError(f"ML1Expert acts in an ML1 env of peril_envs.metaworld, got {type(world).__name__}")
+        if not isinstance(world, MetaWorldEnv):
+            raise TypeError(f"MetaWorldExpert acts in a Meta-World env of peril_envs.metaworld, got {type(world).__name__}")
         if not (np.isfinite(noise) and noise >= 0):
             raise ValueError(f"noise must be a finite number >= 0, got {noise!r}")
         self.env, self.noise = world, float(noise)
-        self.policy = ENV_POLICY_MAP[world.env_name]()
+        self._policy_classes = ENV_POLICY_MAP
+        self._policies: dict[str, Any] = {}
+
+    @property
+    def policy(self) -> Any:
+        """Meta-World's scripted policy of the current task's class."""
+        name = self.env.env_name
+        if name not in self._policies:
+            self._policies[name] = self._policy_classes[name]()
+        return self._policies[name]
 
     def predict(
         self,

@@ -9,7 +9,7 @@ from typing import Any
 
 #: budgets with their own hyperparameter files: ``paper`` is ``hyperparams/peril.yml``, ``cpu``
 #: ``hyperparams/cpu/peril.yml``, ``cpu5x`` (the cpu budget with five times its env steps, for learning curves)
-#: ``hyperparams/cpu5x/peril.yml``, ``metaworld`` (Meta-World's ML1 environments) ``hyperparams/metaworld/peril.yml``
+#: ``hyperparams/cpu5x/peril.yml``, ``metaworld`` (Meta-World's ML1 environments and ML10) ``hyperparams/metaworld/peril.yml``
 #: (every variant shares its budget's file)
 BUDGETS = ("paper", "cpu", "cpu5x", "metaworld")
 

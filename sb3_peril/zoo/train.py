@@ -51,7 +51,7 @@ EXTRA_HELP = """sb3-peril train: rl-zoo3's train with the project's algorithms r
   --budget {paper,cpu,cpu5x,metaworld}  pick hyperparams/peril.yml (paper, default), hyperparams/cpu/peril.yml
                         (minutes on 2 cores; the measured time: README.md, section "Set-up"),
                         hyperparams/cpu5x/peril.yml (five times the cpu budget's env steps) or
-                        hyperparams/metaworld/peril.yml (Meta-World's ML1 environments)
+                        hyperparams/metaworld/peril.yml (Meta-World's ML1 environments, ML10)
 rl-zoo3's own flags follow.
 """
 

@@ -272,7 +272,7 @@ def _paper_steps(entry: dict[str, Any]) -> int:
 def test_hyperparameter_files_have_valid_entries_for_every_env(algo: str, budget: str) -> None:
     path = default_config(algo, budget)
     entries = yaml.safe_load(path.read_text())
-    assert set(entries) == set(peril_envs.ML1_IDS if budget == "metaworld" else peril_envs.ENV_IDS)
+    assert set(entries) == set(peril_envs.METAWORLD_IDS if budget == "metaworld" else peril_envs.ENV_IDS)
     assert set(BUDGET_OPTIONS) <= set(OPTION_NAMES)  # options PERIL takes (through **options)
     accepted = set(inspect.signature(PERIL.__init__).parameters) | {"n_timesteps", "n_envs"} | set(BUDGET_OPTIONS)
     lines = path.read_text().splitlines()
