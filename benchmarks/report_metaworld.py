@@ -1,6 +1,7 @@
 """RESULTS.md's section "Meta-World": every method on ML1's test tasks at the ``metaworld`` budget
 (``hyperparams/metaworld/peril.yml``), with the budget in env steps and wall-clock, the verdict of issue 20's bar,
-and the published meta-test success rates quoted as context (they use no demonstrations).
+then ML10's (test tasks of classes never trained on) beside the published meta-test success rates, quoted as context
+(they use no demonstrations).
 
 The runs are the reproduction sweep's at that budget (:data:`COMMAND`).
 """
@@ -18,6 +19,8 @@ from report_runs import LABELS, Group, Run, cell, estimate, group_runs, matrix, 
 BUDGET = "metaworld"
 #: the ML1 environments of the study, and the methods in the order of the tables
 ENVS = ("ML1-reach-v3", "ML1-push-v3", "ML1-pick-place-v3")
+#: ML10, the out-of-family step after ML1 (no bar of its own: its rows stand beside the published ones)
+ML10 = "ML10-v3"
 METHODS = ("peril", "metail", "pearl", "noisy_bc")
 #: seeds of each run of the study
 SEEDS = (0, 1)
@@ -39,6 +42,8 @@ COMMAND = (
     "python benchmarks/reproduce.py --families ML1-reach-v3 ML1-push-v3 ML1-pick-place-v3 "
     "--methods peril metail pearl noisy_bc --seeds 0 1 --budget metaworld --eval-freq 1000000"
 )
+#: the same sweep on ML10
+ML10_COMMAND = COMMAND.replace("ML1-reach-v3 ML1-push-v3 ML1-pick-place-v3", ML10)
 
 
 def acting(run: Run) -> str:
@@ -76,8 +81,8 @@ def wall_text(runs: Sequence[Run]) -> str:
     return f"{np.mean(walls) / 60:.0f} min over {len(walls)} run{'' if len(walls) == 1 else 's'}" if walls else "-"
 
 
-def env_table(env_id: str, groups: dict[Group, list[Run]]) -> list[str]:
-    """One environment's rows: each method's zero-shot and success within 3 trials, and the bar's verdict."""
+def method_rows(env_id: str, groups: dict[Group, list[Run]]) -> list[str]:
+    """One environment's table: each method's zero-shot and success within 3 trials, a row per way of acting."""
     header = "| method | acting | seeds | zero-shot | within 3 | run wall-clock |"
     out = [f"### {env_id}", "", header, "| --- | --- | --- | --- | --- | --- |"]
     for method in METHODS:
@@ -91,16 +96,45 @@ def env_table(env_id: str, groups: dict[Group, list[Run]]) -> list[str]:
             zero, within = cell(matrix(these, "zero_shot")), cell(matrix(these, "within_3"))
             stale = "" if how in (budget_acting(), "own noise") else " (not the budget's: to run again)"
             out.append(f"| {LABELS[method]} | {how}{stale} | {seeds} | {zero} | {within} | {wall_text(these)} |")
+    return out
+
+
+def difference_text(env_id: str, groups: dict[Group, list[Run]]) -> tuple[str, list[Run], list[Run]]:
+    """PERIL - Noisy-BC within 3 trials, paired by seed and task, as text; with the PERIL rows that act as the budget
+    says and Noisy-BC's."""
     peril, noisy_bc = groups.get((env_id, "peril", ""), []), groups.get((env_id, "noisy_bc", ""), [])
     peril = [r for r in peril if acting(r) == budget_acting()]
     difference = paired(peril, noisy_bc, "within_3")
-    out += [
+    return f"PERIL - Noisy-BC within 3 trials, paired by seed and task: {cell(difference, signed=True)}.", peril, noisy_bc
+
+
+def env_table(env_id: str, groups: dict[Group, list[Run]]) -> list[str]:
+    """One ML1 environment's rows and the bar's verdict."""
+    text, peril, noisy_bc = difference_text(env_id, groups)
+    return [
+        *method_rows(env_id, groups),
         "",
-        f"PERIL - Noisy-BC within 3 trials, paired by seed and task: {cell(difference, signed=True)}. PERIL's success "
-        f"within 3 trials >= {BAR:.0%} and above Noisy-BC's (that interval above 0): **{verdict(peril, noisy_bc)}**.",
+        f"{text} PERIL's success within 3 trials >= {BAR:.0%} and above Noisy-BC's (that interval above 0): "
+        f"**{verdict(peril, noisy_bc)}**.",
         "",
     ]
-    return out
+
+
+def ml10_table(groups: dict[Group, list[Run]], steps: int) -> list[str]:
+    """ML10's rows, the paired difference from Noisy-BC, and the published ML10 rates beside them."""
+    text, _, _ = difference_text(ML10, groups)
+    rates = dict(PUBLISHED)["ML10"]
+    published = ", ".join(f"{m} {v:.1f}%" for m, v in rates.items())
+    return [
+        *method_rows(ML10, groups),
+        "",
+        f"{text} Its test tasks are of 5 classes never trained on (drawer-open, door-close, shelf-place, sweep-into, "
+        f"lever-pull; 2 tasks of each), the out-of-family setting of the paper's Figure 6. Published meta-test success "
+        f"on ML10 (Yu et al. 2019, Table 1): {published}, adapting from sparse-reward trials alone with no "
+        f"demonstration; the rows above adapt from 3 demonstrations of each test task and then sparse-reward trials, "
+        f"after {steps:,} env steps of meta-training. Made by `{ML10_COMMAND}`.",
+        "",
+    ]
 
 
 def metaworld_section(runs: Sequence[Run]) -> list[str]:
@@ -116,17 +150,19 @@ def metaworld_section(runs: Sequence[Run]) -> list[str]:
         f"{PUBLISHED_SAMPLES:,} of the published ML1 curves. Seeds {' and '.join(map(str, SEEDS))}; 10 test tasks x 5 "
         f"trials x 10 rollouts of 500 steps, once at the end of a run (no curve); cells: mean [95% stratified-bootstrap "
         "interval]; wall-clock: the whole run, evaluation included, as Ray trials at 1 thread, two at a time on 2 "
-        f"cores. Made by `{COMMAND}`. At meta-test the budget's runs act {ACTING_TEXT[budget_acting()]} "
+        f"cores. Made by `{COMMAND}`. ML10 (`ML10-v3`) is the same with 5 training tasks of each of its 10 training "
+        f"classes and the first 10 of its test tasks. At meta-test the budget's runs act {ACTING_TEXT[budget_acting()]} "
         "(`adaptation_actions`; Noisy-BC keeps its own noise); a row that acted otherwise is marked, and the verdicts "
         "use PERIL's rows that act as the budget says.",
         "",
     ]
     for env_id in ENVS:
         out += env_table(env_id, groups)
+    out += ml10_table(groups, steps)
     published = "; ".join(f"{name}: " + ", ".join(f"{m} {v:.1f}%" for m, v in rates.items()) for name, rates in PUBLISHED)
     out += [
         "For context, the published meta-test success rates (Yu et al. 2019, arXiv 1910.10897 v2, Table 1): "
-        f"{published}. They are not comparable with the rows above: those methods adapt from the sparse reward alone, "
+        f"{published}. They are not comparable with the ML1 rows above: those methods adapt from the sparse reward alone, "
         "with no demonstration, on ML10 and ML45, whose test tasks are task classes never trained on; ML1 is published as "
         "curves only. No published figure was found for a method that uses demonstrations and sparse-reward trials on "
         "ML1.",

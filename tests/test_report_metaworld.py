@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
-from report_metaworld import BUDGET, ENVS, SEEDS, budget_acting, metaworld_section, verdict
+from report_metaworld import BUDGET, ENVS, ML10, SEEDS, budget_acting, metaworld_section, verdict
 from report_runs import Run, estimate, matrix
 
 N_TASKS = 10
@@ -79,3 +79,15 @@ def test_runs_that_acted_otherwise_than_the_budget_are_marked_and_left_out_of_th
     reach = text.split(f"### {env}")[1].split("###")[0]
     assert f"| PERIL | {other} (not the budget's: to run again) | 0,1 |" in reach and "**not run**" in reach
     assert "| Noisy-BC | own noise | 0,1 |" in reach
+
+
+def test_ml10_s_table_stands_beside_the_published_rates_with_no_bar_of_its_own() -> None:
+    runs = [*runs_of(ML10, "peril", [0.40, 0.45]), *runs_of(ML10, "noisy_bc", [0.30, 0.35])]
+    text = "\n".join(metaworld_section(runs))
+    ml10 = text.split(f"### {ML10}")[1].split("For context")[0]
+    assert f"| PERIL | {budget_acting()} | 0,1 | 21% [" in ml10 and "| PEARL | - | - | not run |" in ml10
+    assert "paired by seed and task: +10% [" in ml10
+    assert "MAML 31.6%, RL2 35.8%, PEARL 13.0%" in ml10 and "after 185,000 env steps" in ml10
+    assert "**" not in ml10  # ML1's bar is not ML10's
+    reach = text.split(f"### {ENVS[0]}")[1].split("###")[0]
+    assert "| PERIL | - | - | not run |" in reach  # ML10's runs are not ML1's
