@@ -53,6 +53,8 @@ ML10_ID = "ML10-v3"
 ML10_TRAIN_TASKS_PER_CLASS = 5
 #: the most numbers a task's ``rand_vec`` has in ML10's classes (3 or 6)
 RAND_VEC_SIZE = 6
+#: the training tasks of an ML1 environment (and as many test tasks)
+ML1_TRAIN_TASKS = 50
 #: the observation's goal slot, zero in ML1 (the goal is what a task hides)
 GOAL_SLOT = slice(36, 39)
 
@@ -295,6 +297,11 @@ class ML1Env(MetaWorldEnv):
     def training_tasks(self) -> list[MetaWorldTask]:
         return list(ml1_tasks(self.env_name, 0)[0])
 
+    @property
+    def n_split_train_tasks(self) -> int:
+        """How many training tasks ``sample_tasks`` gives before the test tasks (ML1's 50)."""
+        return ML1_TRAIN_TASKS
+
 
 class ML10Env(MetaWorldEnv):
     """Meta-World's ML10 with the package's task interface (module docstring): the tasks of its 10 training classes
@@ -342,6 +349,11 @@ class ML10Env(MetaWorldEnv):
 
     def training_tasks(self) -> list[MetaWorldTask]:
         return self._split(0)[0]
+
+    @property
+    def n_split_train_tasks(self) -> int:
+        """How many training tasks ``sample_tasks`` gives before the test tasks (10 x ``train_tasks_per_class``)."""
+        return len(self.train_classes) * self.train_tasks_per_class
 
     def task_descriptor(self, task: MetaWorldTask | None = None) -> np.ndarray:
         """The ``rand_vec`` of ``task`` (the current one if ``None``) scaled to [-1, 1] by its class's sampler bounds

@@ -2,7 +2,9 @@
 
 An env of a task family implements ``set_task(task)`` and ``sample_tasks(n, rng)`` (``peril_envs.TaskEnv`` does),
 and reports in ``info`` the sparse reward ``info["sparse_reward"]`` (0/1) and success ``info["is_success"]``; an env
-that reports only one of them gets the other from it. Its episode limit is its spec's ``max_episode_steps``. Tasks
+that reports only one of them gets the other from it. An env whose tasks come as a fixed split (Meta-World's) gives
+its training tasks first and may say how many with an attribute ``n_split_train_tasks``: PERIL warns when its
+``n_train_tasks`` differs. Its episode limit is its spec's ``max_episode_steps``. Tasks
 travel as plain data (``task_to_dict`` / ``task_from_dict``) in datasets, JSON reports and CSV files.
 
 Every module of the package reads the task interface through these functions, so the rules live in one place.

@@ -9,6 +9,7 @@ import pathlib
 import pickle
 import re
 import shutil
+import warnings
 from collections.abc import Callable
 
 import gymnasium as gym
@@ -313,3 +314,14 @@ def test_minari_loading_refuses_another_env_and_records_the_env_id(dataset: path
     assert {d.env_id for d in loaded} == {"Reach2D-v0"}
     with pytest.raises(ValueError, match=r"demos\[0\] were recorded on 'Peg2D-v0', not on env_id='Reach2D-v0'"):
         write_demonstrations([dataclasses.replace(loaded[0], env_id="Peg2D-v0")], "Reach2D-v0", root=dataset.parent)
+
+
+def test_n_train_tasks_other_than_the_env_s_own_split_warns() -> None:
+    train = len(tiny_peril().train_tasks)
+    env = gym.make(ENV_ID)
+    env.unwrapped.n_split_train_tasks = train  # type: ignore[attr-defined]  # as Meta-World's envs say theirs
+    with pytest.warns(UserWarning, match=rf"n_train_tasks={train - 1}, but the env's own split has {train} training tasks"):
+        tiny_peril(env, n_train_tasks=train - 1)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error", message=".*own split.*")
+        tiny_peril(env)  # the split's own number: no warning

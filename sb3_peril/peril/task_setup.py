@@ -111,6 +111,15 @@ def setup_tasks(env: VecEnv, settings: PERILSettings, n_train_tasks: int, n_test
         rng = np.random.default_rng(settings.task_seed)
         tasks = env.env_method("sample_tasks", n_train_tasks + n_test_tasks, rng, indices=0)[0]
         train, test = train or list(tasks[:n_train_tasks]), test or list(tasks[n_train_tasks:])
+        own = env.get_attr("n_split_train_tasks", indices=0)[0] if env_has(env, "n_split_train_tasks") else None
+        if own is not None and n_train_tasks != own and not settings.test_tasks:
+            warnings.warn(
+                f"n_train_tasks={n_train_tasks}, but the env's own split has {own} training tasks, which sample_tasks "
+                f"gives first (its n_split_train_tasks): PERIL's training and test tasks then mix the split's; pass "
+                f"n_train_tasks={own} for its own",
+                UserWarning,
+                stacklevel=3,
+            )
     check_task_split(train, test)
     for name, value in (
         ("meta_batch_size (R={})", settings.meta_batch_size),

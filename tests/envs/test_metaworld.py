@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import sys
+import warnings
 from typing import Any
 
 import gymnasium as gym
@@ -120,7 +121,8 @@ def _tiny_peril(env: gym.Env, n_train_tasks: int, steps: int) -> Any:
 @needs_metaworld
 def test_a_tiny_learn_and_adapt_on_ml1_reach() -> None:
     env = gym.make("ML1-reach-v3", max_episode_steps=40)
-    model = _tiny_peril(env, n_train_tasks=4, steps=40)
+    with pytest.warns(UserWarning, match="the env's own split has 50 training tasks"):  # ML1's split is 50 / 50
+        model = _tiny_peril(env, n_train_tasks=4, steps=40)
     model.learn()
     assert model.num_timesteps == 4 * 40 + 2 * 40
     result = model.adapt(model.test_tasks[0], n_rollouts=2, seed=0)
@@ -183,7 +185,9 @@ def test_ml10_demonstrations_of_unseen_classes_succeed_and_never_show_the_goal()
 @needs_metaworld
 def test_a_tiny_learn_and_adapt_on_ml10_meets_a_test_class() -> None:
     env = gym.make("ML10-v3", train_tasks_per_class=1, max_episode_steps=30)
-    model = _tiny_peril(env, n_train_tasks=10, steps=30)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error", message=".*own split.*")
+        model = _tiny_peril(env, n_train_tasks=10, steps=30)  # the split of 1 task of each of 10 classes
     train_classes = env.unwrapped.train_classes  # type: ignore[attr-defined]
     assert sorted(t.env_name for t in model.train_tasks) == sorted(train_classes)
     assert {t.env_name for t in model.test_tasks} <= set(env.unwrapped.test_classes)  # type: ignore[attr-defined]
