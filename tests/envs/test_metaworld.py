@@ -135,8 +135,8 @@ def test_ml10_s_split_is_its_own_with_the_classes_interleaved() -> None:
     env = gym.make("ML10-v3")
     assert env.spec is not None and env.spec.max_episode_steps == 500
     world = env.unwrapped
-    rng_seed = int(np.random.default_rng(3).integers(2**31 - 1))
-    tasks = world.sample_tasks(60, rng=np.random.default_rng(3))  # type: ignore[attr-defined]
+    rng_seed = int(np.random.default_rng(0).integers(2**31 - 1))  # PERIL's default task_seed's: built once
+    tasks = world.sample_tasks(60, rng=np.random.default_rng(0))  # type: ignore[attr-defined]
     train, test = tasks[:50], tasks[50:]
     train_classes, test_classes = world.train_classes, world.test_classes  # type: ignore[attr-defined]
     assert len(train_classes) == 10 and len(test_classes) == 5 and not set(train_classes) & set(test_classes)
