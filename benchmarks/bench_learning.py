@@ -290,14 +290,15 @@ def reevaluate(
     condition: str = "exact",
     belief: str | None = None,
     actions: str | None = None,
+    split: str | None = None,
 ) -> dict[str, Any]:
     """``record`` with its protocol numbers measured again on the run's saved model under ``condition``, adapting with
     ``belief`` and acting with ``actions`` (``"sample"``, ``"mean"``; ``None``: the model's option
-    ``adaptation_actions``), training fields kept."""
+    ``adaptation_actions``), on the tasks of ``split`` (``None``: the record's), training fields kept."""
     env_id, n_trials, n_rollouts = record["env"], record["n_trials"], record["n_rollouts"]
     config = record["config"]
     env = gym.make(env_id)
-    split = record.get("split", "test")
+    split = record.get("split", "test") if split is None else split
     tasks, demos = meta_test_tasks(env, env_id, config["n_train_tasks"], config["n_test_tasks"], config["n_demos"], split)
     model = PERIL.load(model_path, env=env, device="cpu")
     start = time.perf_counter()
@@ -305,7 +306,7 @@ def reevaluate(
     rows, adaptive = protocol(model, tasks, demos, n_rollouts, n_trials, condition, belief, deterministic)
     kept = {k: v for k, v in record.items() if k not in ("adaptive", "frozen", "frozen_wide", "oracle")}
     out = dict(kept, **rows, condition=condition, belief=adaptive["belief"], eval_wall_s=time.perf_counter() - start)
-    out["actions"] = adaptive["actions"]
+    out["actions"], out["split"] = adaptive["actions"], split
     out["evaluated"] = {
         "command": "python " + " ".join(sys.argv),
         "commit": _commit(),
@@ -507,7 +508,13 @@ def main() -> None:
     parser.add_argument(
         "--curve-trials", type=int, default=2, help="trials per task of each curve point (3 rollouts each); 0: no curve"
     )
-    parser.add_argument("--split", default="test", choices=SPLITS, help="meta-test tasks: the test split, or validation tasks")
+    parser.add_argument(
+        "--split",
+        default=None,
+        choices=SPLITS,
+        help="meta-test tasks: the test split (default), or validation tasks; with --reevaluate default the run's own, "
+        "and the name of a JSON measured on another split ends in _<split>",
+    )
     parser.add_argument(
         "--condition",
         default="exact",
@@ -530,7 +537,7 @@ def main() -> None:
         default=None,
         choices=ADAPTATION_ACTIONS,
         help="how the PERIL rows act with --reevaluate (default: the model's option adaptation_actions): drawn from the "
-        "actor's Gaussian, or its mean; the name of a JSON measured with --actions mean ends in _mean",
+        "actor's Gaussian, or its mean; the name of a JSON measured with --actions ends in _mean or _sample",
     )
     parser.add_argument("--force", action="store_true", help="rerun runs whose JSON exists")
     parser.add_argument("--set", nargs="*", default=[], help="PERIL option overrides, name=value (YAML values)")
@@ -539,6 +546,7 @@ def main() -> None:
         "--reevaluate", action="store_true", help="measure the protocol again on every run's saved model (no training)"
     )
     args = parser.parse_args()
+    asked_split, args.split = args.split, args.split or "test"
     if args.out_dir is None:
         args.out_dir = default_out_dir(args.split)
     th.set_num_threads(args.threads)
@@ -554,9 +562,12 @@ def main() -> None:
                 print(f"{path.name}: {'Noisy-BC' if variant == 'noisy_bc' else 'no saved model'}, kept", flush=True)
                 continue
             suffix = _condition_suffix(args.condition) + ("_particles" if args.belief == "particles" else "")
-            suffix += "_mean" if args.actions == "mean" else ""
+            suffix += f"_{args.actions}" if args.actions else ""
+            split = asked_split or record.get("split", "test")
+            suffix += f"_{split}" if split != record.get("split", "test") else ""
             out = path.with_name(path.stem + suffix + ".json")
-            out.write_text(json.dumps(reevaluate(record, model_path, args.condition, args.belief, args.actions), indent=1))
+            measured = reevaluate(record, model_path, args.condition, args.belief, args.actions, split)
+            out.write_text(json.dumps(measured, indent=1))
             print(f"{out.name}: evaluated {'again' if out == path else 'under ' + args.condition}", flush=True)
     elif not args.summary:
         args.out_dir.mkdir(parents=True, exist_ok=True)

@@ -136,8 +136,9 @@ def test_a_run_s_saved_model_measures_again_to_its_own_rows(tmp_path: Path) -> N
     record = measure_run(config)
     assert (tmp_path / "models" / f"{name}.zip").is_file()
     write_json(tmp_path / f"{name}.json", record)
+    bench = [sys.executable, str(REPO / "benchmarks" / "bench_learning.py"), "--reevaluate", "--out-dir", str(tmp_path)]
     again = subprocess.run(
-        [sys.executable, str(REPO / "benchmarks" / "bench_learning.py"), "--reevaluate", "--out-dir", str(tmp_path)],
+        bench,
         capture_output=True,
         text=True,
         timeout=240,
@@ -148,3 +149,15 @@ def test_a_run_s_saved_model_measures_again_to_its_own_rows(tmp_path: Path) -> N
     for row in ("adaptive", "frozen"):
         assert measured[row]["per_task_success_per_rollout"] == record[row]["per_task_success_per_rollout"]
         assert measured[row]["mean_return_per_rollout"] == pytest.approx(record[row]["mean_return_per_rollout"])
+    # on validation tasks, acting otherwise: a JSON of its own, the run's kept
+    other = subprocess.run(
+        [*bench, "--split", "validation", "--actions", "sample"],
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
+    assert other.returncode == 0, other.stdout[-2000:] + other.stderr[-2000:]
+    validation = json.loads((tmp_path / f"{name}_sample_validation.json").read_text())
+    assert validation["split"] == "validation" and validation["adaptive"]["actions"] == "sample"
+    assert validation["adaptive"]["mean_return_per_rollout"] != measured["adaptive"]["mean_return_per_rollout"]
+    assert json.loads((tmp_path / f"{name}.json").read_text()) == measured
