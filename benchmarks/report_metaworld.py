@@ -55,17 +55,22 @@ def acting(run: Run) -> str:
 
 
 @functools.cache
-def budget_acting() -> str:
-    """How the ``metaworld`` budget's runs act at meta-test (its ``adaptation_actions``; PERIL's default: sampled);
-    the budget's file is read once."""
-    return str(budget_config(ENVS[0], "peril", BUDGET).get("adaptation_actions", "sample"))
+def budget_acting(env_id: str) -> str:
+    """How the ``metaworld`` budget's runs on ``env_id`` act at meta-test (its entry's ``adaptation_actions``, chosen
+    on each environment's validation tasks; PERIL's default: sampled); the budget's file is read once an env."""
+    return str(budget_config(env_id, "peril", BUDGET).get("adaptation_actions", "sample"))
+
+
+def as_budget_acts(run: Run) -> bool:
+    """Whether a run acted at meta-test as the budget says for its env (Noisy-BC, with its own noise, always does)."""
+    return acting(run) in (budget_acting(run.env), "own noise")
 
 
 def verdict(peril: Sequence[Run], noisy_bc: Sequence[Run]) -> str:
     """Issue 20's bar on one environment: PERIL's success within 3 trials >= :data:`BAR`, and above Noisy-BC's, the
     interval of their difference paired by seed and test task above 0 (as every "ahead of" of this report; ``not
     run`` until both have every seed of :data:`SEEDS`, PERIL's acting as the budget says)."""
-    peril = [r for r in peril if acting(r) == budget_acting()]
+    peril = [r for r in peril if as_budget_acts(r)]
     if len(peril) < len(SEEDS) or len(noisy_bc) < len(SEEDS):
         return "not run"
     ours, _, _ = estimate(matrix(peril, "within_3"))
@@ -94,7 +99,7 @@ def method_rows(env_id: str, groups: dict[Group, list[Run]]) -> list[str]:
             these = [r for r in runs if acting(r) == how]
             seeds = ",".join(str(r.seed) for r in these)
             zero, within = cell(matrix(these, "zero_shot")), cell(matrix(these, "within_3"))
-            stale = "" if how in (budget_acting(), "own noise") else " (not the budget's: to run again)"
+            stale = "" if how in (budget_acting(env_id), "own noise") else " (not the budget's)"
             out.append(f"| {LABELS[method]} | {how}{stale} | {seeds} | {zero} | {within} | {wall_text(these)} |")
     return out
 
@@ -103,7 +108,7 @@ def difference_text(env_id: str, groups: dict[Group, list[Run]]) -> tuple[str, l
     """PERIL - Noisy-BC within 3 trials, paired by seed and task, as text; with the PERIL rows that act as the budget
     says and Noisy-BC's."""
     peril, noisy_bc = groups.get((env_id, "peril", ""), []), groups.get((env_id, "noisy_bc", ""), [])
-    peril = [r for r in peril if acting(r) == budget_acting()]
+    peril = [r for r in peril if as_budget_acts(r)]
     difference = paired(peril, noisy_bc, "within_3")
     return f"PERIL - Noisy-BC within 3 trials, paired by seed and task: {cell(difference, signed=True)}.", peril, noisy_bc
 
@@ -141,6 +146,7 @@ def metaworld_section(runs: Sequence[Run]) -> list[str]:
     """The section, from the runs at the ``metaworld`` budget (any others are ignored)."""
     groups = group_runs(r for r in runs if r.record.get("budget") == BUDGET)
     steps = int(budget_config(ENVS[0], "peril", BUDGET)["n_timesteps"])
+    acting_text = "; ".join(f"{env_id} {ACTING_TEXT[budget_acting(env_id)]}" for env_id in (*ENVS, ML10))
     out = [
         "## Meta-World",
         "",
@@ -151,9 +157,11 @@ def metaworld_section(runs: Sequence[Run]) -> list[str]:
         f"trials x 10 rollouts of 500 steps, once at the end of a run (no curve); cells: mean [95% stratified-bootstrap "
         "interval]; wall-clock: the whole run, evaluation included, as Ray trials at 1 thread, two at a time on 2 "
         f"cores. Made by `{COMMAND}`. ML10 (`ML10-v3`) is the same with 5 training tasks of each of its 10 training "
-        f"classes and the first 10 of its test tasks. At meta-test the budget's runs act {ACTING_TEXT[budget_acting()]} "
-        "(`adaptation_actions`; Noisy-BC keeps its own noise); a row that acted otherwise is marked, and the verdicts "
-        "use PERIL's rows that act as the budget says.",
+        "classes and the first 10 of its test tasks. At meta-test the budget's runs act as its `adaptation_actions` "
+        "says for each env, chosen on the env's validation tasks (`benchmarks/results/learning_validation/"
+        f"metaworld_actions/`): {acting_text}; Noisy-BC keeps its own noise. A row that acted otherwise (an earlier "
+        "acting, or a saved model measured again) is marked, and the verdicts use PERIL's rows that act as the budget "
+        "says.",
         "",
     ]
     for env_id in ENVS:

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
 from report_metaworld import BUDGET, ENVS, ML10, SEEDS, budget_acting, metaworld_section, verdict
@@ -22,7 +23,7 @@ def run(env: str, method: str, seed: int, within_3: np.ndarray, budget: str = BU
     (default: as the budget does)."""
     within = np.asarray(within_3, dtype=float)
     part: dict[str, Any] = {"per_task_zero_shot": (within / 2).tolist(), "per_task_success_after_3": within.tolist()}
-    part["actions"] = budget_acting() if actions is None else actions
+    part["actions"] = budget_acting(env) if actions is None else actions
     record = {"env": env, "method": method, "seed": seed, "budget": budget, "adaptive": part, "wall_s": {"total": 3600.0}}
     return Run(f"{env}_{method}_s{seed}_{budget}", record)
 
@@ -60,7 +61,7 @@ def test_the_section_tables_every_method_of_every_env_and_ignores_other_budgets(
     for env in ENVS:
         assert f"### {env}" in text
     reach = text.split(f"### {ENVS[0]}")[1].split("###")[0]
-    assert f"| PERIL | {budget_acting()} | 0,1 | 46% [" in reach and "| 60 min over 2 runs |" in reach
+    assert f"| PERIL | {budget_acting(ENVS[0])} | 0,1 | 46% [" in reach and "| 60 min over 2 runs |" in reach
     assert "| MetaIL | - | - | not run | not run | - |" in reach and "**holds**" in reach
     assert "paired by seed and task: +58% [" in reach
     push = text.split(f"### {ENVS[1]}")[1].split("###")[0]
@@ -69,15 +70,15 @@ def test_the_section_tables_every_method_of_every_env_and_ignores_other_budgets(
 
 
 def test_runs_that_acted_otherwise_than_the_budget_are_marked_and_left_out_of_the_verdict() -> None:
-    other = "sample" if budget_acting() == "mean" else "mean"
     env = ENVS[0]
+    other = "sample" if budget_acting(env) == "mean" else "mean"
     noisy = runs_of(env, "noisy_bc", [0.30, 0.35])
     stale = [run(env, "peril", seed, np.full(N_TASKS, 0.95), actions=other) for seed in SEEDS]
     assert verdict(stale, noisy) == "not run"
     assert verdict([*stale, *runs_of(env, "peril", [0.90, 0.92])], noisy) == "holds"
     text = "\n".join(metaworld_section([*stale, *noisy]))
     reach = text.split(f"### {env}")[1].split("###")[0]
-    assert f"| PERIL | {other} (not the budget's: to run again) | 0,1 |" in reach and "**not run**" in reach
+    assert f"| PERIL | {other} (not the budget's) | 0,1 |" in reach and "**not run**" in reach
     assert "| Noisy-BC | own noise | 0,1 |" in reach
 
 
@@ -85,9 +86,21 @@ def test_ml10_s_table_stands_beside_the_published_rates_with_no_bar_of_its_own()
     runs = [*runs_of(ML10, "peril", [0.40, 0.45]), *runs_of(ML10, "noisy_bc", [0.30, 0.35])]
     text = "\n".join(metaworld_section(runs))
     ml10 = text.split(f"### {ML10}")[1].split("For context")[0]
-    assert f"| PERIL | {budget_acting()} | 0,1 | 21% [" in ml10 and "| PEARL | - | - | not run |" in ml10
+    assert f"| PERIL | {budget_acting(ML10)} | 0,1 | 21% [" in ml10 and "| PEARL | - | - | not run |" in ml10
     assert "paired by seed and task: +10% [" in ml10
     assert "MAML 31.6%, RL2 35.8%, PEARL 13.0%" in ml10 and "after 185,000 env steps" in ml10
     assert "**" not in ml10  # ML1's bar is not ML10's
     reach = text.split(f"### {ENVS[0]}")[1].split("###")[0]
     assert "| PERIL | - | - | not run |" in reach  # ML10's runs are not ML1's
+
+
+@pytest.mark.parametrize("env", ENVS)
+def test_each_env_s_verdict_counts_the_acting_of_its_own_budget_entry(env: str) -> None:
+    noisy = runs_of(env, "noisy_bc", [0.30, 0.35])
+    other = "sample" if budget_acting(env) == "mean" else "mean"
+    spread = np.linspace(-0.05, 0.05, N_TASKS)
+    for actions, expected in ((budget_acting(env), "holds"), (other, "not run")):
+        peril = [run(env, "peril", seed, np.clip(0.9 + spread, 0, 1), actions=actions) for seed in SEEDS]
+        assert verdict(peril, noisy) == expected
+    intro = "\n".join(metaworld_section([])).split("### ")[0]
+    assert f"{env} on " in intro  # the section says how each env acts

@@ -10,7 +10,7 @@
 #   500 * 50 initial steps + n_epochs * 8 tasks * 1,000 steps: n_timesteps 185,000 = 25,000 + 20 x 8,000, 7.4% of the
 #   2.5M env samples of Meta-World's published ML1 curves.
 
-ML1-reach-v3: &metaworld
+ML1-push-v3: &metaworld
   # budget: 185,000 env steps (25,000 initial + 20 epochs x 8 tasks x 1,000), 10,000 updates of 16 x 64
   n_timesteps: 185000
   policy: MlpPolicy
@@ -36,22 +36,29 @@ ML1-reach-v3: &metaworld
   ent_coef: 0.1
   reward_scale: 0.1
   # meta-test acting, not a budget, but an option that sits here for every variant (as Key2D's ent_coef does in
-  # hyperparams/cpu/peril.yml) so that they act alike: on the actor's mean (adaptation_actions; Noisy-BC keeps its own
-  # noise). Pre-training with bc_loss="mse" leaves the actor's std about 1 (pre-tanh), and sampled actions miss the
-  # object. On ML1-push-v3's validation tasks after whole runs, two seeds, the same models measured both ways
+  # hyperparams/cpu/peril.yml) so that they act alike, chosen per env on its validation tasks: on the actor's mean
+  # here (adaptation_actions; Noisy-BC keeps its own noise), sampled for reach (its entry). Pre-training with
+  # bc_loss="mse" leaves the actor's std about 1 (pre-tanh), and sampled actions miss the object. On ML1-push-v3's
+  # validation tasks after whole runs, two seeds, the same models measured both ways
   # (benchmarks/results/learning_validation/metaworld_actions/): zero-shot / within 3 trials 100% / 100% and
-  # 100% / 100% on the mean against 24% / 62% and 20% / 46% sampled.
+  # 100% / 100% on the mean against 24% / 62% and 20% / 46% sampled. Pick-place and ML10 take push's (not measured on
+  # their validation tasks after whole runs; pick-place after pre-training alone: 87% on the mean against 7% sampled).
   adaptation_actions: mean
 
-ML1-push-v3:
-  # budget: as ML1-reach-v3
+ML1-reach-v3:
+  # budget: as ML1-push-v3, acting sampled at meta-test (below)
   <<: *metaworld
+  # reach acts on actions drawn from the actor's Gaussian: on its validation tasks, the models of the sweep's two
+  # runs (seeds 0, 1) measured both ways, zero-shot / within 3 trials sampled 74% / 100% and 80% / 100% against
+  # 60% / 62% and 50% / 56% on the mean, which stops short of some goals on every trial
+  # (benchmarks/results/learning_validation/metaworld_actions/NOTES.md)
+  adaptation_actions: sample
 
 ML1-pick-place-v3:
-  # budget: as ML1-reach-v3
+  # budget: as ML1-push-v3
   <<: *metaworld
 
 ML10-v3:
-  # budget: as ML1-reach-v3, over ML10's classes: the registered env gives 5 training tasks of each of its 10 training
+  # budget: as ML1-push-v3, over ML10's classes: the registered env gives 5 training tasks of each of its 10 training
   # classes first (n_train_tasks 50 is that split), then its test tasks, 2 of each of its 5 test classes in the first 10
   <<: *metaworld

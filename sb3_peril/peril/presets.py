@@ -181,8 +181,10 @@ fixed presets change these things, each a named option of :class:`~sb3_peril.PER
   the sampled actions solved 20% of 30 validation tasks and the mean 93% (pick-place-v3: 7% and 87%;
   ``benchmarks/results/pretraining/ML1-*_peril_s0_metaworld.txt``), and after whole runs on push's validation tasks
   (two seeds) the mean solved 100% within 3 trials against 62% and 46% sampled
-  (``benchmarks/results/learning_validation/metaworld_actions/``): the ``metaworld`` budget's file sets ``"mean"``
-  for every variant alike (:data:`BUDGET_OPTIONS`).
+  (``benchmarks/results/learning_validation/metaworld_actions/``), while on reach's the mean stopped short of some
+  goals on every trial (within 3: 62% and 56% on the mean, 100% and 100% sampled): the ``metaworld`` budget's file
+  sets it per env, for every variant alike (:data:`BUDGET_OPTIONS`), ``"sample"`` for reach and ``"mean"`` for the
+  others.
 """
 
 from __future__ import annotations
