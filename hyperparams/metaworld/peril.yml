@@ -41,8 +41,8 @@ ML1-push-v3: &metaworld
   # bc_loss="mse" leaves the actor's std about 1 (pre-tanh), and sampled actions miss the object. On ML1-push-v3's
   # validation tasks after whole runs, two seeds, the same models measured both ways
   # (benchmarks/results/learning_validation/metaworld_actions/): zero-shot / within 3 trials 100% / 100% and
-  # 100% / 100% on the mean against 24% / 62% and 20% / 46% sampled. Pick-place and ML10 take push's (not measured on
-  # their validation tasks after whole runs; pick-place after pre-training alone: 87% on the mean against 7% sampled).
+  # 100% / 100% on the mean against 24% / 62% and 20% / 46% sampled; pick-place's, the same way on the mean,
+  # 100% / 100% on both seeds. ML10 takes push's until measured on its own validation tasks.
   adaptation_actions: mean
 
 ML1-reach-v3:
