@@ -223,10 +223,14 @@ class MetaWorldEnv(gym.Env[np.ndarray, np.ndarray]):
         return ((np.asarray(task.goal) - middle) / np.where(half > 0, half, 1.0)).astype(np.float32)
 
     def task_descriptor(self, task: MetaWorldTask | None = None) -> np.ndarray:
-        """The goal of ``task`` (the current one if ``None``) scaled to [-1, 1] by its class's goal space, float32."""
+        """The descriptor of ``task`` (the current one if ``None``), float32: :meth:`describe`'s."""
         task = self._task if task is None else self._check_task(task)
         if task is None:
             raise RuntimeError("task_descriptor() needs a task: pass one, or reset the env first")
+        return self.describe(task)
+
+    def describe(self, task: MetaWorldTask) -> np.ndarray:
+        """A checked task's descriptor: its goal scaled to [-1, 1] by its class's goal space."""
         return self._scaled_goal(task)
 
     @property
@@ -355,14 +359,11 @@ class ML10Env(MetaWorldEnv):
         """How many training tasks ``sample_tasks`` gives before the test tasks (10 x ``train_tasks_per_class``)."""
         return len(self.train_classes) * self.train_tasks_per_class
 
-    def task_descriptor(self, task: MetaWorldTask | None = None) -> np.ndarray:
-        """The ``rand_vec`` of ``task`` (the current one if ``None``) scaled to [-1, 1] by its class's sampler bounds
-        and padded with zeros to :data:`RAND_VEC_SIZE`, then a one-hot code of its class among ML10's 15 (training
-        classes first), float32. (Not the goal alone, as ML1's: in the classes of 3 numbers, a drawer's or a door's,
-        ``rand_vec`` is the object's start and the goal follows from it.)"""
-        task = self._task if task is None else self._check_task(task)
-        if task is None:
-            raise RuntimeError("task_descriptor() needs a task: pass one, or reset the env first")
+    def describe(self, task: MetaWorldTask) -> np.ndarray:
+        """A checked task's descriptor: its ``rand_vec`` scaled to [-1, 1] by its class's sampler bounds and padded with
+        zeros to :data:`RAND_VEC_SIZE`, then a one-hot code of its class among ML10's 15 (training classes first).
+        (Not the goal alone, as ML1's: in the classes of 3 numbers, a drawer's or a door's, ``rand_vec`` is the
+        object's start and the goal follows from it.)"""
         reset_space = self._built(task.env_name)._random_reset_space
         low, high = np.asarray(reset_space.low), np.asarray(reset_space.high)
         middle, half = (high + low) / 2, (high - low) / 2
