@@ -216,12 +216,6 @@ class MetaWorldEnv(gym.Env[np.ndarray, np.ndarray]):
     def task(self) -> MetaWorldTask | None:
         return self._task
 
-    def _scaled_goal(self, task: MetaWorldTask) -> np.ndarray:
-        goal_space = self._built(task.env_name).goal_space
-        low, high = np.asarray(goal_space.low), np.asarray(goal_space.high)
-        middle, half = (high + low) / 2, (high - low) / 2
-        return ((np.asarray(task.goal) - middle) / np.where(half > 0, half, 1.0)).astype(np.float32)
-
     def task_descriptor(self, task: MetaWorldTask | None = None) -> np.ndarray:
         """The descriptor of ``task`` (the current one if ``None``), float32: :meth:`describe`'s."""
         task = self._task if task is None else self._check_task(task)
@@ -231,7 +225,10 @@ class MetaWorldEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def describe(self, task: MetaWorldTask) -> np.ndarray:
         """A checked task's descriptor: its goal scaled to [-1, 1] by its class's goal space."""
-        return self._scaled_goal(task)
+        goal_space = self._built(task.env_name).goal_space
+        low, high = np.asarray(goal_space.low), np.asarray(goal_space.high)
+        middle, half = (high + low) / 2, (high - low) / 2
+        return ((np.asarray(task.goal) - middle) / np.where(half > 0, half, 1.0)).astype(np.float32)
 
     @property
     def goal_position(self) -> np.ndarray:
@@ -318,9 +315,8 @@ class ML10Env(MetaWorldEnv):
     """
 
     def __init__(self, train_tasks_per_class: int = ML10_TRAIN_TASKS_PER_CLASS) -> None:
-        if isinstance(train_tasks_per_class, bool) or int(train_tasks_per_class) != train_tasks_per_class:
-            raise ValueError(f"train_tasks_per_class must be an integer from 1 to 50, got {train_tasks_per_class!r}")
-        if not 1 <= train_tasks_per_class <= 50:
+        whole = not isinstance(train_tasks_per_class, bool) and int(train_tasks_per_class) == train_tasks_per_class
+        if not (whole and 1 <= train_tasks_per_class <= 50):
             raise ValueError(f"train_tasks_per_class must be an integer from 1 to 50, got {train_tasks_per_class!r}")
         self.train_tasks_per_class = int(train_tasks_per_class)
         classes = import_metaworld().env_dict.ML10_V3
