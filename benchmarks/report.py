@@ -24,6 +24,7 @@ from report_longer import BUDGET as LONGER
 from report_longer import longer_section
 from report_metaworld import BUDGET as METAWORLD
 from report_metaworld import metaworld_section
+from report_metaworld import missing_lines as metaworld_missing_lines
 from report_presets import presets_section
 from report_runs import Group, Run, group_runs, load_runs, missing_lines, recipe_lines, unused_lines
 from report_speed import speed_section
@@ -80,11 +81,11 @@ def header(runs: Sequence[Run], budget: str) -> list[str]:
     return out
 
 
-def runs_section(groups: dict[Group, list[Run]]) -> list[str]:
-    """The runs the report expects that are missing (and any it does not use)."""
-    missing, unused = missing_lines(groups), unused_lines(groups)
+def runs_section(groups: dict[Group, list[Run]], metaworld_runs: Sequence[Run] = ()) -> list[str]:
+    """The runs the report expects that are missing, Meta-World's among them (and any it does not use)."""
+    missing, unused = missing_lines(groups) + metaworld_missing_lines(metaworld_runs), unused_lines(groups)
     out = ["## Runs not run yet", ""]
-    out += missing or ["Every run the report uses is there (3 seeds each)."]
+    out += missing or ["Every run the report uses is there (3 seeds each, 2 at the `metaworld` budget)."]
     if unused:
         out += ["", "Runs in the folder that no part of this report uses:", "", *unused]
     recipes = recipe_lines(groups)
@@ -113,7 +114,7 @@ def render(
     lines += claims_section(groups)
     lines += presets_section()
     lines += speed_section(bench_dir, groups)
-    lines += runs_section(groups)
+    lines += runs_section(groups, metaworld_runs)
     return "\n".join(lines).rstrip("\n") + "\n"
 
 

@@ -142,6 +142,23 @@ def ml10_table(groups: dict[Group, list[Run]], steps: int) -> list[str]:
     ]
 
 
+def missing_lines(runs: Sequence[Run]) -> list[str]:
+    """One line per method and environment of the study (ML1's and ML10) short of a seed of :data:`SEEDS` that acted
+    as the budget says: ``not run yet`` (no such seed) or the seeds missing (a run that acted otherwise is to run or
+    measure again)."""
+    groups = group_runs(r for r in runs if r.record.get("budget") == BUDGET)
+    lines = []
+    for env_id in (*ENVS, ML10):
+        for method in METHODS:
+            seeds = {r.seed for r in groups.get((env_id, method, ""), []) if as_budget_acts(r)}
+            missing = [s for s in SEEDS if s not in seeds]
+            if missing:
+                state = "not run yet" if not seeds else "partly run"
+                seeds_text = ", ".join(map(str, missing))
+                lines.append(f"- `{env_id}` {LABELS[method]} (Meta-World): {state}, seeds {seeds_text} missing")
+    return lines
+
+
 def metaworld_section(runs: Sequence[Run]) -> list[str]:
     """The section, from the runs at the ``metaworld`` budget (any others are ignored)."""
     groups = group_runs(r for r in runs if r.record.get("budget") == BUDGET)

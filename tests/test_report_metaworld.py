@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
-from report_metaworld import BUDGET, ENVS, ML10, SEEDS, budget_acting, metaworld_section, verdict
+from report_metaworld import BUDGET, ENVS, METHODS, ML10, SEEDS, budget_acting, metaworld_section, missing_lines, verdict
 from report_runs import Run, estimate, matrix
 
 N_TASKS = 10
@@ -104,3 +104,18 @@ def test_each_env_s_verdict_counts_the_acting_of_its_own_budget_entry(env: str) 
         assert verdict(peril, noisy) == expected
     intro = "\n".join(metaworld_section([])).split("### ")[0]
     assert f"{env} on " in intro  # the section says how each env acts
+
+
+def test_the_runs_still_to_make_are_every_method_and_env_short_of_a_seed_that_acted_as_the_budget_says() -> None:
+    env = ENVS[0]
+    other = "sample" if budget_acting(env) == "mean" else "mean"
+    runs = [*runs_of(env, "noisy_bc", [0.30, 0.35]), run(env, "metail", 1, np.ones(N_TASKS))]
+    runs += [run(env, "peril", seed, np.ones(N_TASKS), actions=other) for seed in SEEDS]  # to measure again
+    runs.append(run(env, "pearl", 0, np.ones(N_TASKS), budget="cpu"))  # another budget's run
+    lines = missing_lines(runs)
+    assert len(lines) == len(METHODS) * (len(ENVS) + 1) - 1  # all but reach's Noisy-BC
+    assert f"- `{env}` MetaIL (Meta-World): partly run, seeds 0 missing" in lines
+    assert f"- `{env}` PERIL (Meta-World): not run yet, seeds 0, 1 missing" in lines
+    assert f"- `{env}` PEARL (Meta-World): not run yet, seeds 0, 1 missing" in lines
+    assert f"- `{ML10}` Noisy-BC (Meta-World): not run yet, seeds 0, 1 missing" in lines
+    assert not any("Noisy-BC" in line and env in line for line in lines)
