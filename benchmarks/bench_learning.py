@@ -62,6 +62,8 @@ TEST_DEMO_SEED = 104_729
 #: options are chosen on these (``--split validation``), never on the test tasks
 VALIDATION_SEED, VALIDATION_DEMO_SEED = 999, 4242
 SPLITS = ("test", "validation")
+#: rollouts a trial of the protocol
+DEFAULT_N_ROLLOUTS = 10
 VARIANTS = ("peril", "peril_a", "peril_paper", "metail", "metail_paper", "pearl", "pearl_paper", "noisy_bc")
 
 
@@ -291,11 +293,14 @@ def reevaluate(
     belief: str | None = None,
     actions: str | None = None,
     split: str | None = None,
+    n_rollouts: int | None = None,
 ) -> dict[str, Any]:
     """``record`` with its protocol numbers measured again on the run's saved model under ``condition``, adapting with
     ``belief`` and acting with ``actions`` (``"sample"``, ``"mean"``; ``None``: the model's option
-    ``adaptation_actions``), on the tasks of ``split`` (``None``: the record's), training fields kept."""
-    env_id, n_trials, n_rollouts = record["env"], record["n_trials"], record["n_rollouts"]
+    ``adaptation_actions``), on the tasks of ``split`` (``None``: the record's), with ``n_rollouts`` rollouts a trial
+    (``None``: the record's), training fields kept."""
+    env_id, n_trials = record["env"], record["n_trials"]
+    n_rollouts = record["n_rollouts"] if n_rollouts is None else n_rollouts
     config = record["config"]
     env = gym.make(env_id)
     split = record.get("split", "test") if split is None else split
@@ -306,6 +311,7 @@ def reevaluate(
     rows, adaptive = protocol(model, tasks, demos, n_rollouts, n_trials, condition, belief, deterministic)
     kept = {k: v for k, v in record.items() if k not in ("adaptive", "frozen", "frozen_wide", "oracle")}
     out = dict(kept, **rows, condition=condition, belief=adaptive["belief"], eval_wall_s=time.perf_counter() - start)
+    out["n_rollouts"] = n_rollouts
     out["actions"], out["split"] = adaptive["actions"], split
     out["evaluated"] = {
         "command": "python " + " ".join(sys.argv),
@@ -502,7 +508,13 @@ def main() -> None:
     parser.add_argument("--seed", nargs="+", type=int, default=[0])
     parser.add_argument("--budget", default="cpu", choices=BUDGETS)
     parser.add_argument("--n-trials", type=int, default=5)
-    parser.add_argument("--n-rollouts", type=int, default=10)
+    parser.add_argument(
+        "--n-rollouts",
+        type=int,
+        default=None,
+        help=f"rollouts a trial (default {DEFAULT_N_ROLLOUTS}; with --reevaluate the run's own, and the name of a JSON "
+        "measured with fewer or more ends in _<n>_rollouts)",
+    )
     parser.add_argument("--n-timesteps", type=int, default=None, help="override the budget's n_timesteps (smoke runs)")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument(
@@ -565,8 +577,10 @@ def main() -> None:
             suffix += f"_{args.actions}" if args.actions else ""
             split = asked_split or record.get("split", "test")
             suffix += f"_{split}" if split != record.get("split", "test") else ""
+            rollouts = record["n_rollouts"] if args.n_rollouts is None else args.n_rollouts
+            suffix += f"_{rollouts}_rollouts" if rollouts != record["n_rollouts"] else ""
             out = path.with_name(path.stem + suffix + ".json")
-            measured = reevaluate(record, model_path, args.condition, args.belief, args.actions, split)
+            measured = reevaluate(record, model_path, args.condition, args.belief, args.actions, split, rollouts)
             out.write_text(json.dumps(measured, indent=1))
             print(f"{out.name}: evaluated {'again' if out == path else 'under ' + args.condition}", flush=True)
     elif not args.summary:
@@ -584,7 +598,7 @@ def main() -> None:
                         seed,
                         args.budget,
                         args.n_trials,
-                        args.n_rollouts,
+                        DEFAULT_N_ROLLOUTS if args.n_rollouts is None else args.n_rollouts,
                         args.n_timesteps,
                         args.out_dir / "models",
                         overrides,

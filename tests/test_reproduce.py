@@ -161,3 +161,11 @@ def test_a_run_s_saved_model_measures_again_to_its_own_rows(tmp_path: Path) -> N
     assert validation["split"] == "validation" and validation["adaptive"]["actions"] == "sample"
     assert validation["adaptive"]["mean_return_per_rollout"] != measured["adaptive"]["mean_return_per_rollout"]
     assert json.loads((tmp_path / f"{name}.json").read_text()) == measured
+    # with another number of rollouts a trial: a JSON of its own, whose trials begin with the run's rollouts
+    more = subprocess.run([*bench, "--n-rollouts", "3"], capture_output=True, text=True, timeout=240)
+    assert more.returncode == 0, more.stdout[-2000:] + more.stderr[-2000:]
+    longer = json.loads((tmp_path / f"{name}_3_rollouts.json").read_text())
+    assert measured["n_rollouts"] == 2 and longer["n_rollouts"] == 3
+    assert len(longer["adaptive"]["success_rate_per_rollout"]) == 3
+    assert longer["frozen"]["mean_return_per_rollout"][:2] == pytest.approx(measured["frozen"]["mean_return_per_rollout"])
+    assert json.loads((tmp_path / f"{name}.json").read_text()) == measured
