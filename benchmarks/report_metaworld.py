@@ -142,11 +142,16 @@ def ml10_table(groups: dict[Group, list[Run]], steps: int) -> list[str]:
     ]
 
 
+def budget_groups(runs: Sequence[Run]) -> dict[Group, list[Run]]:
+    """The runs at the ``metaworld`` budget, grouped (any others are left out)."""
+    return group_runs(r for r in runs if r.record.get("budget") == BUDGET)
+
+
 def missing_lines(runs: Sequence[Run]) -> list[str]:
     """One line per method and environment of the study (ML1's and ML10) short of a seed of :data:`SEEDS` that acted
     as the budget says: ``not run yet`` (no such seed) or the seeds missing (a run that acted otherwise is to run or
     measure again)."""
-    groups = group_runs(r for r in runs if r.record.get("budget") == BUDGET)
+    groups = budget_groups(runs)
     lines = []
     for env_id in (*ENVS, ML10):
         for method in METHODS:
@@ -161,7 +166,7 @@ def missing_lines(runs: Sequence[Run]) -> list[str]:
 
 def metaworld_section(runs: Sequence[Run]) -> list[str]:
     """The section, from the runs at the ``metaworld`` budget (any others are ignored)."""
-    groups = group_runs(r for r in runs if r.record.get("budget") == BUDGET)
+    groups = budget_groups(runs)
     steps = int(budget_config(ENVS[0], "peril", BUDGET)["n_timesteps"])
     acting_text = "; ".join(f"{env_id} {ACTING_TEXT[budget_acting(env_id)]}" for env_id in (*ENVS, ML10))
     out = [
