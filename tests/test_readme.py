@@ -93,11 +93,15 @@ class TinyPERIL(PERIL):
 
 def test_the_documents_have_the_blocks_users_paste() -> None:
     readme, guide = (python_blocks(name) for name in DOCUMENTS)
-    assert len(readme) >= 3 and len(guide) >= 4
+    assert len(readme) >= 1 and len(guide) >= 5
     api = next(block for block in readme if "model.learn()" in block)
     assert 'budget_kwargs("Reach2D-v0", "cpu")' in api  # the cpu budget beside the call
-    online = next(block for block in readme if "model.observe(" in block)
+    assert "model.adapt(" in api  # it adapts what it trained
+    online = next(block for block in guide if ".observe(" in block)
     assert re.search(r"^env = ", online, re.MULTILINE) and re.search(r"^demos = ", online, re.MULTILINE)
+    trained = next(block for block in guide if ".learn()" in block)
+    saved = next(block for block in guide if ".save(" in block)
+    assert guide.index(trained) < guide.index(saved)  # section 3 saves a model that was trained
     assert "docs/guide.md" in (REPO / "README.md").read_text()
 
 
@@ -122,3 +126,23 @@ def test_the_python_blocks_run_as_pasted_at_a_tiny_budget(
         for env_id in set(gym.registry) - registered:  # the guide's own family
             del gym.registry[env_id]
     assert isinstance(namespace.get("model"), TinyPERIL)  # every block ran, on the tiny budget
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_the_guide_runs_as_pasted_at_its_own_budget_and_adapts(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The guide's blocks unpatched: section 2's budget trains a model that section 3 adapts to a new task."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "minari"))
+    session = types.ModuleType("pasted_guide")
+    monkeypatch.setitem(sys.modules, session.__name__, session)
+    namespace = session.__dict__
+    registered = set(gym.registry)
+    try:
+        for i, block in enumerate(python_blocks("docs/guide.md")):
+            exec(compile(block, f"docs/guide.md, python block {i + 1}", "exec"), namespace)
+    finally:
+        for env_id in set(gym.registry) - registered:
+            del gym.registry[env_id]
+    assert namespace["line_model"].evaluate_tasks(n_rollouts=3)["success_after_3"] >= 0.8
+    assert namespace["result"].successes.any()  # section 3's new task, solved within its 3 rollouts
