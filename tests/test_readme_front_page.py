@@ -65,7 +65,8 @@ def test_the_first_command_is_seeded_as_the_time_it_states() -> None:
 
 def test_the_headline_table_is_table_1_of_results_md() -> None:
     table = readme_table("family")
-    assert [row[0] for row in table[1:]] == ["Reach2D-v0", "Peg2D-v0", "Stick2D-v0", "Key2D-v0", "Reach3D-v0", "mean over the five"]
+    families = ["Reach2D-v0", "Peg2D-v0", "Stick2D-v0", "Key2D-v0", "Reach3D-v0"]
+    assert [row[0] for row in table[1:]] == [*families, "mean over the five"]
     for row in table[1:]:
         heading = "### Mean over the five families" if row[0] == "mean over the five" else f"### {row[0]}"
         source = tables(section(RESULTS, heading))[0]
