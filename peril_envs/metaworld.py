@@ -45,8 +45,8 @@ ML1_ENVS = ("reach-v3", "push-v3", "pick-place-v3")
 HORIZON = 500
 #: the bound given to Meta-World's unbounded observation entries (metres, or quaternion components)
 OBJECT_BOUND = 10.0
-#: what to install when metaworld is missing
-INSTALL_HINT = 'pip install "sb3-peril[metaworld]"'
+#: what to install when metaworld is missing: the extra from the package index, or from a source checkout
+INSTALL_HINT = 'pip install "sb3-peril[metaworld]", or from a source checkout pip install -e ".[metaworld]"'
 #: the registered id of ML10 (:class:`ML10Env`)
 ML10_ID = "ML10-v3"
 #: the training tasks of each class that the registered ``ML10-v3`` gives (50 in all, as ML1's split has)

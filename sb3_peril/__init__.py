@@ -1,14 +1,53 @@
 """sb3-peril: PERIL (probabilistic embeddings for hybrid meta-RL and imitation learning) for Stable-Baselines3."""
 
-from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
-from sb3_peril.noisy_bc import NoisyBC
-from sb3_peril.peril import PERIL, MlpPolicy, PERILPolicy
-from sb3_peril.peril.adaptation import AdaptationResult, adapt, evaluate_tasks
-from sb3_peril.peril.context_encoder import ContextEncoder
-from sb3_peril.peril.presets import PRESETS, VARIANTS, get_preset
-from sb3_peril.peril.task_buffers import TaskBuffers
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
+    from sb3_peril.noisy_bc import NoisyBC
+    from sb3_peril.peril import PERIL, MlpPolicy, PERILPolicy
+    from sb3_peril.peril.adaptation import AdaptationResult, adapt, evaluate_tasks
+    from sb3_peril.peril.context_encoder import ContextEncoder
+    from sb3_peril.peril.presets import PRESETS, VARIANTS, get_preset
+    from sb3_peril.peril.task_buffers import TaskBuffers
 
 __version__ = "0.1.0"
+
+#: the public names and the modules that define them, imported on first use: ``import sb3_peril`` (and with it the
+#: ``sb3-peril`` command line, whose help needs none of them) does not import torch until a name is asked for
+_LAZY = {
+    "Demonstrations": "sb3_peril.demonstrations",
+    "generate_demonstrations": "sb3_peril.demonstrations",
+    "NoisyBC": "sb3_peril.noisy_bc",
+    "PERIL": "sb3_peril.peril",
+    "MlpPolicy": "sb3_peril.peril",
+    "PERILPolicy": "sb3_peril.peril",
+    "AdaptationResult": "sb3_peril.peril.adaptation",
+    "adapt": "sb3_peril.peril.adaptation",
+    "evaluate_tasks": "sb3_peril.peril.adaptation",
+    "ContextEncoder": "sb3_peril.peril.context_encoder",
+    "PRESETS": "sb3_peril.peril.presets",
+    "VARIANTS": "sb3_peril.peril.presets",
+    "get_preset": "sb3_peril.peril.presets",
+    "TaskBuffers": "sb3_peril.peril.task_buffers",
+}
+
+
+def __getattr__(name: str) -> Any:
+    """The public name ``name``, imported from its module the first time it is asked for (PEP 562)."""
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(_LAZY[name]), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})
+
 
 __all__ = [
     "PERIL",

@@ -23,12 +23,44 @@ with that evaluation), and the command line: :mod:`~sb3_peril.zoo.cli` (``sb3-pe
 :mod:`~sb3_peril.zoo.enjoy`, :mod:`~sb3_peril.zoo.record_video` and :mod:`~sb3_peril.zoo.argv_rewriting`.
 """
 
-from sb3_peril.zoo.algorithms import PEARL, PERILA, ZOO_ALGOS, MetaIL, MetaILPaper, PEARLPaper, ZooPERIL
-from sb3_peril.zoo.configs import BUDGETS, budget_kwargs, default_config, hyperparams_dir
-from sb3_peril.zoo.evaluation import MetaTestEvalCallback, MetaTestTrialEvalCallback, meta_test_score
-from sb3_peril.zoo.experiment import PERILExperimentManager
-from sb3_peril.zoo.registration import register
-from sb3_peril.zoo.search_space import SEARCH_SPACE, convert_peril_params, sample_peril_params
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from sb3_peril.zoo.algorithms import PEARL, PERILA, ZOO_ALGOS, MetaIL, MetaILPaper, PEARLPaper, ZooPERIL
+    from sb3_peril.zoo.configs import BUDGETS, budget_kwargs, default_config, hyperparams_dir
+    from sb3_peril.zoo.evaluation import MetaTestEvalCallback, MetaTestTrialEvalCallback, meta_test_score
+    from sb3_peril.zoo.experiment import PERILExperimentManager
+    from sb3_peril.zoo.registration import register
+    from sb3_peril.zoo.search_space import SEARCH_SPACE, convert_peril_params, sample_peril_params
+
+#: the public names by module, imported on first use, so that the ``sb3-peril`` command line
+#: (:mod:`sb3_peril.zoo.cli`) imports rl-zoo3, torch and Optuna only for a command that needs them
+_MODULES = {
+    "sb3_peril.zoo.algorithms": ("PEARL", "PERILA", "ZOO_ALGOS", "MetaIL", "MetaILPaper", "PEARLPaper", "ZooPERIL"),
+    "sb3_peril.zoo.configs": ("BUDGETS", "budget_kwargs", "default_config", "hyperparams_dir"),
+    "sb3_peril.zoo.evaluation": ("MetaTestEvalCallback", "MetaTestTrialEvalCallback", "meta_test_score"),
+    "sb3_peril.zoo.experiment": ("PERILExperimentManager",),
+    "sb3_peril.zoo.registration": ("register",),
+    "sb3_peril.zoo.search_space": ("SEARCH_SPACE", "convert_peril_params", "sample_peril_params"),
+}
+_LAZY = {name: module for module, names in _MODULES.items() for name in names}
+
+
+def __getattr__(name: str) -> Any:
+    """The public name ``name``, imported from its module the first time it is asked for (PEP 562)."""
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(_LAZY[name]), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})
+
 
 __all__ = [
     "BUDGETS",

@@ -26,8 +26,9 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 
-#: the exceptions a command reports as user errors (one line, exit status 2)
-USER_ERRORS: tuple[type[BaseException], ...] = (ValueError, TypeError, FileNotFoundError)
+#: the exceptions a command reports as user errors (one line, exit status 2); an ImportError is a missing extra
+#: (Meta-World's, Minari's), whose message says what to install
+USER_ERRORS: tuple[type[BaseException], ...] = (ValueError, TypeError, FileNotFoundError, ImportError)
 
 
 def _train(argv: Sequence[str]) -> int | None:

@@ -16,6 +16,7 @@ context, use ``--meta-test`` (an sb3-peril flag): it loads the same model and pr
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 from collections.abc import Sequence
@@ -65,25 +66,12 @@ def meta_test(argv: Sequence[str], n_rollouts: int) -> dict[str, float]:
     :param n_rollouts: adaptation rollouts per test task.
     :return: the scalar metrics.
     """
-    import argparse
-
-    from huggingface_sb3 import EnvironmentName
     from rl_zoo3.utils import ALGOS, get_model_path
 
     register()
-    parser = argparse.ArgumentParser(add_help=False)
-    parser.add_argument("--algo", default="peril")
-    parser.add_argument("--env", type=EnvironmentName, required=True)
-    parser.add_argument("-f", "--folder", default="logs")
-    parser.add_argument("--exp-id", type=int, default=0)
-    parser.add_argument("--load-best", action="store_true")
-    parser.add_argument("--load-checkpoint", type=int)
-    parser.add_argument("--load-last-checkpoint", action="store_true")
-    parser.add_argument("--device", default="auto")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--deterministic", action="store_true")
-    args, _ = parser.parse_known_args(list(argv))
+    args = model_flags(argv)
     check_run_folder(args.folder, args.algo)
+    check_best_model(args)
     try:
         _, model_path, _ = get_model_path(
             args.exp_id, args.folder, args.algo, args.env, args.load_best, args.load_checkpoint, args.load_last_checkpoint
@@ -104,6 +92,51 @@ def meta_test(argv: Sequence[str], n_rollouts: int) -> dict[str, float]:
         print(f"  {key}: {value:.3f}")
     print(f"  success rate per rollout: {[round(v, 3) for v in summary['success_rate_per_rollout']]}")
     return metrics
+
+
+def model_flags(argv: Sequence[str]) -> argparse.Namespace:
+    """The flags of ``argv`` that say which model to load (and ``--device``, ``--seed``, ``--deterministic``), as
+    rl-zoo3's enjoy reads them; the others are left.
+
+    :param argv: zoo enjoy arguments.
+    """
+    from huggingface_sb3 import EnvironmentName
+
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument("--algo", default="peril")
+    parser.add_argument("--env", type=EnvironmentName, required=True)
+    parser.add_argument("-f", "--folder", default="logs")
+    parser.add_argument("--exp-id", type=int, default=0)
+    parser.add_argument("--load-best", action="store_true")
+    parser.add_argument("--load-checkpoint", type=int)
+    parser.add_argument("--load-last-checkpoint", action="store_true")
+    parser.add_argument("--device", default="auto")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--deterministic", action="store_true")
+    return parser.parse_known_args(list(argv))[0]
+
+
+def check_best_model(args: argparse.Namespace) -> None:
+    """With ``--load-best``, check that the run has a best model. As rl-zoo3, ``--load-best`` never falls back to
+    another model: a run that stopped before its first evaluation has none, and the error says so and how to load
+    its last model instead.
+
+    :param args: the flags of :func:`model_flags`.
+    :raises FileNotFoundError: naming the missing file and the run's last model.
+    """
+    if not args.load_best:
+        return
+    from rl_zoo3.utils import get_latest_run_id
+
+    exp_id = args.exp_id or get_latest_run_id(os.path.join(args.folder, args.algo), args.env)
+    run = os.path.join(args.folder, args.algo, f"{args.env}_{exp_id}")
+    if exp_id <= 0 or not os.path.isdir(run) or os.path.isfile(os.path.join(run, "best_model.zip")):
+        return  # rl-zoo3 names a missing run itself
+    last = os.path.join(run, f"{args.env}.zip")
+    how = f"drop --load-best to load the run's last model, {last}" if os.path.isfile(last) else "the run saved no model"
+    raise FileNotFoundError(
+        f"--load-best: {run} has no best_model.zip (a run saves one at its first evaluation, every --eval-freq steps); {how}"
+    )
 
 
 def check_run_folder(folder: str, algo: str) -> None:
@@ -137,6 +170,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         run_meta_test = False
     else:
         check_run_folder(flag_value(args, "-f", "--folder") or "logs", flag_value(args, "--algo") or "peril")
+        if flag_value(args, "--env") is not None:  # without --env rl-zoo3's parser names what is missing
+            check_best_model(model_flags(args))
     if run_meta_test:
         meta_test(args, n_rollouts)
         return

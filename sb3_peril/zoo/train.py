@@ -60,7 +60,8 @@ def prepare_argv(argv: Sequence[str]) -> list[str]:
     """The command line handed to ``rl_zoo3.train`` for ``argv`` (see the module docstring).
 
     :param argv: the arguments of ``sb3_peril.train`` (without the program name).
-    :raises SystemExit: for ``--budget`` with ``-conf`` or with an algorithm that is not the project's.
+    :raises SystemExit: for an unknown algorithm, or ``--budget`` with ``-conf`` or with an algorithm that is not the
+        project's.
     """
     args = list(argv)
     budget = pop_option(args, "--budget")
@@ -69,12 +70,37 @@ def prepare_argv(argv: Sequence[str]) -> list[str]:
     if not has_flag(args, "--algo"):
         args = ["--algo", "peril", *args]
     algo = flag_value(args, "--algo")
+    check_algo(algo, budget)
     has_conf = has_flag(args, "-conf", "--conf-file")
-    if budget is not None and (has_conf or algo not in ZOO_ALGOS):
-        raise SystemExit("--budget selects the project's hyperparameter file of the project's algorithms; not with -conf")
+    if budget is not None and has_conf:
+        raise SystemExit("--budget and -conf both choose the hyperparameter file: pass one of them")
     if algo in ZOO_ALGOS and not has_conf:
         args += ["--conf-file", str(default_config(algo, budget or "paper"))]
     return ensure_gym_package(args)
+
+
+def check_algo(algo: str | None, budget: str | None) -> None:
+    """Check ``--algo`` before rl-zoo3 parses it: an algorithm neither the project's nor rl-zoo3's, or one of
+    rl-zoo3's own with ``--budget`` (the budgets' files have entries for the project's algorithms only), is refused in
+    one line that names the known ones.
+
+    :param algo: the value of ``--algo`` (``None``: left to rl-zoo3's parser).
+    :param budget: the value of ``--budget`` (``None``: not given).
+    :raises SystemExit: naming the algorithm and the known ones.
+    """
+    if algo is None or algo in ZOO_ALGOS:
+        return
+    from rl_zoo3.utils import ALGOS
+
+    ours = ", ".join(ZOO_ALGOS)
+    if algo not in ALGOS:
+        zoo = ", ".join(name for name in ALGOS if name not in ZOO_ALGOS)
+        raise SystemExit(f"--algo: unknown algorithm {algo!r}; the project's are {ours}, rl-zoo3's {zoo}")
+    if budget is not None:
+        raise SystemExit(
+            f"--budget {budget} chooses a hyperparameter file of the project's algorithms ({ours}), and --algo {algo} is "
+            "rl-zoo3's: drop --budget (rl-zoo3's own file) or pass -conf"
+        )
 
 
 def main(argv: Sequence[str] | None = None) -> None:
