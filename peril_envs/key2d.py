@@ -146,8 +146,8 @@ class Key2DEnv(PlanarTaskEnv):
     """``Key2D-v0``; spaces, rewards and options as :class:`peril_envs.planar_env.PlanarTaskEnv`.
 
     The observation holds the key alone, as in every 2D family; ``gym.make("Key2D-v0", observe_handle=True)`` adds
-    the handle's angle (a camera on the handle). Trained with it, PERIL still sweeps the handle past ``alpha`` (README,
-    "Key2D's turning phase"), so the registered id keeps the observation of the other families.
+    the handle's angle (a camera on the handle). Trained with it, PERIL still sweeps the handle past ``alpha``: the
+    hidden angle is not what makes the turn hard, so the registered id keeps the observation of the other families.
     """
 
     def __init__(

@@ -2,15 +2,15 @@
 
 For each task, a deterministic MLP policy ``o -> a`` (tanh output, rescaled to the action space) is fitted by mean
 squared error on the task's ``k`` demonstrations, whose observations are perturbed with Gaussian noise of
-``noise_fraction`` (4%) of the spread of the initial observations of the env (estimated from ``n_spread_resets``
+``noise_fraction`` (0.0406) of the spread of the initial observations of the env (estimated from ``n_spread_resets``
 resets on the task). It has no task inference: each rollout starts afresh (``deterministic=False`` adds action noise
 of the same size), so its K-shot measures how far cloning alone goes. ``evaluate_tasks`` fits the policies of all its
 trials in one batched pass (:meth:`NoisyBC.fit_many`), each the same as it would be alone.
 
-The defaults (noise 0.0406, learning rate 1.04e-3, 2000 steps) are the choice of its tuning search, the same number of
-trials as every other method's on validation tasks of Peg2D and Key2D (``benchmarks/tune.py``, trials and choice in
-``benchmarks/results/tuning/``): 65% of validation trials solved within 3 rollouts against 30% with the values it had
-before (:data:`UNTUNED`: noise 0.2, learning rate 1e-3, 500 steps).
+The defaults (noise 0.0406, learning rate 1.04e-3, 2000 steps) are the choice of its tuning search
+(``benchmarks/tune.py``), given the same number of trials on validation tasks as every other method's so that the
+baseline is compared at its best, not at settings searched less than PERIL's; they solve many more validation trials
+than the values it had before (:data:`UNTUNED`: noise 0.2, learning rate 1e-3, 500 steps).
 """
 
 from __future__ import annotations

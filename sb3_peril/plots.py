@@ -165,8 +165,9 @@ def _plot_panel(
     labels: Any,
     left_out: list[str],
 ) -> int:
-    """One panel of :func:`plot_curves`: a line (mean and 95% interval over runs) per (folder, algo); the number of
-    lines drawn. The name of each (folder, algo) without a run with evaluations is appended to ``left_out``."""
+    """One panel of :func:`plot_curves`: a line (the mean over runs, shaded between their min and max) per (folder,
+    algo); the number of lines drawn. The name of each (folder, algo) without a run with evaluations is appended to
+    ``left_out``."""
     n_lines = 0
     for f, folder in enumerate(log_folders):
         for algo in algos:

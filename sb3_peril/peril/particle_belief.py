@@ -27,9 +27,8 @@ from sb3_peril.peril.reward_decoder import RewardDecoder
 
 #: how many nearest neighbours of each training task's latent the bank adds points towards, and at which fractions
 BANK_NEIGHBOURS, BANK_FRACTIONS = 4, (1.0 / 3.0, 2.0 / 3.0)
-#: the prior's width in bank spacings, chosen on Reach2D's validation tasks under the altered condition (one seed,
-#: 10 tasks x 5 trials, success within 3 / within 10 rollouts): 0.5 gave 12% / 30%, 1 gave 22% / 62%, 2 gave 48% /
-#: 70%, 3, 4 and 8 gave 42% / 52%, 38% / 50% and 34% / 42% (benchmarks/results/learning_validation/beyond/particles/)
+#: the prior's width in bank spacings, chosen on Reach2D's validation tasks under the altered condition, where both
+#: narrower and wider priors found fewer of the moved goals
 PRIOR_WIDTH = 2.0
 #: how much more likely (log-weight, nats) another candidate must be before the policy leaves the one it acts on
 SWITCH_MARGIN = 3.0
