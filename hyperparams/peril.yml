@@ -6,7 +6,7 @@
 # n_timesteps is the number of environment steps learn() collects:
 #   initial_steps * n_train_tasks + n_epochs * tasks_per_epoch * (steps_prior + steps_posterior)
 # and each epoch makes gradient_steps updates over meta_batch_size (R) tasks x batch_size transitions.
-# Cost measured here (one CPU thread on a loaded 2-core machine): about 0.12-0.24 s per update at R=16 x 256,
+# Cost on one CPU thread of a 2-core machine: about 0.12-0.24 s per update at R=16 x 256,
 # about 1000 env steps/s of collection; a paper-budget run (1.54M steps, 100k updates) takes roughly 4-7 h
 # on 2 CPU cores, and much less on a GPU (--device cuda).
 

@@ -4,9 +4,8 @@
 # The variant's recipe (loss weights, pre-training, task-inference options) is its preset in
 # sb3_peril/peril/presets.py; this file holds only the budget, shared by every variant so that they compare at equal cost. The paper's budget is
 # hyperparams/peril.yml. Differences from the paper's A.4: 120 training tasks per family instead of 40 (the
-# encoder and the latent-conditioned actor generalise to held-out tasks from many tasks, and tasks cost nothing but
-# their demonstrations: after pre-training alone, Reach3D validation tasks got 23% zero-shot from 40 tasks and 90% from
-# 120 in ad-hoc runs at 6000 steps; benchmarks/results/pretraining.txt has 80% from 120 at the preset 4000),
+# encoder and the latent-conditioned actor generalise to held-out tasks far better from many tasks, and tasks cost
+# nothing but their demonstrations; see benchmarks/results/pretraining/NOTES.md),
 # 12 epochs instead of 100, 8 tasks collected per epoch with 120 + 120 steps (instead of 32 with 240 + 240), one
 # initial episode per task, 200 updates per epoch over R=16 tasks x 64 transitions (instead of 1000 over 16 x 256).
 #   60 * n_train_tasks initial steps + n_epochs * 8 tasks * 240 steps: n_timesteps 30,240 = 7,200 + 12 x 1,920.
@@ -49,9 +48,8 @@ Stick2D-v0:
 Key2D-v0:
   # budget: as Reach2D-v0, with Key2D's entropy temperature for every variant (not a budget, but SAC's setting that
   # sits here for all): 0.03. At 0.1 the turn's action noise sweeps the handle through alpha's +-0.05 rad window and
-  # past it (benchmarks/results/learning_validation/key2d_turning/turn_actions/); on validation tasks, two seeds, 0.03
-  # gave 71% zero-shot / 91% within 3 rollouts against 58% / 90% (beyond/infer_all/, the options of the time) and,
-  # with the preset's product encoder, 80% / 97% (key2d_turning/ent_coef/, product_ent/)
+  # past it; the lower temperature lets the policy stop on alpha, chosen on validation tasks (see
+  # benchmarks/results/learning_validation/key2d_turning/ent_coef/NOTES.md)
   <<: *cpu
   ent_coef: 0.03
 
