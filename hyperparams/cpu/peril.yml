@@ -1,5 +1,5 @@
 # A CPU budget, shared by every variant (peril, peril_a, metail, pearl; see sb3_peril/peril/presets.py): one run
-# takes minutes on 2 CPU cores (measured: README.md, section "Set-up", the one place the time is quoted). Use it with
+# takes minutes on 2 CPU cores (measured: README.md, section "First run", the one place the time is quoted). Use it with
 #   sb3-peril train --algo peril --env Reach2D-v0 --budget cpu     (same as -conf hyperparams/cpu/peril.yml)
 # The variant's recipe (loss weights, pre-training, task-inference options) is its preset in
 # sb3_peril/peril/presets.py; this file holds only the budget, shared by every variant so that they compare at equal cost. The paper's budget is

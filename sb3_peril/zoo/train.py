@@ -8,7 +8,7 @@ Every flag of ``python -m rl_zoo3.train`` works (``-n``, ``--eval-freq``, ``--ev
 - ``--gym-packages peril_envs`` is implied;
 - for those algorithms the hyperparameters come from the project's ``hyperparams/peril.yml`` (the paper's values)
   unless ``-conf`` is given; ``--budget cpu`` picks ``hyperparams/cpu/peril.yml`` instead (a budget that runs in
-  minutes on 2 CPU cores: README.md, section "Set-up", has the measured time);
+  minutes on 2 CPU cores: README.md, section "First run", has the measured time);
 - ``--eval-freq`` evaluates by meta-test adaptation on the held-out test tasks
   (:class:`sb3_peril.zoo.MetaTestEvalCallback`), and ``-optimize`` trials are scored the same way.
 
@@ -49,7 +49,7 @@ EXTRA_HELP = """sb3-peril train: rl-zoo3's train with the project's algorithms r
   --algo defaults to peril; --gym-packages peril_envs is implied; hyperparameters default to the project's
   hyperparams/peril.yml, and
   --budget {paper,cpu,cpu5x,metaworld}  pick hyperparams/peril.yml (paper, default), hyperparams/cpu/peril.yml
-                        (minutes on 2 cores; the measured time: README.md, section "Set-up"),
+                        (minutes on 2 cores; the measured time: README.md, section "First run"),
                         hyperparams/cpu5x/peril.yml (five times the cpu budget's env steps) or
                         hyperparams/metaworld/peril.yml (Meta-World's ML1 environments, ML10)
 rl-zoo3's own flags follow.

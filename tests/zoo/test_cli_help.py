@@ -48,15 +48,15 @@ def test_enjoy_help_with_meta_test_shows_help_instead_of_running(
 REPO = Path(__file__).resolve().parents[2]
 #: a duration quoted in minutes or seconds ("<= 20 min", "206 s")
 DURATION = re.compile(r"\d+\s*(?:min|s)\b")
-POINTER = 'README.md, section "Set-up"'
+POINTER = 'README.md, section "First run"'
 
 
 def test_the_cpu_budget_time_is_measured_in_the_readme_and_only_pointed_to_elsewhere(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
     readme = (REPO / "README.md").read_text()
-    set_up = " ".join(readme.split("## Set-up", 1)[1].split("\n## ", 1)[0].split())
-    assert re.search(r"\d+ s wall-clock for the training command", set_up)  # the one measured figure
+    first_run = " ".join(readme.split("## First run", 1)[1].split("\n## ", 1)[0].split())
+    assert re.search(r"takes \d+ to \d+ minutes on a 2-core CPU", first_run)  # the one stated time
     train_help = command_help(["train", "--help"], capsys).split("rl-zoo3's own flags follow.")[0]
     budget_header = (REPO / "hyperparams" / "cpu" / "peril.yml").read_text().split("\nReach2D-v0:")[0]
     train_doc = sys.modules["sb3_peril.zoo.train"].__doc__ or ""
