@@ -1,4 +1,4 @@
-"""``benchmarks/report.py``: the committed ``benchmarks/RESULTS.md`` is what the committed JSONs give, byte for byte,
+"""``benchmarks/report``: the committed ``benchmarks/RESULTS.md`` is what the committed JSONs give, byte for byte,
 and a small synthetic sweep gives the table's numbers, the clustering score and a "not run yet" line for each
 missing run."""
 
@@ -19,7 +19,7 @@ REPO = Path(__file__).resolve().parent.parent
 BENCHMARKS = REPO / "benchmarks"
 sys.path.insert(0, str(BENCHMARKS))
 
-import report  # noqa: E402
+from report import cli  # noqa: E402
 
 
 def committed_jsons() -> list[Path]:
@@ -40,9 +40,21 @@ def test_committed_results_md_is_what_the_committed_jsons_give(tmp_path: Path) -
     for path in committed_jsons():
         shutil.copy(path, results / path.name)
     out = tmp_path / "RESULTS.md"
-    assert report.main(["--results", str(results), "--out", str(out), "--no-figures"]) == 0
+    assert cli.main(["--results", str(results), "--out", str(out), "--no-figures"]) == 0
     committed = (BENCHMARKS / "RESULTS.md").read_text()
-    assert out.read_text() == committed, "benchmarks/RESULTS.md is stale: run python benchmarks/report.py"
+    assert out.read_text() == committed, "benchmarks/RESULTS.md is stale: run python benchmarks/report"
+
+
+def test_the_command_results_md_names_runs_from_the_repository_root() -> None:
+    """The header's command, run as a new user would (the package folder as a script, from the repository root),
+    finds the report's modules and the benchmarks they import."""
+    command = (BENCHMARKS / "RESULTS.md").read_text().splitlines()[2].split("`")[1]
+    assert command == "python benchmarks/report"
+    done = subprocess.run(
+        [sys.executable, *command.split()[1:], "--help"], cwd=REPO, capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr
+    assert "--no-figures" in done.stdout and "RESULTS.md" in done.stdout
 
 
 def summary(k_shots: list[list[float | None]], n_rollouts: int) -> dict[str, Any]:
@@ -137,7 +149,7 @@ def sweep(tmp_path: Path) -> Path:
 
 def test_a_synthetic_sweep_gives_its_numbers_and_lists_the_missing_runs(sweep: Path, tmp_path: Path) -> None:
     out = tmp_path / "RESULTS.md"
-    assert report.main(["--results", str(sweep), "--out", str(out), "--bench-dir", str(tmp_path), "--no-figures"]) == 0
+    assert cli.main(["--results", str(sweep), "--out", str(out), "--bench-dir", str(tmp_path), "--no-figures"]) == 0
     text = out.read_text()
     reach2d = text.split("### Reach2D-v0")[1].split("###")[0]
     peril = next(line for line in reach2d.splitlines() if line.startswith("| PERIL |"))
@@ -179,7 +191,7 @@ def test_a_synthetic_sweep_gives_its_numbers_and_lists_the_missing_runs(sweep: P
     assert "Peg2D-v0: final within 3, k=5 - k=1 -50% (1 seed); along the curve -25 points" in text
     assert "Env steps per second: not measured yet (no `bench_envs.txt`)." in text
     again = tmp_path / "again.md"
-    report.main(["--results", str(sweep), "--out", str(again), "--bench-dir", str(tmp_path), "--no-figures"])
+    cli.main(["--results", str(sweep), "--out", str(again), "--bench-dir", str(tmp_path), "--no-figures"])
     assert again.read_bytes() == out.read_bytes()
 
 
@@ -187,7 +199,7 @@ def test_the_figures_are_written_where_the_report_links_them(sweep: Path, tmp_pa
     pytest.importorskip("matplotlib")
     pytest.importorskip("sklearn")
     out = tmp_path / "site" / "RESULTS.md"
-    assert report.main(["--results", str(sweep), "--out", str(out), "--bench-dir", str(tmp_path)]) == 0
+    assert cli.main(["--results", str(sweep), "--out", str(out), "--bench-dir", str(tmp_path)]) == 0
     links = sorted(line.split("](")[1].rstrip(")") for line in out.read_text().splitlines() if line.startswith("!["))
     assert links == [
         "results/figures/fig4_curves.png",
@@ -200,7 +212,7 @@ def test_the_figures_are_written_where_the_report_links_them(sweep: Path, tmp_pa
 
 
 def test_runs_at_another_recipe_than_todays_are_listed_with_what_differs() -> None:
-    from report_runs import Run, group_runs, recipe_differences, recipe_lines
+    from report.runs import Run, group_runs, recipe_differences, recipe_lines
 
     from sb3_peril.peril.presets import get_preset
     from sb3_peril.zoo.configs import budget_kwargs

@@ -1,4 +1,4 @@
-"""``benchmarks/report_beyond.py``: the section "Beyond the demonstrations" reads each run's rows under the altered
+"""``benchmarks/report/beyond.py``: the section "Beyond the demonstrations" reads each run's rows under the altered
 and truncated conditions, and its verdicts flip with the numbers: the gain adaptive - frozen, its interval, the
 number of families, and the reaching families' success within 10 rollouts."""
 
@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
-from report_beyond import beyond_section, gain_holds, runs_under, verdicts, write_beyond_figures
-from report_runs import FAMILIES, Run, group_runs
+from report.beyond import beyond_section, gain_holds, runs_under, verdicts, write_beyond_figures
+from report.runs import FAMILIES, Run, group_runs
 
 N_TASKS, N_TRIALS, N_ROLLOUTS = 10, 5, 10
 

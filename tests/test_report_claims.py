@@ -1,4 +1,4 @@
-"""``benchmarks/report_claims.py``: every verdict needs an interval that excludes the alternative. For each claim a
+"""``benchmarks/report/claims.py``: every verdict needs an interval that excludes the alternative. For each claim a
 synthetic sweep makes it hold, and one where the point means still agree with the paper but the intervals do not
 makes it fail (the old rules, point means, would have said it holds)."""
 
@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
-from report_claims import (
+from report.claims import (
     ahead_claim,
     auxiliary_claim,
     exploration_claim,
@@ -22,7 +22,7 @@ from report_claims import (
     pearl_claim,
     zero_shot_claim,
 )
-from report_runs import FAMILIES, K_ENVS, MULTI, Group, Run, group_runs, held_out_tag, k_tag
+from report.runs import FAMILIES, K_ENVS, MULTI, Group, Run, group_runs, held_out_tag, k_tag
 
 N_TASKS, N_TRIALS, N_ROLLOUTS, SEEDS = 10, 5, 10, (0, 1, 2)
 
@@ -168,7 +168,7 @@ def test_the_k_claim_needs_the_same_final_level_and_a_better_curve() -> None:
 
 
 def test_the_budget_sentence_names_a_family_with_its_own_entropy_temperature() -> None:
-    from report_claims import temperature_sentence
+    from report.claims import temperature_sentence
 
     levels = {("Peg2D-v0", "peril"): (0.5, 0.8), ("Reach2D-v0", "peril"): (0.5, 0.8), ("Key2D-v0", "peril"): (0.5, 0.8)}
     runs = make({**levels, ("Key2D-v0", "metail"): (0.1, 0.2)})
@@ -183,7 +183,7 @@ def test_the_budget_sentence_names_a_family_with_its_own_entropy_temperature() -
 
 
 def test_the_probe_sentence_reads_alpha_per_variant(tmp_path: Path) -> None:
-    from report_claims import probe_sentence
+    from report.claims import probe_sentence
 
     folder = tmp_path / "results" / "learning_validation" / "peril_a_key2d"
     folder.mkdir(parents=True)

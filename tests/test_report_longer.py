@@ -1,4 +1,4 @@
-"""``benchmarks/report_longer.py``: the longer budget's tables (each method at 1x and 5x, its paired gain), the order
+"""``benchmarks/report/longer.py``: the longer budget's tables (each method at 1x and 5x, its paired gain), the order
 of the methods at each budget, and the summary's verdicts, which must flip both ways on synthetic runs."""
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
-from report_longer import BUDGET, ENVS, METHODS, SEEDS, longer_section, order_text, summary
-from report_runs import Run, group_runs
+from report.longer import BUDGET, ENVS, METHODS, SEEDS, longer_section, order_text, summary
+from report.runs import Run, group_runs
 
 N_TASKS = 10
 

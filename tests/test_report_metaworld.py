@@ -1,4 +1,4 @@
-"""``benchmarks/report_metaworld.py``: the Meta-World section's tables and the verdict of issue 20's bar, which must
+"""``benchmarks/report/metaworld.py``: the Meta-World section's tables and the verdict of issue 20's bar, which must
 flip both ways on synthetic runs (PERIL within 3 against 80%, and the interval of its difference from Noisy-BC's,
 paired by seed and task, against 0)."""
 
@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
-from report_metaworld import BUDGET, ENVS, METHODS, ML10, SEEDS, budget_acting, metaworld_section, missing_lines, verdict
-from report_runs import Run, estimate, matrix
+from report.metaworld import BUDGET, ENVS, METHODS, ML10, SEEDS, budget_acting, metaworld_section, missing_lines, verdict
+from report.runs import Run, estimate, matrix
 
 N_TASKS = 10
 

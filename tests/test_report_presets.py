@@ -1,4 +1,4 @@
-"""``benchmarks/report_presets.py``: every preset value that departs from the paper's recipe is either backed by
+"""``benchmarks/report/presets.py``: every preset value that departs from the paper's recipe is either backed by
 committed validation runs that set the option, or listed as not validated; a record whose folders hold no such run is
 broken, not a validation."""
 
@@ -12,7 +12,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
 
-import report_presets
+from report import presets as report_presets
 
 
 def test_every_record_of_the_repository_names_runs_that_set_its_option() -> None:

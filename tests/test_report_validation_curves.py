@@ -1,4 +1,4 @@
-"""``benchmarks/report_validation_curves.py``: a family holds only when no run of today's recipe falls more than
+"""``benchmarks/report/validation_curves.py``: a family holds only when no run of today's recipe falls more than
 10 points below its zero-shot after pre-training; runs of another recipe or of coarse curves are judged nowhere."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "benchmarks"))
 
-import report_validation_curves as curves  # noqa: E402
+from report import validation_curves as curves  # noqa: E402
 
 
 def write_run(results: Path, env: str, variant: str, seed: int, zero_shot: list[int], trials: int = 10) -> None:

@@ -6,7 +6,7 @@
   (:func:`sb3_peril.plots.embed_2d`) of each method's adaptation latents coloured by family;
 - ``fig6_out_of_family_tsne.png``: the t-SNE of the out-of-family runs' latents;
 - ``fig7_k_study.png``: PERIL's curves for each number of demonstrations k;
-- ``fig_cpu5x_curves.png``: the curves of the longer budget's runs (``report_longer``).
+- ``fig_cpu5x_curves.png``: the curves of the longer budget's runs (``report.longer``).
 """
 
 from __future__ import annotations
@@ -16,8 +16,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from report_latents import first_with_latents, latent_points
-from report_runs import (
+
+from sb3_peril.plots import aggregate, embed_2d
+
+from .latents import first_with_latents, latent_points
+from .runs import (
     FAMILIES,
     HELD_OUT,
     K_ENVS,
@@ -31,8 +34,6 @@ from report_runs import (
     held_out_tag,
     k_tag,
 )
-
-from sb3_peril.plots import aggregate, embed_2d
 
 Line = tuple[str, str, str, str]  # (label, env, method, tag)
 
@@ -160,9 +161,9 @@ def write_figures(groups: dict[Group, list[Run]], folder: Path) -> list[Path]:
 
 
 def write_longer_figure(groups: dict[Group, list[Run]], folder: Path) -> list[Path]:
-    """The longer budget's curves (``report_longer``), one panel per family, under ``folder``; the path, if written."""
-    from report_longer import ENVS, FIGURE
-    from report_longer import METHODS as LONGER_METHODS
+    """The longer budget's curves (``report.longer``), one panel per family, under ``folder``; the path, if written."""
+    from .longer import ENVS, FIGURE
+    from .longer import METHODS as LONGER_METHODS
 
     panels = [(f"{env} at 5x", [(LABELS[m], env, m, "") for m in LONGER_METHODS]) for env in ENVS]
     path = curve_grid(groups, panels, folder / FIGURE)

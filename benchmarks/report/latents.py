@@ -1,5 +1,5 @@
 """The adaptation latents of the Multi2D runs (their JSON's ``latents``: each test task's family and the ``z`` of
-every rollout of its first trial) as numbers for ``benchmarks/report.py``: how well they cluster by family.
+every rollout of its first trial) as numbers for ``benchmarks/report``: how well they cluster by family.
 
 Two measures, on the latents themselves (not on their t-SNE embedding, which only the figures use):
 
@@ -17,7 +17,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from report_runs import Run
+
+from .runs import Run
 
 
 @dataclass(frozen=True)

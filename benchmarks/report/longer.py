@@ -15,8 +15,9 @@ from collections.abc import Sequence
 from itertools import combinations, pairwise
 
 import numpy as np
-from report_runs import LABELS, Group, Run, cell, estimate, group_runs, matrix, paired, rounded
-from report_tables import FIGURES
+
+from .runs import LABELS, Group, Run, cell, estimate, group_runs, matrix, paired, rounded
+from .tables import FIGURES
 
 BUDGET = "cpu5x"
 #: the families, methods and seeds of the study

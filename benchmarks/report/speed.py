@@ -10,7 +10,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from report_runs import LABELS, Group, Run
+
+from .runs import LABELS, Group, Run
 
 ENV_ROW = re.compile(r"^(\S+-v\d+)\s+([\d,]+)\s+([\d.]+)")
 TRAIN_LINES = (

@@ -24,7 +24,7 @@ from typing import Any
 from sb3_peril.noisy_bc import UNTUNED, NoisyBC
 from sb3_peril.peril.presets import FAMILY_OPTIONS, FAMILY_VARIANTS, PRESETS, preset_learning_rate
 
-RESULTS = Path(__file__).resolve().parent / "results"
+RESULTS = Path(__file__).resolve().parents[1] / "results"
 
 #: the recipe each shipped variant departs from: the paper's as written
 PAPER_RECIPE = {"peril": "peril_paper", "peril_a": "peril_paper", "metail": "metail_paper", "pearl": "pearl_paper"}
@@ -123,7 +123,7 @@ def presets_section(results: Path = RESULTS) -> list[str]:
         "Every option where a shipped preset departs from the paper's recipe as written (`peril_paper` for PERIL and "
         "PERIL-A, `metail_paper` and `pearl_paper` for the baselines), with the committed validation runs that chose its "
         "value: folders of `benchmarks/results/` holding runs made with the option set explicitly, or tuning trials "
-        "that searched it (`benchmarks/report_presets.py`; the searches: `benchmarks/tune.py`, `tuning/`). Noisy-BC's "
+        "that searched it (`benchmarks/report/presets.py`; the searches: `benchmarks/tune.py`, `tuning/`). Noisy-BC's "
         "defaults are against the settings it had before its search. PERIL-A is PERIL's preset with the rows of its "
         "own. Family options (" + ", ".join(FAMILY_OPTIONS) + ") are marked so.",
         "",

@@ -20,13 +20,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from report_runs import tag_settings
-
 import peril_envs
 from sb3_peril.peril.presets import get_preset
 from sb3_peril.peril.task_setup import task_family_of
 
-RESULTS = Path(__file__).resolve().parent / "results"
+from .runs import tag_settings
+
+RESULTS = Path(__file__).resolve().parents[1] / "results"
 CURVES = Path("learning_validation") / "curves"
 #: the most zero-shot may fall below its value after pre-training, in points, for a family to hold
 MAX_FALL = 10
@@ -88,7 +88,7 @@ def validation_curves_section(results: Path = RESULTS) -> list[str]:
         "## Zero-shot along the run, on validation tasks",
         "",
         f"Zero-shot success (%) on the validation tasks after pre-training (first value), then after each RL epoch, "
-        f"{MIN_CURVE_TRIALS} trials per task, at today's recipe (`benchmarks/report_validation_curves.py`, runs of "
+        f"{MIN_CURVE_TRIALS} trials per task, at today's recipe (`benchmarks/report/validation_curves.py`, runs of "
         f"`benchmarks/results/{CURVES.as_posix()}/`). A family holds when no run of it falls more than {MAX_FALL} "
         "points below its value after pre-training at any epoch.",
         "",

@@ -14,7 +14,8 @@ from collections.abc import Sequence
 
 import numpy as np
 from bench_learning import budget_config
-from report_runs import LABELS, Group, Run, cell, estimate, group_runs, matrix, paired
+
+from .runs import LABELS, Group, Run, cell, estimate, group_runs, matrix, paired
 
 BUDGET = "metaworld"
 #: the ML1 environments of the study, and the methods in the order of the tables

@@ -11,8 +11,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from report_latents import family_rates, first_with_latents, mean_clustering
-from report_runs import (
+
+from .latents import family_rates, first_with_latents, mean_clustering
+from .runs import (
     DEFAULT_K,
     FAMILIES,
     HELD_OUT,

@@ -1,4 +1,4 @@
-"""The reproduction sweep's runs for ``benchmarks/report.py``: its JSONs loaded and grouped, the runs the report
+"""The reproduction sweep's runs for ``benchmarks/report``: its JSONs loaded and grouped, the runs the report
 expects (and which of them are missing), and ``[seeds x tasks]`` score matrices with their rliable intervals.
 
 A run's group is ``(env, method, tag)``: the tag is what its file name carries between the method and the seed

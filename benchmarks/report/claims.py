@@ -10,8 +10,9 @@ from pathlib import Path
 
 import numpy as np
 from bench_learning import budget_config
-from report_latents import mean_clustering, silhouette_words
-from report_runs import (
+
+from .latents import mean_clustering, silhouette_words
+from .runs import (
     DEFAULT_K,
     FAMILIES,
     HELD_OUT,
@@ -30,7 +31,7 @@ from report_runs import (
     paired,
     rounded,
 )
-from report_tables import PAPER_TABLE1
+from .tables import PAPER_TABLE1
 
 #: the families where the paper finds the auxiliary module helps most (4.1: the agent must explore efficiently), and
 #: those where a few contact-rich interactions decipher the task and it helps less
@@ -120,8 +121,8 @@ def pearl_claim(groups: dict[Group, list[Run]]) -> str:
     return f"{head}: {verdict(len(lowest), run_on, len(FAMILIES))}: {text}."
 
 
-#: the linear probe of Key2D's latents (``benchmarks/probe_latents.py``) behind the cause of PERIL-A's loss there
-KEY2D_PROBE = Path(__file__).resolve().parent / "results" / "learning_validation" / "peril_a_key2d" / "probe.txt"
+#: the linear probe of Key2D's latents (``benchmarks/probes/probe_latents.py``) behind the cause of PERIL-A's loss there
+KEY2D_PROBE = Path(__file__).resolve().parents[1] / "results" / "learning_validation" / "peril_a_key2d" / "probe.txt"
 
 
 def probe_sentence(path: Path = KEY2D_PROBE) -> str:

@@ -21,9 +21,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from report_runs import CONDITION_TAG, FAMILIES, LABELS, Group, Run, cell, estimate
 
 from sb3_peril.meta_test_conditions import HOLD_STEPS
+
+from .runs import CONDITION_TAG, FAMILIES, LABELS, Group, Run, cell, estimate
 
 CONDITIONS = ("altered", "truncated")
 #: the issue's bars: (least adaptive - frozen within 3, families that must reach it), and within 10 on the reaching families
@@ -193,7 +194,7 @@ def per_rollout(runs: Sequence[ConditionRows], part: str) -> np.ndarray | None:
 def write_beyond_figures(groups: dict[Group, list[Run]], folder: Path) -> list[Path]:
     """``beyond_<condition>.png`` for each condition with runs: success against the rollout index per family,
     PERIL adapting, frozen and oracle (band: the 95% interval, drawn with 2 seeds or more)."""
-    from report_figures import _pyplot, _save
+    from .figures import _pyplot, _save
 
     written = []
     for condition in CONDITIONS:
