@@ -253,6 +253,7 @@ def generate_demonstrations(
     cache_dir: str | None = None,
     action_noise: float | Sequence[float] = 0.0,
     noise_from: str = "start",
+    on_task: Callable[[int], None] | None = None,
 ) -> list[Demonstrations]:
     """Roll an expert ``n_demos`` times on each task: one :class:`Demonstrations` per task, in the order of ``tasks``,
     each with its task and the env's id (``env.spec.id``, ``None`` without a spec).
@@ -273,6 +274,8 @@ def generate_demonstrations(
         action dimension, while the demonstrations record the expert's own (:func:`rollout_expert`); 0: the expert's
         path.
     :param noise_from: when the noise starts, ``"start"`` or ``"success"`` (after the first rewarded step).
+    :param on_task: called with the number of tasks done after each task's demonstrations are rolled (progress
+        output; not called for demonstrations found in a cache).
     """
     if int(n_demos) != n_demos or n_demos < 1:
         raise ValueError(f"n_demos must be a positive integer, got {n_demos!r}")
@@ -313,7 +316,11 @@ def generate_demonstrations(
         if cached is not None:
             _MEMORY_CACHE[key] = cached
             return list(cached)
-    result = [_stack([roll(i, j) for j in range(int(n_demos))], task, max_steps, env_id) for i, task in enumerate(tasks)]
+    result = []
+    for i, task in enumerate(tasks):
+        result.append(_stack([roll(i, j) for j in range(int(n_demos))], task, max_steps, env_id))
+        if on_task is not None:
+            on_task(i + 1)
     if key is not None:
         _MEMORY_CACHE[key] = result
     if path is not None and description is not None:

@@ -32,6 +32,7 @@ from torch.nn import functional as F
 from sb3_peril.meta_test_conditions import CONDITIONS
 from sb3_peril.peril.policies import PERILPolicy
 from sb3_peril.peril.task_buffers import TaskBuffers
+from sb3_peril.progress import PhaseProgress
 from sb3_peril.task_interface import sparse_reward
 
 
@@ -370,15 +371,21 @@ def collect_with_callback(
     steps_posterior: int,
     callback: BaseCallback,
     total_timesteps: int,
+    progress: PhaseProgress | None = None,
 ) -> bool:
     """Run ``collector`` on ``task_indices`` as SB3 collects rollouts: the model's step and episode counters, info
     buffer and progress are kept, and ``callback`` sees every step.
 
+    :param progress: told the steps this call collected after each step (progress output).
     :return: False if the callback asked to stop (as SB3, no update follows then); the budget ends collection early.
     """
 
+    started = model.num_timesteps
+
     def on_step(step_locals: dict[str, Any], active: int) -> bool:
         model.num_timesteps += active
+        if progress is not None:
+            progress.update(model.num_timesteps - started)
         callback.update_locals(step_locals)
         if not callback.on_step():
             return False

@@ -11,8 +11,8 @@ meta-test adaptation (Algorithm 3) is :mod:`sb3_peril.peril.adaptation`.
 from __future__ import annotations
 
 import dataclasses
+import math
 import pathlib
-import time
 import warnings
 from collections.abc import Sequence
 from typing import Any, ClassVar, TypeVar
@@ -50,6 +50,7 @@ from sb3_peril.peril.task_setup import (
     training_demonstrations,
 )
 from sb3_peril.peril.updates import run_pretraining, training_step
+from sb3_peril.progress import PhaseProgress, progress_bar_of
 
 SelfPERIL = TypeVar("SelfPERIL", bound="PERIL")
 
@@ -277,17 +278,18 @@ class PERIL(SAC, PERILSettings):
         callback: BaseCallback,
         budget: int,
         with_conditions: bool = True,
+        progress: PhaseProgress | None = None,
     ) -> bool:
         """Collect ``steps_prior + steps_posterior`` steps on each task (:mod:`sb3_peril.peril.collection`), a share
-        ``condition_share`` of them under a training condition when ``with_conditions``; False if a callback asked to
-        stop."""
+        ``condition_share`` of them under a training condition when ``with_conditions``, telling ``progress`` the steps
+        collected; False if a callback asked to stop."""
         assert self.env is not None and self.task_buffers is not None
         settings = CollectionSettings(**{f.name: getattr(self, f.name) for f in dataclasses.fields(CollectionSettings)})
         conditions = self._training_conditions() if with_conditions else ()
         collector = TaskCollector(
             self.env, self.task_buffers, self.policy, self.train_tasks, settings, self._rng, self._shown_demos, conditions
         )
-        go_on = collect_with_callback(self, collector, tasks, steps_prior, steps_posterior, callback, budget)
+        go_on = collect_with_callback(self, collector, tasks, steps_prior, steps_posterior, callback, budget, progress)
         self._n_augmented += collector.n_augmented
         return go_on
 
@@ -332,7 +334,8 @@ class PERIL(SAC, PERILSettings):
     ) -> SelfPERIL:
         """Meta-train for ``total_timesteps`` environment steps (``None``: the initial collection, if not done, and the
         rest of ``n_epochs`` epochs); ``callback`` is called at every step, the logs are dumped every ``log_interval``
-        epochs; the other arguments as SB3's."""
+        epochs; the other arguments as SB3's. With ``verbose >= 1`` each phase prints what it does and how far it is,
+        and ``progress_bar=True`` names the phase on SB3's progress bar (:mod:`sb3_peril.progress`)."""
         if self.env is None:
             raise ValueError("PERIL.learn needs an environment: load the model with env=... or call set_env")
         if self.terminate_on_success:
@@ -345,48 +348,82 @@ class PERIL(SAC, PERILSettings):
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
         )
         callback.on_training_start(locals(), globals())
+        bar = progress_bar_of(callback)  # SB3's progress bar (progress_bar=True), told each phase
         if self.demonstrations is None and self.use_demo_context:
-            demos = training_demonstrations(self.make_single_env(), self)
-            self.demonstrations = check_demonstrations(demos, self, self.observation_space, self.action_space)
-        buffers = self.task_buffers = self.task_buffers or build_task_buffers(self.policy, self, self.buffer_size)
+            self._generate_demonstrations(bar)
+        self.task_buffers = self.task_buffers or build_task_buffers(self.policy, self, self.buffer_size)
         self._n_augmented = 0
         continue_training = True
         if not self._initial_collection_done and self.num_timesteps < total_timesteps:
-            all_tasks = list(range(len(self.train_tasks)))
-            continue_training = self._collect(all_tasks, self.initial_steps, 0, callback, total_timesteps, False)
+            all_tasks, started = list(range(len(self.train_tasks))), self.num_timesteps
+            progress = PhaseProgress("Initial collection", len(all_tasks) * self.initial_steps, "steps", self.verbose, bar)
+            progress.say(f"{self.initial_steps} steps on each of {len(all_tasks)} training tasks")
+            continue_training = self._collect(all_tasks, self.initial_steps, 0, callback, total_timesteps, False, progress)
+            progress.say(f"{self.num_timesteps - started} steps done in {progress.elapsed():.1f} s")
             self._initial_collection_done = True
             if continue_training and self.pretraining_steps > 0 and self.use_demo_context:
-                self.pretrain(self.pretraining_steps)
+                self.pretrain(self.pretraining_steps, bar)
+        per_epoch = max(self.tasks_per_epoch * (self.steps_prior + self.steps_posterior), 1)
+        n_planned = self.n_epochs_done + math.ceil(max(total_timesteps - self.num_timesteps, 0) / per_epoch)
         while continue_training and self.num_timesteps < total_timesteps:
-            tasks = self._rng.choice(len(self.train_tasks), self.tasks_per_epoch, replace=False)
-            started = time.perf_counter()
-            continue_training = self._collect(
-                tasks.tolist(), self.steps_prior, self.steps_posterior, callback, total_timesteps
-            )
-            if not continue_training:
-                break  # a callback returned False: SB3 makes no update after that
-            collected = time.perf_counter()
-            if self.gradient_steps > 0 and np.count_nonzero(buffers.replay_size) >= self.meta_batch_size:
-                self.train(self.gradient_steps, self.batch_size)
-            self.logger.record("time/collection_s", collected - started)
-            self.logger.record("time/update_s", time.perf_counter() - collected)
-            self.n_epochs_done += 1
-            self.logger.record("time/epochs", self.n_epochs_done)
-            self.logger.record("rollout/demos_augmented", self._n_augmented)
-            if log_interval > 0 and self.n_epochs_done % log_interval == 0:
+            continue_training = self._run_epoch(callback, total_timesteps, n_planned, bar)
+            if continue_training and log_interval > 0 and self.n_epochs_done % log_interval == 0:
                 self.dump_logs()
         callback.on_training_end()
         return self
 
+    def _generate_demonstrations(self, bar: Any = None) -> None:
+        """The training tasks' demonstrations from the expert (:func:`~sb3_peril.peril.task_setup.training_demonstrations`),
+        checked, with their progress (``bar``: SB3's progress bar, or ``None``)."""
+        n_tasks, per_task = len(self.train_tasks), self.n_demos + self.n_heldout_demos
+        progress = PhaseProgress("Demonstrations", n_tasks, "tasks", self.verbose, bar)
+        progress.say(f"{per_task} per task on {n_tasks} training tasks, rolled by the expert")
+        demos = training_demonstrations(self.make_single_env(), self, progress.update)
+        self.demonstrations = check_demonstrations(demos, self, self.observation_space, self.action_space)
+        progress.say(f"{n_tasks} tasks done in {progress.elapsed():.1f} s")
+
+    def _run_epoch(self, callback: BaseCallback, total_timesteps: int, n_planned: int, bar: Any = None) -> bool:
+        """One epoch of meta-training, the ``n_epochs_done + 1``-th of ``n_planned``: collection on ``tasks_per_epoch``
+        sampled tasks, then ``gradient_steps`` updates, each with its progress; False if a callback asked to stop (SB3
+        makes no update after that)."""
+        assert self.task_buffers is not None
+        label = f"Epoch {self.n_epochs_done + 1}/{n_planned}"
+        tasks = self._rng.choice(len(self.train_tasks), self.tasks_per_epoch, replace=False)
+        collection = PhaseProgress(
+            label, len(tasks) * (self.steps_prior + self.steps_posterior), "steps collected", self.verbose, bar
+        )
+        started = self.num_timesteps
+        if not self._collect(
+            tasks.tolist(), self.steps_prior, self.steps_posterior, callback, total_timesteps, True, collection
+        ):
+            return False
+        collection_s = collection.elapsed()
+        updating = self.gradient_steps > 0 and np.count_nonzero(self.task_buffers.replay_size) >= self.meta_batch_size
+        then = f"; {self.gradient_steps} gradient steps follow" if updating else ""
+        collection.say(f"collected {self.num_timesteps - started} steps on {len(tasks)} tasks in {collection_s:.1f} s{then}")
+        update = PhaseProgress(label, self.gradient_steps, "gradient steps", self.verbose, bar)
+        if updating:
+            self.train(self.gradient_steps, self.batch_size, progress=update)
+            update.say(f"{self.gradient_steps} gradient steps done in {update.elapsed():.1f} s")
+        self.logger.record("time/collection_s", collection_s)
+        self.logger.record("time/update_s", update.elapsed())
+        self.n_epochs_done += 1
+        self.logger.record("time/epochs", self.n_epochs_done)
+        self.logger.record("rollout/demos_augmented", self._n_augmented)
+        return True
+
     def _loss_settings(self) -> LossSettings:
         return LossSettings(**{f.name: getattr(self, f.name) for f in dataclasses.fields(LossSettings)})
 
-    def pretrain(self, steps: int) -> None:
+    def pretrain(self, steps: int, progress_bar: Any = None) -> None:
         """Pre-training on the demonstrations: at most ``steps`` steps of ``L_bc`` (actor, and the encoder with
         ``bc_to_encoder``) and ``L_KL (+ L_aux)`` (encoder) (see :func:`sb3_peril.peril.losses.pretraining_losses`),
         stopped early by ``pretraining_patience`` (:func:`sb3_peril.peril.updates.run_pretraining`); the steps it
-        took are ``pretraining_steps_done``."""
+        took are ``pretraining_steps_done``. With ``verbose >= 1`` it prints its progress and mean losses
+        (:mod:`sb3_peril.progress`), and tells ``progress_bar`` (SB3's, or ``None``) how far it is."""
         assert self.task_buffers is not None
+        progress = PhaseProgress("Pre-training", steps, "steps", self.verbose, progress_bar)
+        progress.say(f"{steps} steps on the demonstrations of {self.task_buffers.n_tasks} training tasks")
         self.policy.set_training_mode(True)
         optimizers = [self.actor.optimizer, self.policy.encoder_optimizer]
         lr = self.lr_schedule(self._current_progress_remaining)
@@ -402,6 +439,7 @@ class PERIL(SAC, PERILSettings):
             self._rng,
             self._n_updates,
             self.pretraining_patience,
+            self._pretraining_reporter(progress),
         )
         for optimizer in optimizers:
             update_learning_rate_of(optimizer, lr)
@@ -413,11 +451,35 @@ class PERIL(SAC, PERILSettings):
             self.logger.record("train/pretrain_steps", result.steps)
         if result.validation:
             self.logger.record("train/pretrain_validation_bc_loss", result.validation[-1][1])
-        if self.verbose >= 1 and result.validation:
-            print(f"pre-training: {result.steps} steps, validation L_bc {result.validation[-1][1]:.4f}")
+        validation = f", validation L_bc {result.validation[-1][1]:.4f}" if result.validation else ""
+        progress.say(
+            f"{result.steps} steps done in {progress.elapsed():.1f} s, mean {self._loss_text(result.means)}{validation}"
+        )
 
-    def train(self, gradient_steps: int, batch_size: int = 256) -> None:
-        """``gradient_steps`` PERIL updates, each over ``meta_batch_size`` tasks x ``batch_size`` transitions."""
+    def _loss_text(self, means: np.ndarray) -> str:
+        """Pre-training's mean ``bc``, ``kl`` (and ``aux`` where it is trained) losses, as its progress lines show them."""
+        text = f"L_bc {means[0]:.4f}, L_KL {means[1]:.4f}"
+        return text + (f", L_aux {means[2]:.4f}" if self.w_aux > 0 else "")
+
+    def _pretraining_reporter(self, progress: PhaseProgress) -> Any:
+        """The ``on_step`` of :func:`~sb3_peril.peril.updates.run_pretraining`: ``progress`` told each step, its lines
+        with the mean losses since the previous line."""
+        since: list[np.ndarray] = []
+
+        def mean_losses() -> str:
+            text = self._loss_text(np.mean(np.stack(since), axis=0))
+            since.clear()
+            return text
+
+        def on_step(step: int, values: np.ndarray) -> None:
+            since.append(values)
+            progress.update(step, mean_losses)
+
+        return on_step
+
+    def train(self, gradient_steps: int, batch_size: int = 256, progress: PhaseProgress | None = None) -> None:
+        """``gradient_steps`` PERIL updates, each over ``meta_batch_size`` tasks x ``batch_size`` transitions;
+        ``progress`` is told the steps done after each (progress output)."""
         buffers = self.task_buffers
         if buffers is None:
             raise ValueError("PERIL.train needs collected data: call learn()")
@@ -442,6 +504,8 @@ class PERIL(SAC, PERILSettings):
             if gradient_step % self.target_update_interval == 0:
                 polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
                 polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
+            if progress is not None:
+                progress.update(gradient_step + 1)
         self._n_updates += gradient_steps
         if gradient_steps == 0:
             return

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import warnings
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
@@ -282,10 +283,13 @@ def build_task_buffers(policy: PERILPolicy, settings: PERILSettings, buffer_size
     return buffers
 
 
-def training_demonstrations(env: gym.Env, settings: PERILSettings) -> list[Demonstrations]:
+def training_demonstrations(
+    env: gym.Env, settings: PERILSettings, on_task: Callable[[int], None] | None = None
+) -> list[Demonstrations]:
     """``n_demos + n_heldout_demos`` demonstrations of every training task from the settings' expert (cached in
     ``demo_cache_dir`` when set), recorded under the action noise of ``demo_noise`` from ``demo_noise_from`` with the
-    expert's own actions as labels (:func:`~sb3_peril.demonstrations.rollout_expert`)."""
+    expert's own actions as labels (:func:`~sb3_peril.demonstrations.rollout_expert`); ``on_task`` is called with
+    the number of tasks done after each (progress output)."""
     return generate_demonstrations(
         env,
         settings.train_tasks,
@@ -295,4 +299,5 @@ def training_demonstrations(env: gym.Env, settings: PERILSettings) -> list[Demon
         cache_dir=settings.demo_cache_dir,
         action_noise=settings.demo_noise,
         noise_from=settings.demo_noise_from,
+        on_task=on_task,
     )

@@ -10,7 +10,7 @@ disjoint parameters, except ``L_critic``, which reaches the encoder through ``z`
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -94,13 +94,15 @@ def run_pretraining(
     rng: np.random.Generator,
     n_updates: int,
     patience: int = 0,
+    on_step: Callable[[int, np.ndarray], None] | None = None,
 ) -> PretrainingResult:
     """At most ``steps`` pre-training steps, each on ``meta_batch_size`` training tasks drawn without replacement.
 
     With ``patience`` > 0, early stopping: a share of the tasks (:func:`pretraining_split`) is held out, ``L_bc`` on
     them (:func:`~sb3_peril.peril.losses.pretraining_validation_loss`) is measured every
     ``PRETRAINING_CHECK_INTERVAL`` steps, and pre-training stops once ``patience`` checks in a row have not lowered its
-    best value. With ``patience`` 0, all ``steps`` steps on every task, as the paper.
+    best value. With ``patience`` 0, all ``steps`` steps on every task, as the paper. ``on_step`` is called after each
+    step with its number and its ``bc``, ``kl`` and ``aux`` values (progress output).
     """
     train_tasks, validation_tasks = pretraining_split(buffers.n_tasks, meta_batch_size, patience, rng)
     validation_seed = int(rng.integers(2**31)) if len(validation_tasks) else 0
@@ -109,6 +111,8 @@ def run_pretraining(
     for step in range(1, steps + 1):
         tasks = rng.choice(train_tasks, meta_batch_size, replace=False)
         history.append(pretraining_step(policy, buffers, tasks, settings, rng, n_updates))
+        if on_step is not None:
+            on_step(step, history[-1])
         if len(validation_tasks) and step % PRETRAINING_CHECK_INTERVAL == 0:
             loss = pretraining_validation_loss(policy, buffers, validation_tasks, settings, validation_seed)
             curve.append((step, loss))
