@@ -130,7 +130,7 @@ class Reach3DEnv(TaskEnv):
     :param terminate_on_success: end the episode (``terminated=True``) on the first successful step.
     :param alteration_distance: how far the ``altered`` meta-test condition moves the goal (:meth:`altered_task`),
         metres; the protocol's is ``ALTERATION_DISTANCE`` (5 cm), another size is for measuring how the condition's
-        difficulty grows with the move (``benchmarks/probe_alteration.py``).
+        difficulty grows with the move (``benchmarks/probes/probe_alteration.py``).
     """
 
     families = ("Reach3D",)

@@ -1,4 +1,4 @@
-"""``benchmarks/probe_alteration.py``: the ``altered`` rows of a saved model at several sizes of the move."""
+"""``benchmarks/probes/probe_alteration.py``: the ``altered`` rows of a saved model at several sizes of the move."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from point_tasks import TINY_CONFIG
-from probe_alteration import ROWS, probe, rates
+from probes.probe_alteration import ROWS, probe, rates
 
 from sb3_peril import PERIL
 

@@ -1,4 +1,4 @@
-"""``benchmarks/probe_latents.py``: which task fields a linear probe reads back from latents."""
+"""``benchmarks/probes/probe_latents.py``: which task fields a linear probe reads back from latents."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from probe_latents import probe, task_fields
+from probes.probe_latents import probe, task_fields
 
 import peril_envs
 

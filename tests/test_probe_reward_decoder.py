@@ -1,4 +1,4 @@
-"""``benchmarks/probe_reward_decoder.py``: what a reward decoder reads of the demonstrations' rewarded rows."""
+"""``benchmarks/probes/probe_reward_decoder.py``: what a reward decoder reads of the demonstrations' rewarded rows."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from point_tasks import ENV_ID, point_expert, tiny_peril
-from probe_reward_decoder import probe
+from probes.probe_reward_decoder import probe
 
 
 @pytest.mark.parametrize("inputs", ["transition", "next_obs"])

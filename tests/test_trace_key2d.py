@@ -1,4 +1,4 @@
-"""``benchmarks/trace_key2d.py``: the phase a Key2D rollout fails in, from its distances and handle angles."""
+"""``benchmarks/probes/trace_key2d.py``: the phase a Key2D rollout fails in, from its distances and handle angles."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from trace_key2d import phase_of, turn_table
+from probes.trace_key2d import phase_of, turn_table
 
 FAR, IN = np.full(6, 100.0), np.array([100.0, 50.0, 5.0, 5.0, 5.0, 5.0])
 

@@ -14,14 +14,17 @@ mean probability of the sparse reward on the demonstrations' rewarded rows
 and on the unrewarded rows under the own ``z``; and the share of (task, other task) pairs whose rewarded rows the
 decoder gives a higher probability under the own ``z`` than under the other's (0.5: it does not tell tasks apart).
 
-    python benchmarks/probe_reward_decoder.py <model.zip> [<model.zip> ...] --env Reach3D-v0 [--n-tasks 30]
+    python benchmarks/probes/probe_reward_decoder.py <model.zip> [<model.zip> ...] --env Reach3D-v0 [--n-tasks 30]
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks/, where bench_learning (the protocol) is
 
 import gymnasium as gym
 import numpy as np

@@ -8,15 +8,18 @@ adaptive row with ``--belief`` (default: the model's option), frozen, frozen wit
 the oracle (demonstrations of the true task); each as zero-shot / within 3 / within ``--n-rollouts`` rollouts, one
 printed line per distance.
 
-    python benchmarks/probe_alteration.py --env Reach3D-v0 --model <run>.zip --distances 0.022 0.03 0.035 0.05
+    python benchmarks/probes/probe_alteration.py --env Reach3D-v0 --model <run>.zip --distances 0.022 0.03 0.035 0.05
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks/, where bench_learning (the protocol) is
 
 import gymnasium as gym
 import torch as th

@@ -12,8 +12,8 @@ completes:
 - ``passed``: within the tolerance of ``alpha`` at some step but not at the last (turned on past it, or pulled out);
 - ``solved``: at ``alpha`` with the key in at the last step, as success holds.
 
-    python benchmarks/trace_key2d.py MODEL.zip [--split validation|test] [--n-trials 2] [--out traces.json]
-    python benchmarks/trace_key2d.py MODEL.zip --turn-actions  # what the policy does with the handle near alpha
+    python benchmarks/probes/trace_key2d.py MODEL.zip [--split validation|test] [--n-trials 2] [--out traces.json]
+    python benchmarks/probes/trace_key2d.py MODEL.zip --turn-actions  # what the policy does with the handle near alpha
 
 ``--turn-actions`` rolls the model on the posterior mean of each task's demonstrations, sampling its actions as the
 protocol does, and at every step with the key inserted compares the turn the actor commands (its squashed mean and
@@ -30,10 +30,13 @@ import argparse
 import functools
 import json
 import math
+import sys
 from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, cast
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks/, where bench_learning (the protocol) is
 
 import gymnasium as gym
 import numpy as np

@@ -7,14 +7,17 @@ cross-validated R^2 of a ridge regression from ``z`` to the field (5 folds; 1 is
 mean). Issue 19 asks why PERIL-A loses Key2D: its auxiliary loss trains ``z`` to predict the task descriptor, which
 is the goal position alone (the paper's A.3), not alpha.
 
-    python benchmarks/probe_latents.py <model.zip> [<model.zip> ...] --env Key2D-v0 [--n-tasks 60]
+    python benchmarks/probes/probe_latents.py <model.zip> [<model.zip> ...] --env Key2D-v0 [--n-tasks 60]
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks/, where bench_learning (the protocol) is
 
 import gymnasium as gym
 import numpy as np
