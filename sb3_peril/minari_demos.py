@@ -35,6 +35,7 @@ from sb3_peril.minari_format import (
     resolve_data_path,
     task_demonstrations,
 )
+from sb3_peril.progress import PhaseProgress
 from sb3_peril.task_interface import task_from_dict
 
 
@@ -167,6 +168,7 @@ def generate_and_write(
     dataset_id: str | None = None,
     root: str | os.PathLike[str] | None = None,
     overwrite: bool = False,
+    verbose: int = 0,
 ) -> pathlib.Path:
     """Roll the scripted expert ``k`` times on each task of a split of ``peril_envs.task_split`` and write a dataset.
 
@@ -185,6 +187,7 @@ def generate_and_write(
     :param dataset_id: Minari dataset id (default :func:`default_dataset_id`).
     :param root: Minari datasets root.
     :param overwrite: replace a dataset of the same id.
+    :param verbose: with 1, print how many tasks are done (:mod:`sb3_peril.progress`).
     :return: the dataset folder.
     :raises ValueError: for an env that is not a ``peril_envs`` task family, another split name, or a dataset id
         that is taken (without ``overwrite``), before anything is generated.
@@ -201,10 +204,13 @@ def generate_and_write(
     if n_tasks is not None:
         tasks = tasks[: int(n_tasks)]
     env = gym.make(env_id.split(":")[-1])
+    progress = PhaseProgress("Demonstrations", len(tasks), "tasks", verbose)
+    progress.say(f"{k} per task on {len(tasks)} {split} tasks, rolled by the expert")
     try:
-        demos = generate_demonstrations(env, tasks, n_demos=k, seed=demo_seed)
+        demos = generate_demonstrations(env, tasks, n_demos=k, seed=demo_seed, on_task=progress.update)
     finally:
         env.close()
+    progress.say(f"{len(tasks)} tasks done in {progress.elapsed():.1f} s")
     seeds = [[demo_seed + 1000 * i + j for j in range(k)] for i in range(len(tasks))]
     extra = {
         "expert": "peril_envs.experts.expert_for",
@@ -340,7 +346,16 @@ def build_parser() -> argparse.ArgumentParser:
         description="Roll the scripted expert on the tasks of a peril_envs task split and write a local Minari dataset.",
     )
     parser.add_argument("--env", required=True, help="environment id, e.g. Peg2D-v0")
-    parser.add_argument("--k", type=int, default=3, help="demonstrations per task (default 3)")
+    parser.add_argument(
+        "--algo", default="peril", help="the algorithm (preset) the demonstrations are for, which sets --k's default (peril)"
+    )
+    parser.add_argument(
+        "--k",
+        type=int,
+        default=None,
+        help="demonstrations per task (default: what --algo trains with, n_demos + n_heldout_demos on training tasks, "
+        "6 for peril; n_demos, 3, on test tasks)",
+    )
     parser.add_argument("--split", choices=["train", "test", "all"], default="train", help="which tasks (default train)")
     parser.add_argument("--n-train", type=int, default=40, help="training tasks of the split (default 40)")
     parser.add_argument("--n-test", type=int, default=10, help="test tasks of the split (default 10)")
@@ -355,6 +370,35 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def demonstrations_needed(algo: str, env_id: str, split: str = "train") -> int:
+    """The demonstrations per task that the preset of ``algo`` uses on ``env_id``'s family with PERIL's default
+    ``n_demos``: ``n_demos + n_heldout_demos`` on training tasks (``train``, ``all``), where ``L_bc`` clones the
+    held-out ones, and ``n_demos`` on test tasks, the context meta-test shows.
+
+    :param algo: a preset (:data:`sb3_peril.PRESETS`), as ``--algo`` names it.
+    :param env_id: the environment id.
+    :param split: ``train``, ``test`` or ``all``.
+    :raises ValueError: for an unknown preset, naming the known ones.
+    """
+    import inspect
+
+    import gymnasium as gym
+
+    from sb3_peril import PERIL
+    from sb3_peril.peril.presets import PRESETS, VARIANTS, get_preset
+
+    if algo.lower() not in PRESETS:
+        raise ValueError(f"--algo: unknown algorithm {algo!r}; the presets are {', '.join(VARIANTS)}")
+    n_demos = int(inspect.signature(PERIL.__init__).parameters["n_demos"].default)
+    if split == "test":
+        return n_demos
+    try:
+        family: str | None = gym.spec(env_id.split(":")[-1]).name
+    except gym.error.Error:  # an unknown env: check_request names it
+        family = None
+    return n_demos + int(get_preset(algo, family)["n_heldout_demos"])
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``sb3-peril demos``.
 
@@ -364,6 +408,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     import peril_envs  # noqa: F401  (registers the ids)
 
     args = build_parser().parse_args(argv)
+    if args.k is None:
+        args.k = demonstrations_needed(args.algo, args.env, args.split)
     if args.k < 1:
         raise SystemExit("--k must be >= 1")
     dataset_id = args.dataset_id or default_dataset_id(args.env, args.k, args.split)
@@ -381,6 +427,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         dataset_id=args.dataset_id,
         root=args.root,
         overwrite=args.overwrite,
+        verbose=1,
     )
     print(f"Wrote {dataset_id} to {path}")
     return 0

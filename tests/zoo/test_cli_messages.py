@@ -114,3 +114,23 @@ def test_the_public_names_still_import_on_first_use() -> None:
     assert "peril" in sb3_peril.zoo.ZOO_ALGOS and set(sb3_peril.zoo.__all__) <= set(dir(sb3_peril.zoo))
     with pytest.raises(AttributeError, match="no attribute 'nothing'"):
         _ = sb3_peril.nothing  # type: ignore[attr-defined]
+
+
+def test_demos_makes_as_many_demonstrations_as_the_preset_needs(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from sb3_peril import PERIL
+    from sb3_peril.minari_demos import demonstrations_needed, load_demonstrations
+
+    model = PERIL("Peg2D-v0", n_train_tasks=2, n_test_tasks=1, tasks_per_epoch=1, meta_batch_size=1, device="cpu")
+    assert demonstrations_needed("peril", "Peg2D-v0") == model.n_demos + model.n_heldout_demos == 6
+    assert demonstrations_needed("peril", "Peg2D-v0", "test") == model.n_demos
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "minari"))
+    assert cli_main(["demos", "--env", "Peg2D-v0", "--n-tasks", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "Demonstrations: 6 per task on 2 train tasks, rolled by the expert" in out
+    assert "Demonstrations: 2 tasks done in" in out
+    demos = load_demonstrations("peril/Peg2D/expert-k6-train-v0")
+    assert [d.n_demos for d in demos] == [6, 6]
+    err = one_line_error(["demos", "--env", "Peg2D-v0", "--algo", "foo"], capsys)
+    assert "unknown algorithm 'foo'" in err and "peril_a" in err
