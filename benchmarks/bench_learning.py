@@ -46,9 +46,10 @@ import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 
 import peril_envs
+from peril_envs.key2d import HOLD_STEPS
 from sb3_peril import PERIL, PRESETS, NoisyBC
 from sb3_peril.demonstrations import generate_demonstrations
-from sb3_peril.meta_test_conditions import CONDITIONS, HOLD_STEPS
+from sb3_peril.meta_test_conditions import CONDITIONS
 from sb3_peril.peril.particle_belief import BELIEFS
 from sb3_peril.peril.presets import ADAPTATION_ACTIONS
 from sb3_peril.zoo import BUDGETS, default_config

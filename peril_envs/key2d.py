@@ -18,6 +18,8 @@ ENTRY_REGION = ((975.0, 1025.0), (200.0, 520.0))
 HANDLE_RADIUS = 60.0
 SLOT_WIDTH = 28.0
 HANDLE_MASS = 1.0
+#: consecutive control steps the handle must stay within alpha's tolerance for the lock to count as opened
+HOLD_STEPS = 5
 #: torque that holds the unlocked handle still (a detent), below what the inserted key can apply
 HANDLE_HOLDING_TORQUE = 2.0e4
 #: the lock: the handle turns only while the key's tip is in the slot and at most this far from the hinge (pixels,
@@ -64,8 +66,8 @@ class Key2D(PlanarFamily):
     tool_length = KEY_LENGTH
     effector_friction = 0.2
     goal_name = "the hinge"
-    #: the handle can be swept through alpha's tolerance and past it
-    success_passes_through = True
+    #: the handle can be swept through alpha's tolerance and past it: a turn counts once it holds
+    success_hold_steps = HOLD_STEPS
 
     #: the ``altered`` condition redraws the handle's goal angle alpha at least this far from the task's (radians)
     alteration_angle = 0.3

@@ -76,9 +76,10 @@ class PlanarTaskEnv(TaskEnv):
     """A 2D PERIL task family as a Gymnasium environment.
 
     ``reward`` is the dense reward of Table 4 (``-|G - P| / 100 px``; Key2D adds ``0.5 |theta_handle - alpha|``);
-    ``info`` holds ``sparse_reward`` (1.0 on success else 0.0), ``is_success``, ``task_descriptor`` (the normalised
-    goal) and ``distance`` (``|G - P|`` in pixels). Episodes are truncated by the ``TimeLimit`` of the registered ids
-    (60 steps).
+    ``info`` holds ``sparse_reward`` (1.0 at a step where the family's success test holds, else 0.0), ``is_success``
+    (that test held for the family's ``success_hold_steps`` consecutive steps: Key2D's turn must stay at ``alpha``),
+    ``task_descriptor`` (the normalised goal) and ``distance`` (``|G - P|`` in pixels). Episodes are truncated by
+    the ``TimeLimit`` of the registered ids (60 steps).
 
     :param family: the task family to run.
     :param render_mode: ``None`` or ``"rgb_array"``.
@@ -115,6 +116,7 @@ class PlanarTaskEnv(TaskEnv):
         self._obstacle_boxes: list[tuple[float, ...]] = []
         self._active_family = family
         self._goal = (0.0, 0.0)
+        self._steps_at_goal = 0
         self._descriptor = np.zeros(2, dtype=np.float32)
         self._probes: dict[str, tuple[pymunk.Body, list[pymunk.Shape]]] = {}
         self._step_space: Callable[[float], None] = lambda dt: None
@@ -131,9 +133,6 @@ class PlanarTaskEnv(TaskEnv):
 
     def _draw_task(self, rng: np.random.Generator, index: int | None = None) -> Task:
         return self._default_family.sample_task(rng)
-
-    def success_passes_through(self, task: Task | None = None) -> bool:
-        return self.family_of(self.get_task() if task is None else self._check_task(task)).success_passes_through
 
     def altered_task(self, task: Task, rng: np.random.Generator) -> Task:
         """A valid task of ``task``'s family moved from it by the family's alteration (the ``altered`` meta-test
@@ -174,6 +173,7 @@ class PlanarTaskEnv(TaskEnv):
         self._active_family, self._goal = family, (task.goal[0], task.goal[1])
         self._descriptor = self.task_descriptor(task)
         self._step_space = space_stepper(space)
+        self._steps_at_goal = 0
         obs, _, info = self._observe(task)
         return obs, info
 
@@ -223,11 +223,12 @@ class PlanarTaskEnv(TaskEnv):
             values += (min(max(handle_angle / HANDLE_ANGLE_SCALE, -1.0), 1.0),)
         obs = np.array(values, dtype=np.float32)
         family = self._active_family
-        success = family.is_success(distance, handle_angle, task)
+        at_goal = family.is_success(distance, handle_angle, task)
+        self._steps_at_goal = self._steps_at_goal + 1 if at_goal else 0
         reward = family.dense_reward(distance, handle_angle, task)
         info = {
-            "sparse_reward": 1.0 if success else 0.0,
-            "is_success": success,
+            "sparse_reward": 1.0 if at_goal else 0.0,
+            "is_success": self._steps_at_goal >= family.success_hold_steps,
             "task_descriptor": self._descriptor.copy(),
             "distance": distance,
         }

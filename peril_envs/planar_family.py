@@ -95,9 +95,9 @@ class PlanarFamily(ABC):
     #: the wall (``y``, either way) or in any direction
     alteration_distance: float = 0.0
     alteration_along_wall: bool = True
-    #: whether the task's success can be passed through on the way to leaving it (Key2D: the handle swept past
-    #: ``alpha``); where it can, the ``altered`` and ``truncated`` meta-test conditions want the success to hold
-    success_passes_through: bool = False
+    #: the consecutive control steps :meth:`is_success` must hold for the task to be done (``info["is_success"]``):
+    #: 1 where a goal reached is the task done, more where a goal can be passed through on the way past it
+    success_hold_steps: int = 1
 
     #: what the goal ``G`` of a task of the family is, for messages
     goal_name: str = "the goal"

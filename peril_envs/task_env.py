@@ -53,13 +53,6 @@ class TaskEnv(gym.Env[np.ndarray, np.ndarray]):
     def task_descriptor(self, task: Task | None = None) -> np.ndarray:
         """Normalised goal of ``task`` (the current task if ``None``), a new float32 array."""
 
-    def success_passes_through(self, task: Task | None = None) -> bool:
-        """Whether the success of ``task`` (the current task if ``None``) can be passed through on the way to leaving
-        it, so that one step of success does not mean the task is done (Key2D's handle swept past ``alpha``); the
-        evaluation's ``altered`` and ``truncated`` conditions then want the success to hold. ``False`` here: a
-        goal reached is the task done."""
-        return False
-
     def sample_tasks(self, n: int, rng: np.random.Generator | None = None) -> list[Task]:
         """Draw ``n`` tasks from the family's distribution.
 

@@ -3,8 +3,7 @@
 The evaluation protocol (``PERIL.evaluate_tasks``, ``PERIL.adapt``, ``NoisyBC.evaluate_tasks``) takes
 ``condition``:
 
-- ``"exact"`` (the default): demonstrations of the test task itself; a rollout is solved when the task's success
-  holds at any step.
+- ``"exact"`` (the default): demonstrations of the test task itself.
 - ``"altered"``: the demonstrations are recorded on the task moved after the fact (the env's
   ``altered_task(task, rng)``, a valid task of the family drawn per trial from a seeded generator: Reach2D's goal
   60 px in a random direction, Peg2D's hole 60 px and Stick2D's extrusion 40 px along the wall, Key2D's angle alpha
@@ -12,13 +11,10 @@ The evaluation protocol (``PERIL.evaluate_tasks``, ``PERIL.adapt``, ``NoisyBC.ev
   task. The demonstrations then lead the agent to the wrong place, and only what it infers from its own rollouts
   can correct that.
 - ``"truncated"``: each demonstration is cut before its first rewarded row: it shows the approach, not where it ends.
-- ``"oracle"``: the reference of the two: demonstrations of the test task itself, as ``exact``, judged as they are.
+- ``"oracle"``: the reference of the two: demonstrations of the test task itself, as ``exact``.
 
-Under ``altered``, ``truncated`` and ``oracle``, in a family whose success can be passed through on the way to leaving
-it (the env's ``success_passes_through(task)``: Key2D, whose handle can be swept past alpha), a rollout counts as
-solved only when the success holds for :data:`HOLD_STEPS` consecutive steps, for every method alike: sweeping
-through the goal is not solving it. Elsewhere a goal reached is the task done (a reach touches its goal, an inserted
-peg stays in), and the first step of success solves the rollout, as under ``exact``.
+Under every condition a rollout is solved at its first step whose ``info["is_success"]`` is true: what success means
+is the env's to say (Key2D's is a turn held at alpha, since its handle can be swept past it).
 """
 
 from __future__ import annotations
@@ -31,13 +27,9 @@ import gymnasium as gym
 import numpy as np
 
 from sb3_peril.demonstrations import Demonstrations
-from sb3_peril.task_interface import is_success
 
 #: the accepted values of ``condition``
 CONDITIONS = ("exact", "altered", "truncated", "oracle")
-#: under ``altered``, ``truncated`` and ``oracle``, the consecutive steps of success that solve a rollout of a task
-#: whose success can be passed through
-HOLD_STEPS = 5
 
 
 def check_condition(condition: Any, demos: Any = None) -> str:
@@ -53,30 +45,6 @@ def check_condition(condition: Any, demos: Any = None) -> str:
     return condition
 
 
-def hold_steps(condition: str, env: gym.Env, task: Any) -> int:
-    """The consecutive steps of success that solve a rollout of ``task`` in ``env`` under ``condition`` (1: any step):
-    :data:`HOLD_STEPS` under the conditions other than ``exact`` where the env says that the task's success can be
-    passed through (``success_passes_through(task)``; an env without it: it cannot), else 1."""
-    if check_condition(condition) == "exact":
-        return 1
-    try:
-        passes_through = env.get_wrapper_attr("success_passes_through")
-    except AttributeError:
-        return 1
-    return HOLD_STEPS if passes_through(task) else 1
-
-
-class SuccessTracker:
-    """Whether a rollout is solved: its success (``info["is_success"]``) held for ``hold`` consecutive steps."""
-
-    def __init__(self, hold: int) -> None:
-        self.hold, self.run, self.solved = int(hold), 0, False
-
-    def update(self, info: dict[str, Any]) -> bool:
-        """Take one step's ``info``; return whether the rollout is solved so far."""
-        self.run = self.run + 1 if is_success(info) else 0
-        self.solved = self.solved or self.run >= self.hold
-        return self.solved
 
 
 def truncated_before_reward(demos: Demonstrations) -> Demonstrations:

@@ -26,9 +26,9 @@ from torch import nn
 
 from sb3_peril.demonstration_checks import check_actions, check_demonstrations_for, env_id_of
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
-from sb3_peril.meta_test_conditions import SuccessTracker, check_condition, hold_steps, trial_demonstrations
+from sb3_peril.meta_test_conditions import check_condition, trial_demonstrations
 from sb3_peril.peril.adaptation import AdaptationResult, demonstrations_per_task, k_shot_of, summarize
-from sb3_peril.task_interface import episode_limit, set_task
+from sb3_peril.task_interface import episode_limit, is_success, set_task
 
 #: the settings Noisy-BC had before its tuning search, the search's starting point (its configuration 0)
 UNTUNED: dict[str, Any] = {"noise_fraction": 0.2, "learning_rate": 1e-3, "n_steps": 500}
@@ -197,18 +197,16 @@ class NoisyBC:
         deterministic: bool,
         env: gym.Env,
         seed: int | None,
-        condition: str,
     ) -> AdaptationResult:
         """The trial's ``n_rollouts`` rollouts of the fitted ``net`` from the same start (no adaptation between them)."""
         base = 0 if seed is None else int(seed)
-        hold = hold_steps(condition, env, task)
         set_task(env, task)
         low, high = env.action_space.low, env.action_space.high  # type: ignore[attr-defined]
         rng = np.random.default_rng(base)
         returns, successes, lengths = [], [], []
         for _r in range(int(n_rollouts)):
             obs, _ = env.reset(seed=None if seed is None else base)  # every rollout of a trial from the same start
-            total, tracker, steps = 0.0, SuccessTracker(hold), 0
+            total, solved, steps = 0.0, False, 0
             for _ in range(self.max_episode_steps):
                 with th.no_grad():
                     action = net(th.as_tensor(np.asarray(obs, dtype=np.float32), device=self.device)).cpu().numpy()
@@ -216,12 +214,12 @@ class NoisyBC:
                     action = np.clip(action + rng.normal(0.0, self.noise_fraction, size=action.shape), -1.0, 1.0)
                 obs, reward, terminated, truncated, info = env.step(low + (action + 1.0) * 0.5 * (high - low))
                 total += float(reward)
-                tracker.update(info)
+                solved = solved or is_success(info)
                 steps += 1
                 if terminated or truncated:
                     break
             returns.append(total)
-            successes.append(tracker.solved)
+            successes.append(solved)
             lengths.append(steps)
         return AdaptationResult(
             task=task,
@@ -253,7 +251,7 @@ class NoisyBC:
         :param env: a single env (default: this one's).
         :param seed: seeds the start pose, the fit and the action noise.
         :param allow_task_mismatch: fit demonstrations that record another task (a deliberate mismatch).
-        :param condition: what the demonstrations show and what solves a rollout, as
+        :param condition: what the demonstrations show, as
             :func:`sb3_peril.peril.adaptation.adapt` (``"altered"`` records them on the moved task: ``demos`` ``None``).
         :raises ValueError: for demonstrations of another task or env, or actions outside the action space.
         """
@@ -262,7 +260,7 @@ class NoisyBC:
         check_condition(condition, demos)
         shown_demos, shown, spread, base = self._trial(task, demos, seed, allow_task_mismatch, condition)
         net = self.fit(shown_demos, spread, seed=self.seed + base)
-        return self._roll(net, task, shown, n_rollouts, deterministic, self.env if env is None else env, seed, condition)
+        return self._roll(net, task, shown, n_rollouts, deterministic, self.env if env is None else env, seed)
 
     def evaluate_tasks(
         self,
@@ -305,7 +303,7 @@ class NoisyBC:
         prepared = [self._trial(task, d, trial_seed, allow_task_mismatch, condition) for task, trial_seed, d in trials]
         nets = self.fit_many([p[0] for p in prepared], [p[2] for p in prepared], [self.seed + p[3] for p in prepared])
         results = [
-            self._roll(net, task, p[1], n_rollouts, deterministic, self.env, trial_seed, condition)
+            self._roll(net, task, p[1], n_rollouts, deterministic, self.env, trial_seed)
             for net, p, (task, trial_seed, _) in zip(nets, prepared, trials)
         ]
         summary = summarize(results)

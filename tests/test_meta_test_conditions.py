@@ -1,5 +1,5 @@
 """Meta-test conditions: the altered tasks' moves per family (seeded, valid, of the stated size), the truncated
-demonstrations' cuts, the success that must hold, and the protocol running under each condition."""
+demonstrations' cuts, the success the env reports (Key2D's held turn), and the protocol running under each condition."""
 
 from __future__ import annotations
 
@@ -11,14 +11,11 @@ import pytest
 from point_tasks import tiny_peril
 
 import peril_envs
-from peril_envs.key2d import ALPHA_RANGE
+from peril_envs.key2d import ALPHA_RANGE, HOLD_STEPS
 from sb3_peril import Demonstrations, NoisyBC, generate_demonstrations
 from sb3_peril.meta_test_conditions import (
-    HOLD_STEPS,
-    SuccessTracker,
     altered_task,
     check_condition,
-    hold_steps,
     trial_demonstrations,
     truncated_before_reward,
 )
@@ -87,33 +84,46 @@ def test_truncated_demonstrations_stop_before_the_first_reward() -> None:
         assert (cut.lengths < d.lengths).all() and (d.sparse_rewards[np.arange(2), cut.lengths] == 1).all()
 
 
-def test_success_must_hold_under_the_new_conditions() -> None:
-    hits = [True, True, False, *[True] * HOLD_STEPS, False]
-    once, held = SuccessTracker(1), SuccessTracker(HOLD_STEPS)
-    solved_once = [once.update({"is_success": h}) for h in hits]
-    solved_held = [held.update({"is_success": h}) for h in hits]
-    assert solved_once.index(True) == 0
-    assert solved_held.index(True) == 2 + HOLD_STEPS and held.solved
+def test_an_unknown_condition_is_refused_naming_the_accepted_ones() -> None:
     with pytest.raises(ValueError, match="condition must be one of 'exact', 'altered', 'truncated', 'oracle', got 'moved'"):
         check_condition("moved")
 
 
-def test_only_a_success_that_can_be_passed_through_must_hold() -> None:
-    multi = gym.make("Multi2D-v0")
-    by_family = {task.family: task for task in multi.unwrapped.sample_tasks(40, np.random.default_rng(0))}
-    for env_id in ("Reach2D-v0", "Peg2D-v0", "Stick2D-v0", "Key2D-v0", "Reach3D-v0"):
-        env = gym.make(env_id)
-        task = peril_envs.task_split(env_id, 0, 1)[1][0]
-        key = env_id == "Key2D-v0"  # its handle can be swept past alpha; a reached goal or an inserted peg is done
-        assert env.get_wrapper_attr("success_passes_through")(task) is key
-        assert [hold_steps(c, env, task) for c in ("exact", "altered", "truncated", "oracle")] == [
-            1,
-            *[HOLD_STEPS if key else 1] * 3,
-        ]
-        member = by_family.get(task.family)
-        if member is not None:  # the multi-family env asks the task's own family
-            assert hold_steps("altered", multi, member) == hold_steps("altered", env, task)
-    assert hold_steps("altered", tiny_peril().make_single_env(), None) == 1  # an env that does not say: any step
+@pytest.mark.parametrize("env_id", ["Key2D-v0", "Multi2D-v0", "Reach2D-v0"])
+def test_the_env_reports_success_once_the_family_s_test_held_for_its_hold_steps(
+    env_id: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    env = gym.make(env_id)
+    task = next(
+        t for t in env.unwrapped.sample_tasks(40, np.random.default_rng(0)) if env_id != "Multi2D-v0" or t.family == "Key2D"
+    )
+    env.unwrapped.set_task(task)
+    env.reset(seed=0)
+    family = env.unwrapped.family
+    hold = HOLD_STEPS if family.name == "Key2D" else 1
+    assert family.success_hold_steps == hold
+    at_goal = [True, True, False, *[True] * HOLD_STEPS, False, True]  # a sweep through alpha, then a held turn
+    answers = iter(at_goal)
+    monkeypatch.setattr(family, "is_success", lambda distance, angle, task: next(answers))
+    infos = [env.step(env.action_space.sample() * 0.0)[4] for _ in at_goal]
+    assert [info["sparse_reward"] for info in infos] == [float(a) for a in at_goal]  # the reward fires at every step
+    runs = np.zeros(len(at_goal), dtype=int)
+    for t, a in enumerate(at_goal):
+        runs[t] = (runs[t - 1] + 1 if t else 1) if a else 0
+    assert [info["is_success"] for info in infos] == [bool(r >= hold) for r in runs]
+    if hold > 1:
+        assert [info["is_success"] for info in infos].index(True) == 2 + HOLD_STEPS  # the sweep alone solves nothing
+    monkeypatch.undo()
+    env.reset(seed=0)  # a new episode counts afresh
+    assert not env.step(env.action_space.sample() * 0.0)[4]["is_success"]
+
+
+def test_key2d_s_expert_holds_its_turn() -> None:
+    env = gym.make("Key2D-v0")
+    demos = generate_demonstrations(env, peril_envs.task_split("Key2D-v0", 5, 0)[0], 2)
+    rewarded = [d.sparse_rewards[i, : d.lengths[i]] for d in demos for i in range(len(d.lengths))]
+    longest = [max((len(run) for run in "".join("1" if r > 0 else " " for r in rows).split()), default=0) for rows in rewarded]
+    assert min(longest) >= HOLD_STEPS, longest
 
 
 class WithoutAlteration(gym.Wrapper):

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_peril.meta_test_conditions import HOLD_STEPS
+from peril_envs.key2d import HOLD_STEPS
 
 from .runs import CONDITION_TAG, FAMILIES, LABELS, Group, Run, cell, estimate
 

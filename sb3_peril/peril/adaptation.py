@@ -4,9 +4,8 @@ For a test task: the context starts as its ``k`` demonstrations; for ``r = 1..R`
 out the policy ``pi(a|o, z)`` for one episode, add the trajectory to the context (true sparse rewards). The K-shot
 of the task is the (0-based) index of its first successful rollout, ``inf`` if none; ``K = 0`` is zero-shot.
 
-A rollout succeeds when ``info["is_success"]`` (or ``info["sparse_reward"] > 0``) holds at any step; under the
-``altered`` and ``truncated`` meta-test conditions (:mod:`sb3_peril.meta_test_conditions`), in a family whose success
-can be passed through (Key2D), when it holds for 5 consecutive steps.
+A rollout succeeds when ``info["is_success"]`` (or ``info["sparse_reward"] > 0``) holds at any step, under every
+meta-test condition (:mod:`sb3_peril.meta_test_conditions`): what success means is the env's to say.
 """
 
 from __future__ import annotations
@@ -21,11 +20,11 @@ import torch as th
 
 from sb3_peril.demonstration_checks import check_demonstrations_for, demonstrations_by_task, env_id_of
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
-from sb3_peril.meta_test_conditions import SuccessTracker, check_condition, hold_steps, trial_demonstrations
+from sb3_peril.meta_test_conditions import check_condition, trial_demonstrations
 from sb3_peril.peril.collection import action_dist_params
 from sb3_peril.peril.particle_belief import ParticleBelief, check_belief, latent_bank
 from sb3_peril.peril.presets import LATENT_SCHEDULES, check_choice
-from sb3_peril.task_interface import DEFAULT_EPISODE_LIMIT, set_task, sparse_reward
+from sb3_peril.task_interface import DEFAULT_EPISODE_LIMIT, is_success, set_task, sparse_reward
 
 
 class AdaptableModel(Protocol):
@@ -139,7 +138,7 @@ def adapt(
     :param allow_task_mismatch: use ``demos`` even when they record another task (a deliberate mismatch); by default
         demonstrations of another task are refused.
     :param condition: what the demonstrations show, ``"exact"``, ``"altered"`` (``demos`` must be ``None``: they are
-        recorded on the moved task) or ``"truncated"``, and what solves a rollout (:mod:`sb3_peril.meta_test_conditions`).
+        recorded on the moved task) or ``"truncated"`` (:mod:`sb3_peril.meta_test_conditions`).
     :param std_scale: factor on the posterior's std in the latent draws (10 with ``frozen``: the ablation that tells
         inference from jitter).
     :param belief: ``"posterior"`` (the encoder's posterior of the context, drawn as ``latent_schedule`` says) or
@@ -194,7 +193,6 @@ class _Trial:
     shown: Any
     env: gym.Env
     seed: int | None
-    hold: int
     demo_rows: th.Tensor
     generator: th.Generator
     belief: ParticleBelief | None
@@ -231,7 +229,6 @@ def _new_trial(
     """A trial of ``task`` in ``env`` (set to it), before its first rollout; with a ``particle_bank``, its belief is
     the particle belief."""
     policy = model.policy
-    hold = hold_steps(condition, env, task)
     demo_rows, generator, shown = _start_trial(model, env, task, demos, seed, allow_task_mismatch, condition)
     belief = None
     if particle_bank is not None:
@@ -241,7 +238,7 @@ def _new_trial(
         belief = ParticleBelief(mean, *particle_bank, policy.reward_decoder)
     latent_dim = policy.latent_dim
     return _Trial(
-        task, shown, env, seed, hold, demo_rows, generator, belief, demo_rows[:0], th.zeros(latent_dim, device=policy.device)
+        task, shown, env, seed, demo_rows, generator, belief, demo_rows[:0], th.zeros(latent_dim, device=policy.device)
     )
 
 
@@ -358,7 +355,7 @@ def _rollouts(
     """One episode of ``pi(a|o, z)`` in each trial's env from the trial's start (``reset(seed=seed)``), all stepped
     together: one forward pass of the policy over the trials still running at each step. For each trial: its
     transitions as context rows ``[T, 2|o| + |a| + 1]`` with their true sparse rewards, its dense return and whether
-    it succeeded (its success held for the trial's ``hold`` consecutive steps). With a particle belief, each row
+    it succeeded (``info["is_success"]`` at any step). With a particle belief, each row
     updates the trial's belief as soon as it is observed and its next step acts on the most likely latent."""
     policy = model.policy
     horizon = int(model.max_episode_steps or DEFAULT_EPISODE_LIMIT)
@@ -370,7 +367,7 @@ def _rollouts(
     obs = [trial.env.reset(seed=None if trial.seed is None else int(trial.seed))[0] for trial in trials]
     rows: list[list[np.ndarray]] = [[] for _ in trials]
     totals = [0.0] * len(trials)
-    trackers = [SuccessTracker(trial.hold) for trial in trials]
+    solved = [False] * len(trials)
     running = list(range(len(trials)))
     for step in range(horizon):
         if not running:
@@ -384,7 +381,7 @@ def _rollouts(
         still_running = []
         for i, scaled in zip(running, actions):
             next_obs, reward, terminated, truncated, info = trials[i].env.step(policy.unscale_action(scaled))
-            trackers[i].update(info)
+            solved[i] = solved[i] or is_success(info)
             row = np.concatenate(
                 [np.asarray(obs[i], dtype=np.float32), scaled, [sparse_reward(info)], np.asarray(next_obs, dtype=np.float32)]
             )
@@ -398,7 +395,7 @@ def _rollouts(
             if not (terminated or truncated):
                 still_running.append(i)
         running = still_running
-    return [(np.stack(r), total, tracker.solved) for r, total, tracker in zip(rows, totals, trackers)]
+    return [(np.stack(r), total, done) for r, total, done in zip(rows, totals, solved)]
 
 
 def summarize(results: Sequence[AdaptationResult]) -> dict[str, Any]:

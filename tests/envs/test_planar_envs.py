@@ -23,7 +23,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 import peril_envs
 from peril_envs.experts import expert_action, expert_for
-from peril_envs.key2d import Key2DEnv
+from peril_envs.key2d import HOLD_STEPS, Key2DEnv
 from peril_envs.multi2d import Multi2DEnv
 from peril_envs.peg2d import Peg2DEnv
 from peril_envs.planar_arm import BASE, BORDER, DOMAIN, LINKS, WRIST_INNER, arm_joints, clamp_to_workspace, is_reachable
@@ -514,6 +514,7 @@ def test_rewards_and_success(env_id: str) -> None:
     for i, task in enumerate(train):
         obs, _ = env.reset(seed=i, options={"task": task})
         expert = expert_for(env)
+        steps_at_goal = 0
         for _ in range(EPISODE):
             obs, reward, _, _, info = env.step(expert.predict(obs)[0])
             x, y, _ = env.unwrapped.tip_pose  # type: ignore[attr-defined]
@@ -522,9 +523,10 @@ def test_rewards_and_success(env_id: str) -> None:
             handle = env.unwrapped.handle_angle  # type: ignore[attr-defined]
             expected = -distance / 100.0 - (0.5 * abs(handle - task.alpha) if task.family == "Key2D" else 0.0)
             assert reward == pytest.approx(expected)
-            success = distance < 10.0 and (task.family != "Key2D" or abs(handle - task.alpha) < 0.05)
-            assert info["is_success"] is success
-            assert info["sparse_reward"] == (1.0 if success else 0.0)
+            at_goal = distance < 10.0 and (task.family != "Key2D" or abs(handle - task.alpha) < 0.05)
+            steps_at_goal = steps_at_goal + 1 if at_goal else 0
+            assert info["sparse_reward"] == (1.0 if at_goal else 0.0)
+            assert info["is_success"] is (steps_at_goal >= (HOLD_STEPS if task.family == "Key2D" else 1))  # a held turn
             values.add(info["sparse_reward"])
     assert values == {0.0, 1.0}
     env.close()
