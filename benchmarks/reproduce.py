@@ -6,11 +6,16 @@ hyperparameters, evaluates on the held-out test tasks with the evaluation protoc
 writes ``<out-dir>/<env>_<method>_s<seed>_<budget>.json``: the config, the git commit, the machine, the wall-clock
 split into collection, updates and evaluation, the curve, and the per-trial K-shots.
 
-Runs are Ray Tune trials, one CPU each with torch at 1 thread (on a 2-core machine two 1-thread runs side by side
-give 1.3x the throughput of one 2-thread run): a local Ray by default, ``--address`` for a running cluster. The sweep
-resumes: a run whose JSON exists is skipped, and a JSON is written whole (to a temporary name, then renamed), so a
-sweep killed or started again later loses nothing already written. ``--dry-run`` lists what would run and an
-estimate of its wall-clock.
+Runs are Ray Tune trials (``ray_trials.py``), one CPU each by default with torch at 1 thread (on a 2-core machine
+two 1-thread runs side by side give 1.3x the throughput of one 2-thread run), ``--cpus-per-trial`` and
+``--gpus-per-trial`` otherwise (a trial given a GPU trains on cuda): a local Ray by default, ``--address`` for a
+running cluster (``docs/cluster.md``). A trial hands its record and model back to the driver through Ray, and the
+driver writes them: the record in the trial's reported result, the model as a Ray Tune checkpoint in ``--storage``
+(a local path, a mount the nodes share, or a cloud URI). A trial whose worker died is run again, up to
+``--max-failures`` times, and the runs that failed on every try are named at the end (exit status 1, the finished
+runs kept). The sweep resumes: a run whose JSON exists on the driver is skipped, and a JSON is written whole (to a
+temporary name, then renamed), so a sweep killed or started again later loses nothing already written.
+``--dry-run`` lists what would run and an estimate of its wall-clock.
 
     pip install -e ".[sweep]"
     python benchmarks/reproduce.py --dry-run
@@ -124,20 +129,87 @@ def estimate_seconds(runs: Sequence[dict[str, Any]], out_dir: Path, slots: int) 
     return total / max(slots, 1)
 
 
-def run_trial(trial_config: dict[str, Any]) -> dict[str, Any]:
-    """One run (``trial_config["run"]``, from :func:`planned_runs`): meta-train (or fit Noisy-BC), evaluate along
-    the way and at the end, write the JSON."""
-    import torch as th
+#: a test's fault: ``<run>`` or ``<run>:<marker file>`` entries, comma-separated; the trial of each named run kills
+#: its worker process as it starts, on every try, or, with a marker file, only on the try that creates it
+KILL_TRIAL = "REPRODUCE_KILL_TRIAL"
 
+
+def kill_if_asked(name: str) -> None:
+    """Exit the trial's process at once (as a preempted node would) when ``REPRODUCE_KILL_TRIAL`` names run ``name``."""
+    for entry in filter(None, os.environ.get(KILL_TRIAL, "").split(",")):
+        run, _, marker = entry.partition(":")
+        if run != name:
+            continue
+        if marker:
+            try:
+                Path(marker).open("x").close()
+            except FileExistsError:
+                continue  # killed once already
+        os._exit(17)
+
+
+def run_trial(trial_config: dict[str, Any]) -> None:
+    """One run (``trial_config["run"]``, from :func:`planned_runs`), in a Ray Tune trial on any node: meta-train (or
+    fit Noisy-BC) on the device Ray gave it, evaluate along the way and at the end, and report the record (and the
+    model, as a checkpoint in the run's storage) back to the driver, which writes them (:func:`keep_result`)."""
     config = trial_config["run"]
-    th.set_num_threads(1)
+    kill_if_asked(Path(config["path"]).stem)
+    import tempfile
+
+    import ray
+    import torch as th
+    from ray import tune
+
     sys.path.insert(0, str(BENCHMARKS))
-    from bench_learning import write_json
+    from ray_trials import torch_threads, trial_device
     from sweep_run import measure_run  # imported in the trial's process
 
-    record = measure_run(config)
-    write_json(Path(config["path"]), record)
-    return {"total_s": record["wall_s"]["total"]}
+    th.set_num_threads(torch_threads(ray.get_runtime_context().get_assigned_resources()))
+    with tempfile.TemporaryDirectory() as folder:
+        model = Path(folder) / "model.zip" if config["model_path"] else None
+        device = trial_device(ray.get_gpu_ids())
+        record = measure_run({**config, "model_path": str(model) if model else None, "device": device})
+        checkpoint = tune.Checkpoint.from_directory(folder) if model else None
+        tune.report({"record": json.dumps(record), "total_s": record["wall_s"]["total"]}, checkpoint=checkpoint)
+
+
+def keep_result(run: dict[str, Any], result: dict[str, Any], checkpoint: Any) -> None:
+    """On the driver, as a trial finishes: its model from the checkpoint to ``run["model_path"]``, then its record to
+    ``run["path"]`` (last, so that a run whose JSON exists has its model too)."""
+    import shutil
+
+    from bench_learning import write_json
+
+    if run["model_path"]:
+        target = Path(run["model_path"])
+        target.parent.mkdir(parents=True, exist_ok=True)
+        with checkpoint.as_directory() as folder:
+            shutil.copyfile(Path(folder) / "model.zip", target.with_suffix(".tmp"))
+        target.with_suffix(".tmp").replace(target)
+    write_json(Path(run["path"]), json.loads(result["record"]))
+
+
+def sweep(todo: list[dict[str, Any]], args: argparse.Namespace) -> None:
+    """Run ``todo`` on Ray; raise ``SystemExit`` naming the runs that failed on every try (the others are kept)."""
+    resources = {"cpu": args.cpus_per_trial, "gpu": args.gpus_per_trial}
+    storage = args.storage or args.out_dir / "ray"
+    outcome = run_trials(
+        run_trial,
+        todo,
+        "reproduce",
+        storage,
+        args.max_concurrent,
+        args.address,
+        resources=resources,
+        max_failures=args.max_failures,
+        on_complete=keep_result,
+    )
+    if outcome.failed:
+        lines = [f"  {Path(run['path']).stem}: {error}" for run, error in outcome.failed]
+        raise SystemExit(
+            f"{len(outcome.failed)} of {len(todo)} runs failed on all {args.max_failures + 1} tries "
+            f"({len(outcome.finished)} finished and kept):\n" + "\n".join(lines)
+        )
 
 
 def main() -> None:
@@ -167,7 +239,18 @@ def main() -> None:
     )
     parser.add_argument("--out-dir", type=Path, default=RESULTS)
     parser.add_argument("--address", default=None, help="a running Ray cluster (default: a local Ray)")
-    parser.add_argument("--max-concurrent", type=int, default=0, help="most trials at once (0: one per CPU)")
+    parser.add_argument("--max-concurrent", type=int, default=0, help="most trials at once (0: as the resources allow)")
+    parser.add_argument("--cpus-per-trial", type=float, default=1.0, help="CPUs each trial asks Ray for (torch's threads)")
+    parser.add_argument(
+        "--gpus-per-trial", type=float, default=0.0, help="GPUs each trial asks Ray for (fractions share one); >0: cuda"
+    )
+    parser.add_argument("--max-failures", type=int, default=2, help="retries of a trial whose worker died or that failed")
+    parser.add_argument(
+        "--storage",
+        default=None,
+        help="Ray Tune's storage for the models on their way (default <out-dir>/ray; a cluster "
+        "of several machines needs a shared mount or a cloud URI)",
+    )
     parser.add_argument("--dry-run", action="store_true", help="list what would run and the estimated wall-clock")
     args = parser.parse_args()
     if args.eval_freq < 1:
@@ -176,7 +259,7 @@ def main() -> None:
         raise SystemExit(f"--held-out needs --families Multi2D-v0, got --families {' '.join(args.families)}")
     runs = planned_runs(args)
     todo = [run for run in runs if not Path(run["path"]).exists()]
-    slots = args.max_concurrent or os.cpu_count() or 1
+    slots = args.max_concurrent or max(1, int((os.cpu_count() or 1) // max(args.cpus_per_trial, 1e-3)))
     hours = estimate_seconds(todo, args.out_dir, slots) / 3600
     print(f"{len(runs)} runs, {len(runs) - len(todo)} done, {len(todo)} to run (about {hours:.1f} h on {slots} slots)")
     if args.dry_run:
@@ -185,7 +268,7 @@ def main() -> None:
         return
     if todo:
         start = time.perf_counter()
-        run_trials(run_trial, todo, "reproduce", args.out_dir / "ray", args.max_concurrent, args.address)
+        sweep(todo, args)
         print(f"ran {len(todo)} runs in {math.ceil(time.perf_counter() - start)} s")
 
 

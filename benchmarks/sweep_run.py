@@ -81,9 +81,11 @@ def measure_run(config: dict[str, Any]) -> dict[str, Any]:
     ``eval_freq``, ``n_trials``, ``n_rollouts``, ``n_timesteps`` (``None``: the budget's), ``overrides``, ``command``,
     ``condition`` (of the curve and the record's rows), ``extra_conditions`` (the final model's protocol under each,
     in ``record["conditions"]``), ``held_out`` (``None``, or a 2D family left out of Multi2D's meta-training and
-    evaluated on: its own family's test tasks, the same as its in-family runs'), and ``model_path`` (where the trained
-    model is saved before its final evaluation; absent or ``None``: not saved)."""
+    evaluated on: its own family's test tasks, the same as its in-family runs'), ``model_path`` (where the trained
+    model is saved before its final evaluation; absent or ``None``: not saved) and ``device`` (torch's; absent:
+    ``"cpu"``)."""
     env_id, method, seed = config["env_id"], config["method"], int(config["seed"])
+    device = config.get("device", "cpu")
     variant = method if method != "noisy_bc" else "peril"
     settings = budget_config(env_id, variant, config["budget"])
     settings.update(config["overrides"])
@@ -110,6 +112,7 @@ def measure_run(config: dict[str, Any]) -> dict[str, Any]:
         "condition": condition,
         "n_trials": n_trials,
         "n_rollouts": n_rollouts,
+        "device": device,
         **provenance(config["command"]),
     }
     start = time.perf_counter()
@@ -117,7 +120,7 @@ def measure_run(config: dict[str, Any]) -> dict[str, Any]:
     if held_out is not None:
         record["held_out"] = held_out
     if method == "noisy_bc":
-        model = NoisyBC(env, n_demos=settings["n_demos"], seed=seed)
+        model = NoisyBC(env, n_demos=settings["n_demos"], seed=seed, device=device)
         record["config"] = {
             "n_demos": settings["n_demos"],
             "noise_fraction": model.noise_fraction,
@@ -127,7 +130,7 @@ def measure_run(config: dict[str, Any]) -> dict[str, Any]:
         record["curve"], train_s, times = [], 0.0, {"time/collection_s": 0.0, "time/update_s": 0.0}
         curve_s = curve_epoch_s = 0.0
     else:
-        model = PERIL(env_id if held_out is None else env, variant=method, seed=seed, device="cpu", **settings)
+        model = PERIL(env_id if held_out is None else env, variant=method, seed=seed, device=device, **settings)
         record["config"] = {**settings, "learning_rate": model.learning_rate, "n_timesteps": total}
         record["options"] = {name: getattr(model, name) for name in OPTION_NAMES}  # the preset as the family resolved it
         epoch_times = EpochTimes()

@@ -236,8 +236,10 @@ def search(trials: list[dict[str, Any]], max_concurrent: int, storage: Path, gra
     from ray.tune.schedulers import ASHAScheduler
 
     scheduler = ASHAScheduler(time_attr="rung", metric="success_after_3", mode="max", grace_period=grace_rungs)
-    done = run_trials(_ray_trial, trials, "tune", storage, max_concurrent, scheduler=scheduler)
-    return [run for run in done if not json.loads(Path(run["path"]).read_text())["finished"]]
+    outcome = run_trials(_ray_trial, trials, "tune", storage, max_concurrent, scheduler=scheduler)
+    if outcome.failed:
+        raise SystemExit(f"{len(outcome.failed)} trial(s) of the search failed; the first error: {outcome.failed[0][1]}")
+    return [run for run in outcome.finished if not json.loads(Path(run["path"]).read_text())["finished"]]
 
 
 def mark_pruned(configs: Sequence[dict[str, Any]]) -> None:

@@ -1,5 +1,6 @@
 """``benchmarks/reproduce.py``: the sweep runs its runs on a local Ray, and a sweep killed after its first run, then
-started again, runs only the missing one."""
+started again, runs only the missing one; the resources a trial asks for reach Ray Tune (the cluster's own test:
+``test_ray_cluster.py``)."""
 
 from __future__ import annotations
 
@@ -169,3 +170,44 @@ def test_a_run_s_saved_model_measures_again_to_its_own_rows(tmp_path: Path) -> N
     assert len(longer["adaptive"]["success_rate_per_rollout"]) == 3
     assert longer["frozen"]["mean_return_per_rollout"][:2] == pytest.approx(measured["frozen"]["mean_return_per_rollout"])
     assert json.loads((tmp_path / f"{name}.json").read_text()) == measured
+
+
+def test_the_resources_asked_per_trial_reach_ray_tune_and_pick_the_trial_s_device(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``--cpus-per-trial 2 --gpus-per-trial 0.5`` reach ``tune.with_resources`` (and ``--max-failures`` Ray Tune's
+    ``FailureConfig``); a trial given any GPU trains on cuda, with torch at its whole CPUs; a local Ray without the
+    GPUs asked for refuses the sweep rather than leave its trials waiting."""
+    import ray
+    from ray import tune
+
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    import reproduce
+    from ray_trials import torch_threads, trial_device
+
+    asked: dict[str, Any] = {}
+
+    class Tuner:
+        def __init__(self, trainable: Any, **kwargs: Any) -> None:
+            asked["trainable"], asked["run_config"] = trainable, kwargs["run_config"]
+
+        def fit(self) -> list[Any]:
+            return []
+
+    available = {"CPU": 2.0, "GPU": 1.0}
+    monkeypatch.setattr(ray, "init", lambda **kwargs: None)
+    monkeypatch.setattr(ray, "shutdown", lambda: None)
+    monkeypatch.setattr(ray, "cluster_resources", lambda: available)
+    monkeypatch.setattr(tune, "with_resources", lambda trainable, resources: asked.setdefault("resources", resources))
+    monkeypatch.setattr(tune, "Tuner", Tuner)
+    argv = ["reproduce.py", "--families", "Reach2D-v0", "--methods", "peril", "--seeds", "0", "--n-timesteps", "200"]
+    argv += ["--out-dir", str(tmp_path), "--cpus-per-trial", "2", "--gpus-per-trial", "0.5", "--max-failures", "3"]
+    monkeypatch.setattr(sys, "argv", argv)
+    reproduce.main()
+    assert asked["resources"] == {"cpu": 2.0, "gpu": 0.5}
+    assert asked["run_config"].failure_config.max_failures == 3
+    assert trial_device([]) == "cpu" and trial_device([0]) == "cuda"
+    assert torch_threads({"CPU": 2.0}) == 2 and torch_threads({"CPU": 0.5}) == 1 and torch_threads({}) == 1
+    del available["GPU"]
+    with pytest.raises(SystemExit, match=r"a trial asks for 0\.5 gpu"):
+        reproduce.main()
