@@ -1,5 +1,10 @@
-"""Which demonstration rows a context keeps: the rule shared by the contexts of training (:class:`TaskBuffers`),
-collection and meta-test (:meth:`PERILPolicy.cap_context`), so that the encoder reads alike in all three.
+"""Which rows a context keeps: the rules shared by the contexts of training (:class:`TaskBuffers`), collection,
+meta-test (:meth:`PERILPolicy.cap_context`) and online use (:meth:`PERILPolicy.observe`), so that the encoder reads
+alike in all of them.
+
+The agent's own rows join a context in the order they are observed while it holds fewer than ``max_context_size``
+rows; after that only a rewarded row joins (:func:`joins_context`). The rule needs nothing but the context's row count,
+so the pooled statistics that ``predict`` carries follow it step by step, and a success is never lost.
 
 A context's demonstration rows fit in ``max_demo_rows`` (the policy's; PERIL leaves ``context_batch_size`` rows of the
 ``max_context_size`` to the agent's own, and the demonstrations at least half of them: 192 of 256 at the cpu budget,
@@ -22,6 +27,12 @@ def thinned_rows(n_rows: int, budget: int, device: th.device | str = "cpu") -> t
     index = th.arange(n_rows, device=device)
     stride = max(-(-n_rows // budget), 1)  # ceil(n_rows / budget)
     return index[(n_rows - 1 - index) % stride == 0]
+
+
+def joins_context(rows_held: th.Tensor, rewarded: th.Tensor, max_context_size: int) -> th.Tensor:
+    """Whether each of the agent's own rows joins its context: ``rows_held`` the rows the context holds when it comes,
+    ``rewarded`` whether its sparse reward is positive."""
+    return (rows_held < max_context_size) | rewarded
 
 
 def thinned_mask(mask: np.ndarray, budget: int) -> np.ndarray:

@@ -105,7 +105,7 @@ class PERIL(SAC, PERILSettings):
     :param initial_steps: steps per training task of the initial collection.
     :param context_batch_size: transitions of ``X_i`` in each training context.
     :param bc_batch_size: demonstration transitions per task in ``L_bc``.
-    :param max_context_size: most transitions in a context.
+    :param max_context_size: transitions a context holds before only rewarded ones join it.
     :param latent_dim: ``|z|``.
     :param encoder_precision: arithmetic of the context encoder's MLPs: ``"auto"`` (bfloat16 where the hardware
         multiplies it natively, else float32), ``"float32"`` or ``"bfloat16"`` (:mod:`sb3_peril.peril.context_encoder`).

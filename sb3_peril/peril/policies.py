@@ -28,7 +28,7 @@ from torch import nn
 
 from sb3_peril.peril.belief import BeliefModule
 from sb3_peril.peril.context_encoder import make_encoder
-from sb3_peril.peril.context_rows import thinned_rows
+from sb3_peril.peril.context_rows import joins_context, thinned_rows
 from sb3_peril.peril.precision import MixedPrecisionMLP, check_precision
 from sb3_peril.peril.presets import ENCODER_TYPES, REWARD_DECODER_INPUTS, check_choice
 from sb3_peril.peril.reward_decoder import RewardDecoder
@@ -63,7 +63,8 @@ class PERILPolicy(SACPolicy):
     :param factor_arch: hidden layers of the encoder's factor MLP.
     :param descriptor_dim: size ``|b|`` of the task descriptor the belief module predicts.
     :param belief_arch: hidden layers of the belief module.
-    :param max_context_size: most transitions kept in a context (demonstrations first, then the most recent).
+    :param max_context_size: transitions a context holds before only rewarded ones join it (demonstrations first,
+        then the agent's own in their order, :func:`~sb3_peril.peril.context_rows.joins_context`).
     :param max_demo_rows: most demonstration rows in a context (``None``: ``max_context_size``); beyond it the
         demonstrations' rows are thinned to evenly spaced ones, the last kept (:func:`thinned_rows`).
     :param encoder_precision: arithmetic of the encoder's MLPs, ``"float32"``, ``"bfloat16"`` or ``"auto"`` (see
@@ -283,9 +284,10 @@ class PERILPolicy(SACPolicy):
         ]
 
     def cap_context(self, demo_rows: th.Tensor, explore_rows: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-        """The context kept, at most ``max_context_size`` transitions, as its demonstration rows and its own rows: the
-        demonstration rows (thinned to ``max_demo_rows``, :func:`thinned_rows`), then the exploration rows with sparse
-        reward (a success is never dropped for a failure), then the most recent others."""
+        """The context kept, as its demonstration rows and its own rows: the demonstration rows (thinned to
+        ``max_demo_rows``, :func:`thinned_rows`), then the exploration rows in their order while the context holds
+        fewer than ``max_context_size`` rows, and every rewarded one after that (:func:`joins_context`, the rule of
+        :meth:`observe`)."""
         demo_index, kept = self.capped_rows(len(demo_rows), explore_rows)
         return demo_rows[demo_index], explore_rows[kept]
 
@@ -293,16 +295,11 @@ class PERILPolicy(SACPolicy):
         """Which rows :meth:`cap_context` keeps: the indices of the demonstration rows, and those of the exploration
         rows in the order they are kept."""
         demo_index = thinned_rows(n_demo, self.max_demo_rows, explore_rows.device)
-        room = self.max_context_size - len(demo_index)
         index = th.arange(len(explore_rows), device=explore_rows.device)
-        if room <= 0:
-            return demo_index, index[:0]
+        room = max(self.max_context_size - len(demo_index), 0)
+        rows_held = len(demo_index) + index.clamp_max(room)  # every row joins until the context is full
         rewarded = explore_rows[:, self.obs_dim + self.action_dim] > 0
-        successes, others = index[rewarded], index[~rewarded]
-        successes = successes[max(len(successes) - room, 0) :]
-        room -= len(successes)
-        recent = others[len(others) - room :] if room > 0 else others[:0]
-        return demo_index, th.cat([successes, recent])
+        return demo_index, index[joins_context(rows_held, rewarded, self.max_context_size)]
 
     def posterior(self, context: th.Tensor, own_rows: th.Tensor | None = None) -> tuple[th.Tensor, th.Tensor]:
         """Posterior mean and variance ``[|z|]`` of one context: ``context`` ``[n, width]`` the demonstrations' rows,
@@ -371,7 +368,8 @@ class PERILPolicy(SACPolicy):
 
         ``predict`` never adds a transition itself, since it does not see the reward: call this after each
         ``env.step`` with the true sparse reward (``info["sparse_reward"]``) to adapt online. Once a context holds
-        ``max_context_size`` transitions, only transitions with a sparse reward join it (a success is never lost).
+        ``max_context_size`` transitions, only transitions with a sparse reward join it (a success is never lost): the
+        rule of :meth:`cap_context`, so that a ``predict`` / ``observe`` loop infers what ``adapt`` infers.
 
         :param state: ``[n_envs, state_dim]`` from :meth:`initial_state` or :meth:`predict`.
         :param observation: the observations the actions were taken in ``[n_envs, |o|]`` (or ``[|o|]``).
@@ -404,7 +402,7 @@ class PERILPolicy(SACPolicy):
         with th.no_grad():
             row_stats = self.encoder.row_statistics(th.as_tensor(rows, device=self.device), own=True).cpu().numpy()
             count = self.encoder.count_of(th.as_tensor(state_array[:, zd:-1])).cpu().numpy()[:, 0]
-        joins = (count < self.max_context_size) | (reward > 0)
+        joins = joins_context(th.as_tensor(count), th.as_tensor(reward > 0), self.max_context_size).numpy()
         state_array[:, zd:-1] += joins.astype(np.float32)[:, None] * row_stats
         return state_array
 

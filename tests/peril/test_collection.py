@@ -49,7 +49,8 @@ def test_next_latents_from_cached_factors_are_the_capped_contexts_posterior_samp
     contexts = [demo_rows[0]] + [
         th.cat(policy.cap_context(d, th.cat(o) if o else d[:0])) for d, o in zip(demo_rows[1:], own[1:])
     ]
-    assert len(contexts[2]) == 30 and len(contexts[1]) == cap
+    late_successes = int((th.cat(own[1])[cap - 12 :, reward_col] > 0).sum())  # rewarded rows after the context filled
+    assert len(contexts[2]) == 30 and len(contexts[1]) == cap + late_successes and late_successes > 0
     n = max(len(c) for c in contexts)
     padded, mask = th.zeros((3, n, width)), th.zeros((3, n), dtype=th.bool)
     own_rows = th.zeros((3, n), dtype=th.bool)  # the rows after each context's (capped) demonstrations are its own

@@ -1,5 +1,5 @@
 """PERILPolicy: predict carries the task context in its state and never invents a reward; observe adds the true
-one; the context cap keeps demonstrations and sparse-reward rows."""
+one; the context cap keeps demonstrations, the first own rows and every sparse-reward row, as observe does."""
 
 from __future__ import annotations
 
@@ -68,7 +68,7 @@ def test_predict_observe_loop_of_the_readme_adapts_with_true_rewards(model: PERI
         model.observe(state, obs[None], action, float("nan"), obs[None])
 
 
-def test_context_cap_keeps_demonstrations_and_rewarded_rows(model: PERIL) -> None:
+def test_context_cap_keeps_demonstrations_the_first_own_rows_and_every_rewarded_one(model: PERIL) -> None:
     policy = model.policy
     width, cap = policy.transition_dim, policy.max_context_size
     rng = np.random.default_rng(0)
@@ -76,9 +76,36 @@ def test_context_cap_keeps_demonstrations_and_rewarded_rows(model: PERIL) -> Non
     own = rng.uniform(-1, 1, (3 * cap, width))
     reward_col = policy.obs_dim + policy.action_dim
     own[:, reward_col] = 0.0
-    own[5, reward_col] = 1.0  # an early success, far outside the window of the most recent rows
-    capped = th.cat(policy.cap_context(demo_rows, th.as_tensor(own, dtype=th.float32)))
-    assert capped.shape == (cap, width)
-    np.testing.assert_array_equal(capped[:40].numpy(), demo_rows.numpy())  # demonstrations first, all kept
-    assert (capped[:, reward_col] == 1.0).sum() == 1  # the rewarded row survived the cap
-    np.testing.assert_array_equal(capped[-1].numpy(), own[-1].astype(np.float32))  # then the most recent rows
+    own[5, reward_col] = 1.0  # a success while the context has room
+    own[-10, reward_col] = 1.0  # and one long after it is full
+    demo, kept = policy.cap_context(demo_rows, th.as_tensor(own, dtype=th.float32))
+    np.testing.assert_array_equal(demo.numpy(), demo_rows.numpy())  # demonstrations first, all kept
+    room = cap - 40
+    assert len(kept) == room + 1  # the context filled up in order, then took the late success only
+    np.testing.assert_array_equal(kept[:room].numpy(), own[:room].astype(np.float32))
+    np.testing.assert_array_equal(kept[-1].numpy(), own[-10].astype(np.float32))
+
+
+def test_a_predict_observe_loop_infers_what_adapt_infers_after_every_rollout() -> None:
+    model = tiny_peril(max_context_size=48)  # 40 demonstration rows: the cap binds in the first rollout
+    model.learn()
+    policy, zd, n_rollouts = model.policy, model.latent_dim, 4
+    task = model.test_tasks[0]
+    env = model.make_single_env()
+    env.unwrapped.set_task(task)
+    demos = generate_demonstrations(env, [task], 2, expert=point_expert, seed=5)[0]
+    result = model.adapt(task, demos, n_rollouts=n_rollouts, latent_schedule="mean", deterministic=True, seed=3, env=env)
+    state = policy.initial_state(1, context=demos)
+    observed = 0
+    for rollout in range(n_rollouts):
+        obs, _ = env.reset(seed=3)  # every rollout of adapt's trial starts here
+        done, step = False, 0
+        while not done:
+            action, state = model.predict(obs[None], state, episode_start=[step == 0], deterministic=True)
+            if step == 0:  # the z of the rollout: the posterior mean of the context so far, as adapt's
+                np.testing.assert_allclose(state[0, :zd], result.latents[rollout], atol=1e-5)
+            next_obs, _, terminated, truncated, info = env.step(action[0])
+            state = model.observe(state, obs[None], action, info["sparse_reward"], next_obs[None])
+            obs, done, step, observed = next_obs, terminated or truncated, step + 1, observed + 1
+    held = policy.encoder.count_of(th.as_tensor(state[:, zd:-1]))[0, 0].item()
+    assert 48 <= held < 40 + observed  # the cap dropped some of the rows
