@@ -31,6 +31,9 @@ TINY += ["gradient_steps=2", "steps_prior=20", "steps_posterior=20", "initial_st
 TAG = "".join(f"+{pair}" for pair in sorted(TINY))
 #: a node's object store: small, the machine's memory is shared (Ray's floor is 75 MiB)
 OBJECT_STORE = str(100 * 1024 * 1024)
+#: the nodes' addresses: loopback addresses other than 127.0.0.1, which Ray replaces by the machine's own network
+#: address, so that every connection of the cluster stays on loopback
+HEAD_HOST, WORKER_HOST = "127.0.0.2", "127.0.0.3"
 
 
 def run_file(seed: int) -> str:
@@ -108,19 +111,21 @@ def cluster() -> Iterator[Cluster]:
         "RAY_DISABLE_DOCKER_CPU_WARNING": "1",
         "RAY_USAGE_STATS_ENABLED": "0",
         "RAY_AUTH_TOKEN": secrets.token_hex(32),  # this cluster's own token (Ray's token authentication)
+        "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "1",  # a cluster of several nodes (conftest keeps a local Ray local)
         # run s1 is killed on its first try, run s2 on every try
         "REPRODUCE_KILL_TRIAL": f"{run_file(1)[:-5]}:{marker},{run_file(2)[:-5]}",
     }
-    node = [str(Path(sys.executable).parent / "ray"), "start", "--block", "--node-ip-address", "127.0.0.1"]
+    node = [str(Path(sys.executable).parent / "ray"), "start", "--block"]
     node += ["--num-cpus", "1", "--object-store-memory", OBJECT_STORE, "--disable-usage-stats"]
-    head = [*node, "--head", "--port", str(port), "--include-dashboard=false", "--dashboard-port", str(free_port())]
-    head += ["--ray-client-server-port", str(free_port()), "--temp-dir", str(root / "head")]
-    worker = [*node, "--address", f"127.0.0.1:{port}", "--temp-dir", str(root / "worker")]
+    head = [*node, "--node-ip-address", HEAD_HOST, "--head", "--port", str(port), "--include-dashboard=false"]
+    head += ["--dashboard-port", str(free_port()), "--ray-client-server-port", str(free_port())]
+    head += ["--temp-dir", str(root / "head")]
+    worker = [*node, "--node-ip-address", WORKER_HOST, "--address", f"{HEAD_HOST}:{port}", "--temp-dir", str(root / "worker")]
     procs: list[subprocess.Popen[bytes]] = []
     try:
         _start_node(head, env, root / "head.log", procs)
         _start_node(worker, env, root / "worker.log", procs)
-        yield Cluster(f"127.0.0.1:{port}", env, root, marker)
+        yield Cluster(f"{HEAD_HOST}:{port}", env, root, marker)
     finally:
         _stop(procs)
         shutil.rmtree(root, ignore_errors=True)
