@@ -45,8 +45,6 @@ def check_condition(condition: Any, demos: Any = None) -> str:
     return condition
 
 
-
-
 def truncated_before_reward(demos: Demonstrations) -> Demonstrations:
     """``demos`` with each demonstration cut before its first rewarded row (sparse reward > 0); a demonstration never
     rewarded is kept whole, and one rewarded from its first row keeps that row alone (a demonstration has at least
