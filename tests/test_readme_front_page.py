@@ -60,7 +60,7 @@ def test_the_front_page_is_short_and_free_of_measurement_narrative() -> None:
 def test_the_first_command_is_seeded_as_the_time_it_states() -> None:
     first = section(README, "## First run")
     assert "sb3-peril train --algo peril --env Reach2D-v0 --budget cpu --seed 0" in first
-    assert re.search(r"takes \d+ to \d+ minutes on a 2-core CPU", first)
+    assert re.search(r"takes \d+ to \d+ minutes on a quiet 2-core CPU", first)
 
 
 def test_the_headline_table_is_table_1_of_results_md() -> None:

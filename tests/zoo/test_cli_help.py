@@ -56,7 +56,7 @@ def test_the_cpu_budget_time_is_measured_in_the_readme_and_only_pointed_to_elsew
 ) -> None:
     readme = (REPO / "README.md").read_text()
     first_run = " ".join(readme.split("## First run", 1)[1].split("\n## ", 1)[0].split())
-    assert re.search(r"takes \d+ to \d+ minutes on a 2-core CPU", first_run)  # the one stated time
+    assert re.search(r"takes \d+ to \d+ minutes on a quiet 2-core CPU", first_run)  # the one stated time
     train_help = command_help(["train", "--help"], capsys).split("rl-zoo3's own flags follow.")[0]
     budget_header = (REPO / "hyperparams" / "cpu" / "peril.yml").read_text().split("\nReach2D-v0:")[0]
     train_doc = sys.modules["sb3_peril.zoo.train"].__doc__ or ""
