@@ -24,6 +24,8 @@ DOCS = REPO / "docs"
 RUN_ELSEWHERE = ("guide.md",)
 #: the pages of the site, each a ``docs/*.md``
 PAGES = sorted(path.name for path in DOCS.glob("*.md"))
+#: the pages whose shell commands are checked: the site's and the README, the front page
+COMMAND_PAGES = (*PAGES, "../README.md")
 #: the objects the API reference documents, by their anchor in ``api.html``
 API_OBJECTS = (
     "sb3_peril.PERIL",
@@ -51,7 +53,7 @@ API_OBJECTS = (
 
 
 def page_text(page: str) -> str:
-    """The text of ``docs/<page>``."""
+    """The text of ``docs/<page>`` (``../README.md``: the README)."""
     return (DOCS / page).read_text()
 
 
@@ -134,7 +136,7 @@ def test_the_pages_with_python_blocks_are_the_ones_users_paste_from() -> None:
 
 
 def test_the_sb3_peril_commands_of_the_pages_exist_with_their_flags() -> None:
-    lines = [line for page in PAGES for line in shell_lines(page) if line.startswith("sb3-peril ")]
+    lines = [line for page in COMMAND_PAGES for line in shell_lines(page) if line.startswith("sb3-peril ")]
     assert len(lines) >= 8
     helps: dict[str, str] = {}
     for line in lines:
@@ -146,7 +148,7 @@ def test_the_sb3_peril_commands_of_the_pages_exist_with_their_flags() -> None:
 
 
 def test_the_benchmark_commands_of_the_pages_exist_with_their_flags() -> None:
-    lines = [line for page in PAGES for line in shell_lines(page) if re.match(r"python benchmarks/\w+\.py", line)]
+    lines = [line for page in COMMAND_PAGES for line in shell_lines(page) if re.match(r"python benchmarks/\w+\.py", line)]
     assert lines
     helps: dict[str, str] = {}
     for line in lines:
