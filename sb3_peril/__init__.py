@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from sb3_peril.lazy_exports import lazy_exports
 
 if TYPE_CHECKING:
     from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
@@ -35,18 +36,7 @@ _LAZY = {
     "TaskBuffers": "sb3_peril.peril.task_buffers",
 }
 
-
-def __getattr__(name: str) -> Any:
-    """The public name ``name``, imported from its module the first time it is asked for (PEP 562)."""
-    if name not in _LAZY:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(_LAZY[name]), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *_LAZY})
+__getattr__, __dir__ = lazy_exports(__name__, globals(), _LAZY)
 
 
 __all__ = [

@@ -25,8 +25,9 @@ with that evaluation), and the command line: :mod:`~sb3_peril.zoo.cli` (``sb3-pe
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from sb3_peril.lazy_exports import lazy_exports
 
 if TYPE_CHECKING:
     from sb3_peril.zoo.algorithms import PEARL, PERILA, ZOO_ALGOS, MetaIL, MetaILPaper, PEARLPaper, ZooPERIL
@@ -48,18 +49,7 @@ _MODULES = {
 }
 _LAZY = {name: module for module, names in _MODULES.items() for name in names}
 
-
-def __getattr__(name: str) -> Any:
-    """The public name ``name``, imported from its module the first time it is asked for (PEP 562)."""
-    if name not in _LAZY:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(_LAZY[name]), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *_LAZY})
+__getattr__, __dir__ = lazy_exports(__name__, globals(), _LAZY)
 
 
 __all__ = [
