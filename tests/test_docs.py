@@ -9,14 +9,11 @@ import re
 import shlex
 import subprocess
 import sys
-import types
 from pathlib import Path
 
-import gymnasium as gym
 import pytest
-from test_readme import REPO, TinyPERIL, python_blocks
+from test_readme import REPO, TinyPERIL, python_blocks, run_python_blocks
 
-import sb3_peril
 from sb3_peril.zoo.cli import COMMANDS, main
 
 DOCS = REPO / "docs"
@@ -107,22 +104,7 @@ def test_the_pages_link_the_results_instead_of_quoting_them() -> None:
 def test_the_python_blocks_of_a_page_run_as_pasted_at_a_tiny_budget(
     page: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.chdir(tmp_path)  # what the snippets save lands here
-    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "minari"))
-    monkeypatch.setattr(sb3_peril, "PERIL", TinyPERIL)  # `from sb3_peril import PERIL` in a snippet
-    session = types.ModuleType("pasted_docs")  # one session per page: later blocks use what earlier ones made
-    monkeypatch.setitem(sys.modules, session.__name__, session)
-    namespace = session.__dict__
-    registered = set(gym.registry)
-    try:
-        for i, block in enumerate(python_blocks(f"docs/{page}")):
-            try:
-                exec(compile(block, f"docs/{page}, python block {i + 1}", "exec"), namespace)
-            except Exception as error:
-                raise AssertionError(f"docs/{page}, python block {i + 1} failed:\n{block}") from error
-    finally:
-        for env_id in set(gym.registry) - registered:
-            del gym.registry[env_id]
+    namespace = run_python_blocks(f"docs/{page}", tmp_path, monkeypatch)
     if "PERIL(" in "".join(python_blocks(f"docs/{page}")):
         assert isinstance(namespace.get("model"), TinyPERIL)  # the page's model trained on the tiny budget
 

@@ -105,26 +105,39 @@ def test_the_documents_have_the_blocks_users_paste() -> None:
     assert "docs/guide.md" in (REPO / "README.md").read_text()
 
 
-@pytest.mark.parametrize("document", DOCUMENTS)
-def test_the_python_blocks_run_as_pasted_at_a_tiny_budget(
-    document: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    monkeypatch.chdir(tmp_path)  # what the snippets save lands here
+def run_python_blocks(document: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, tiny: bool = True) -> dict[str, Any]:
+    """Run the ``python`` blocks of ``document`` one after the other in one session, as a user pastes them, in
+    ``tmp_path`` (what they save lands there); the session's names at the end.
+
+    :param document: a path relative to the repository, e.g. ``docs/guide.md``.
+    :param tiny: with :class:`TinyPERIL` for ``from sb3_peril import PERIL`` (the snippets' text as it is, a tiny
+        budget), else the snippets' own budget.
+    :raises AssertionError: naming the block that failed.
+    """
+    monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "minari"))
-    monkeypatch.setattr(sb3_peril, "PERIL", TinyPERIL)  # `from sb3_peril import PERIL` in a snippet
-    session = types.ModuleType("pasted_snippets")  # one session: later blocks use what earlier ones made
+    if tiny:
+        monkeypatch.setattr(sb3_peril, "PERIL", TinyPERIL)
+    session = types.ModuleType("pasted_snippets")  # later blocks use what earlier ones made
     monkeypatch.setitem(sys.modules, session.__name__, session)  # as __main__ is for a user (dataclasses look it up)
-    namespace = session.__dict__
     registered = set(gym.registry)
     try:
         for i, block in enumerate(python_blocks(document)):
             try:
-                exec(compile(block, f"{document}, python block {i + 1}", "exec"), namespace)
+                exec(compile(block, f"{document}, python block {i + 1}", "exec"), session.__dict__)
             except Exception as error:
                 raise AssertionError(f"{document}, python block {i + 1} failed:\n{block}") from error
     finally:
         for env_id in set(gym.registry) - registered:  # the guide's own family
             del gym.registry[env_id]
+    return session.__dict__
+
+
+@pytest.mark.parametrize("document", DOCUMENTS)
+def test_the_python_blocks_run_as_pasted_at_a_tiny_budget(
+    document: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    namespace = run_python_blocks(document, tmp_path, monkeypatch)
     assert isinstance(namespace.get("model"), TinyPERIL)  # every block ran, on the tiny budget
 
 
@@ -132,17 +145,6 @@ def test_the_python_blocks_run_as_pasted_at_a_tiny_budget(
 @pytest.mark.timeout(900)
 def test_the_guide_runs_as_pasted_at_its_own_budget_and_adapts(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """The guide's blocks unpatched: section 2's budget trains a model that section 3 adapts to a new task."""
-    monkeypatch.chdir(tmp_path)
-    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "minari"))
-    session = types.ModuleType("pasted_guide")
-    monkeypatch.setitem(sys.modules, session.__name__, session)
-    namespace = session.__dict__
-    registered = set(gym.registry)
-    try:
-        for i, block in enumerate(python_blocks("docs/guide.md")):
-            exec(compile(block, f"docs/guide.md, python block {i + 1}", "exec"), namespace)
-    finally:
-        for env_id in set(gym.registry) - registered:
-            del gym.registry[env_id]
+    namespace = run_python_blocks("docs/guide.md", tmp_path, monkeypatch, tiny=False)
     assert namespace["line_model"].evaluate_tasks(n_rollouts=3)["success_after_3"] >= 0.8
     assert namespace["result"].successes.any()  # section 3's new task, solved within its 3 rollouts
