@@ -8,7 +8,8 @@ Loading: :func:`load_demonstrations` takes a dataset id (looked up in Minari's l
 ``$MINARI_DATASETS_PATH`` or ``~/.minari/datasets``) or a path to a dataset folder, and gives back one
 :class:`~sb3_peril.demonstrations.Demonstrations` per task in the dataset's task order, each with its ``task``.
 
-Command line: ``sb3-peril demos --env Peg2D-v0 --k 3`` (see ``sb3-peril demos --help``).
+Command line: ``sb3-peril demos --env Peg2D-v0`` (as many demonstrations per task as the ``--algo`` preset needs;
+see ``sb3-peril demos --help``).
 """
 
 from __future__ import annotations
