@@ -234,6 +234,12 @@ class ContextEncoder(nn.Module):
         zd = self.latent_dim
         return self.combine(pooled[..., :zd], pooled[..., zd : 2 * zd], pooled[..., 2 * zd :])
 
+    def own_row_posterior_from(self, pooled: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """The posterior of pooled statistics as ``L_infer`` trains it: its gradient reaches only the part of the
+        encoder that reads the agent's own rows. The product and the pooled encoder read every row with the same
+        networks, so here it is :meth:`posterior_from`."""
+        return self.posterior_from(pooled)
+
     # ---------------------------------------------------------------- posterior
     def forward(
         self, context: th.Tensor, mask: th.Tensor | None = None, own: th.Tensor | bool = False
@@ -366,6 +372,12 @@ class CorrectedProductEncoder(ContextEncoder):
         width = len(self.OWN_GROUPS) * (self.feature_dim + 1) + 2 * self.latent_dim
         # [2 (d + 1) + 2|z|, 64, 64, 2|z|]: the shift of the mean and the log-factor of the variance
         self.correction = nn.Sequential(*create_mlp(width, 2 * self.latent_dim, self.factor_arch, self.activation_fn))
+        # zero shift and unit variance scale at the start: the correction begins as the identity, so the agent's first
+        # rows leave the demonstrations' product as it is instead of moving it by a random amount
+        last = self.correction[-1]
+        assert isinstance(last, nn.Linear)
+        nn.init.zeros_(last.weight)
+        nn.init.zeros_(last.bias)
 
     @property
     def statistics_dim(self) -> int:
@@ -401,6 +413,12 @@ class CorrectedProductEncoder(ContextEncoder):
         has_own = counts[..., 0, :] > 0
         corrected_var = (var * th.exp(log_scale.clamp(-10.0, 10.0))).clamp_min(MIN_VARIANCE)
         return th.where(has_own, mu + shift, mu), th.where(has_own, corrected_var, var)
+
+    def own_row_posterior_from(self, pooled: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """The posterior with its gradient stopped at the pooled statistics: ``L_infer`` trains the correction network
+        alone, and never the per-transition networks that the demonstrations' product is made of, so that learning
+        to read the agent's own rows cannot cost what the demonstrations already give."""
+        return self.posterior_from(pooled.detach())
 
 
 def make_encoder(encoder_type: str, *args: Any, **kwargs: Any) -> ContextEncoder:

@@ -333,7 +333,7 @@ def inference_loss(
     pooled = post.inference_pooled
     if pooled is None:
         pooled = encoder.masked_pools(inference.context, inference.own, [inference.mask])[0]
-    z = encoder.sample(*encoder.posterior_from(pooled))
+    z = encoder.sample(*encoder.own_row_posterior_from(pooled))
     obs_d, act_d, valid = sample_bc_rows(policy, ctx.clone_rows, ctx.clone_mask, settings.bc_batch_size, rng)
     valid = valid & inference.tasks.unsqueeze(1)
     policy.actor.requires_grad_(False)

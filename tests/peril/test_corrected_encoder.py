@@ -15,11 +15,41 @@ from sb3_peril.peril.context_encoder import ContextEncoder, CorrectedProductEnco
 SIZES = {"latent_dim": 3, "feature_dim": 8, "transition_arch": [16], "factor_arch": [8]}
 
 
-def corrected() -> CorrectedProductEncoder:
+def corrected(trained: bool = True) -> CorrectedProductEncoder:
+    """A small corrected encoder; ``trained``: its correction's last layer drawn away from the zero it starts at, as
+    training leaves it."""
     th.manual_seed(0)
     encoder = make_encoder("corrected", 2, 2, **SIZES)
     assert isinstance(encoder, CorrectedProductEncoder)
+    if trained:
+        last = encoder.correction[-1]
+        assert isinstance(last, th.nn.Linear)
+        th.nn.init.normal_(last.weight, std=0.3)
+        th.nn.init.normal_(last.bias, std=0.3)
     return encoder
+
+
+def test_the_correction_starts_as_the_identity() -> None:
+    encoder = corrected(trained=False)
+    demos, own_rows = rows(12, rewarded=3), rows(6, rewarded=1, seed=1)
+    own = (th.arange(18) >= 12).unsqueeze(0)
+    th.testing.assert_close(encoder(th.cat([demos, own_rows]).unsqueeze(0), own=own), encoder(demos.unsqueeze(0)))
+
+
+def test_the_own_row_posterior_trains_the_correction_alone() -> None:
+    encoder = corrected()
+    context, own = rows(12, rewarded=3), th.arange(12) >= 8
+    pooled = encoder.pool(encoder.row_statistics(context, own))
+    mu, var = encoder.own_row_posterior_from(pooled)
+    th.testing.assert_close((mu, var), encoder.posterior_from(pooled))
+    (mu.sum() + var.sum()).backward()
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in encoder.correction.parameters())
+    others = [p for name, p in encoder.named_parameters() if not name.startswith("correction.")]
+    assert others and all(p.grad is None or p.grad.abs().sum() == 0 for p in others)
+    # the product encoder's own-row posterior is its posterior, gradient and all
+    product = ContextEncoder(2, 2, **SIZES)  # type: ignore[arg-type]
+    product.own_row_posterior_from(product.pool(product.row_statistics(context, own)))[0].sum().backward()
+    assert all(p.grad is not None for p in product.factor_net.parameters())
 
 
 def test_statistics_are_additive_and_the_empty_context_is_the_prior() -> None:
