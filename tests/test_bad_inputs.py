@@ -3,14 +3,18 @@ leave the model and the env as they were (issue 9)."""
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import io
+import json
 import pathlib
 import pickle
 import re
 import shutil
 import warnings
+import zipfile
 from collections.abc import Callable
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -21,6 +25,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import SubprocVecEnv
 
 import peril_envs
+import sb3_peril
 from peril_envs import Task
 from sb3_peril import PERIL, Demonstrations, NoisyBC, generate_demonstrations
 from sb3_peril.minari_demos import load_demonstrations, write_demonstrations
@@ -99,6 +104,46 @@ def test_load_of_a_missing_file_names_the_path_as_given(tmp_path: pathlib.Path) 
         PERIL.load(tmp_path)
 
 
+def with_data(saved: pathlib.Path, path: pathlib.Path, change: Callable[[dict[str, Any]], None]) -> pathlib.Path:
+    """A copy of the saved model ``saved`` at ``path`` whose ``data`` entry (the attributes, JSON) ``change`` edits."""
+    with zipfile.ZipFile(saved) as source, zipfile.ZipFile(path, "w") as target:
+        for entry in source.namelist():
+            content = source.read(entry)
+            if entry == "data":
+                data = json.loads(content)
+                change(data)
+                content = json.dumps(data).encode()
+            target.writestr(entry, content)
+    return path
+
+
+def test_saved_models_record_the_version(saved: pathlib.Path) -> None:
+    with zipfile.ZipFile(saved) as archive:
+        assert json.loads(archive.read("data"))["sb3_peril_version"] == sb3_peril.__version__
+
+
+def test_load_of_a_model_of_another_version(saved: pathlib.Path, tmp_path: pathlib.Path) -> None:
+    path = with_data(saved, tmp_path / "other.zip", lambda data: data.update(sb3_peril_version="0.0.7"))
+    with pytest.raises(ValueError) as error:
+        PERIL.load(path, device="cpu")
+    message = str(error.value)
+    assert repr(str(path)) in message
+    assert "records sb3-peril 0.0.7" in message and f"this is sb3-peril {sb3_peril.__version__}" in message
+    assert "load it with sb3-peril 0.0.7, or train it again with this one" in message
+    with pytest.raises(ValueError, match=r"the stream holds a PERIL model that records sb3-peril 0\.0\.7"):
+        PERIL.load(io.BytesIO(path.read_bytes()), device="cpu")
+
+
+def test_load_of_a_model_without_a_version(saved: pathlib.Path, tmp_path: pathlib.Path) -> None:
+    path = with_data(saved, tmp_path / "unversioned.zip", lambda data: data.pop("sb3_peril_version"))
+    with pytest.raises(
+        ValueError,
+        match=f"{named(path)}' holds a PERIL model that records no version \\(saved before sb3-peril recorded it\\); "
+        f"this is sb3-peril {re.escape(sb3_peril.__version__)}.*: train it again with this one",
+    ):
+        PERIL.load(path, device="cpu")
+
+
 def test_saved_models_load_as_before(trained: PERIL, saved: pathlib.Path) -> None:
     """By path, by the path without ``.zip`` and from a stream (the checks rewind it)."""
     stream = io.BytesIO(saved.read_bytes())
@@ -128,6 +173,25 @@ def test_load_replay_buffer_of_a_corrupt_file_keeps_the_buffers(trained: PERIL, 
         trained.load_replay_buffer(tmp_path / "none.pkl")
     assert trained.task_buffers is buffers and trained._initial_collection_done == collected
     np.testing.assert_array_equal(buffers.observations, observations)  # type: ignore[union-attr]
+
+
+def test_load_replay_buffer_of_another_version_keeps_the_buffers(trained: PERIL, tmp_path: pathlib.Path) -> None:
+    buffers = trained.task_buffers
+    assert buffers is not None and buffers.sb3_peril_version == sb3_peril.__version__
+    other, unversioned = copy.copy(buffers), copy.copy(buffers)
+    other.sb3_peril_version = "0.0.7"
+    del unversioned.sb3_peril_version
+    (tmp_path / "other.pkl").write_bytes(pickle.dumps(other))
+    (tmp_path / "unversioned.pkl").write_bytes(pickle.dumps(unversioned))
+    with pytest.raises(
+        ValueError,
+        match=f"load_replay_buffer: '{named(tmp_path / 'other.pkl')}' holds PERIL TaskBuffers that record sb3-peril "
+        f"0.0.7; this is sb3-peril {re.escape(sb3_peril.__version__)}.*: load it with sb3-peril 0.0.7",
+    ):
+        trained.load_replay_buffer(tmp_path / "other.pkl")
+    with pytest.raises(ValueError, match="TaskBuffers that record no version"):
+        trained.load_replay_buffer(tmp_path / "unversioned.pkl")
+    assert trained.task_buffers is buffers
 
 
 # ------------------------------------------------------------------------------- Minari datasets

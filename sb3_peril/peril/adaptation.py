@@ -33,6 +33,8 @@ class AdaptableModel(Protocol):
 
     policy: Any
     latent_schedule: str
+    adaptation_actions: str
+    adaptation_belief: str
     use_demo_context: bool
     max_episode_steps: int | None
     test_tasks: list[Any]
@@ -164,10 +166,9 @@ def adapt(
 
 
 def model_deterministic(model: AdaptableModel, deterministic: bool | None) -> bool:
-    """``deterministic``, or for ``None`` whether the model's option ``adaptation_actions`` is ``"mean"`` (``"sample"``
-    for a model without one: saved before it existed, or not a PERIL model)."""
+    """``deterministic``, or for ``None`` whether the model's option ``adaptation_actions`` is ``"mean"``."""
     if deterministic is None:
-        return getattr(model, "adaptation_actions", "sample") == "mean"
+        return model.adaptation_actions == "mean"
     return bool(deterministic)
 
 
@@ -317,9 +318,8 @@ def _demonstration_context(
 
 
 def model_belief(model: AdaptableModel, belief: str | None) -> str:
-    """``belief`` checked, or for ``None`` the model's option ``adaptation_belief`` (``"posterior"`` for a model
-    without one: saved before it existed, or not a PERIL model)."""
-    return check_belief(getattr(model, "adaptation_belief", "posterior") if belief is None else belief)
+    """``belief`` checked, or for ``None`` the model's option ``adaptation_belief``."""
+    return check_belief(model.adaptation_belief if belief is None else belief)
 
 
 def model_particle_bank(model: AdaptableModel) -> tuple[th.Tensor, float]:

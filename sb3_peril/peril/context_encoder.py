@@ -97,12 +97,6 @@ class ContextEncoder(nn.Module):
         self.register_buffer("input_shift", th.zeros(self.transition_dim))
         self.register_buffer("input_scale", th.ones(self.transition_dim))
 
-    def _load_from_state_dict(self, state_dict: dict, prefix: str, *args: Any, **kwargs: Any) -> None:  # type: ignore[override]
-        # models saved before the standardisation existed load with the identity (shift 0, scale 1)
-        for name in ("input_shift", "input_scale"):
-            state_dict.setdefault(prefix + name, getattr(self, name).detach().clone())
-        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
-
     def fit_normalization(self, rows: th.Tensor, min_scale: float = 1e-2) -> None:
         """Standardise each transition feature by the mean and std of ``rows`` (``[n, transition_dim]``).
 

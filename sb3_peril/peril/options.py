@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from sb3_peril import __version__
 from sb3_peril.demonstrations import NOISE_STARTS, Demonstrations
 from sb3_peril.peril.presets import (
     ADAPTATION_ACTIONS,
@@ -232,6 +233,8 @@ class PERILSettings:
     demo_noise: float | tuple[float, ...]
     demo_noise_from: str
     # the other settings of __init__, and the state of a training run
+    #: the sb3-peril version of the model, recorded in its saved data (:mod:`sb3_peril.peril.saved_models`)
+    sb3_peril_version: str
     variant: str
     env_id: str | None
     n_demos: int
@@ -269,6 +272,7 @@ class PERILSettings:
             raise TypeError(f"PERIL got unexpected arguments {unknown}; its options are {', '.join(OPTION_NAMES)}")
         for name, value in resolve_options(variant, options, family).items():
             setattr(self, name, value)
+        self.sb3_peril_version = __version__
         self.variant = variant.lower()
         self.env_id = None
         check_counts(

@@ -182,12 +182,8 @@ class PERIL(SAC, PERILSettings):
             learning_rate = preset_learning_rate(variant)
         arguments = locals()
         self._configure(variant, arguments, options, task_family_of(env))
-        # a loaded model takes its precision from its saved policy_kwargs; one saved before the option existed: float32
-        self.encoder_precision = check_precision(encoder_precision, "encoder_precision") if _init_setup_model else "float32"
-        self.network_precision = check_precision(network_precision, "network_precision") if _init_setup_model else "float32"
-        if not _init_setup_model:  # likewise the encoder and the belief of a model saved before their options existed
-            self.encoder_type, self.adaptation_belief, self.reward_decoder_input = "product", "posterior", "transition"
-            self.adaptation_actions = "sample"
+        self.encoder_precision = check_precision(encoder_precision, "encoder_precision")
+        self.network_precision = check_precision(network_precision, "network_precision")
         if env is not None:
             env, self.env_id = make_task_env(env, n_envs)
         sac_kwargs = {name: arguments[name] for name in SAC_ARGUMENTS}

@@ -72,14 +72,13 @@ class PERILPolicy(SACPolicy):
     :param network_precision: arithmetic of the actor's and the critics' hidden layers, ``"float32"``, ``"bfloat16"``
         or ``"auto"`` (:mod:`sb3_peril.peril.precision`); their output layers, the actor's mean and log-std and the
         critics' Q-values, stay float32.
-    :param encoder_type: ``"product"`` (the paper's product of Gaussians, and that of models saved before the option)
-        or ``"pooled"`` (pooled evidence that tells demonstrations from the agent's own rows, see
-        :mod:`sb3_peril.peril.context_encoder`).
+    :param encoder_type: ``"product"`` (the paper's product of Gaussians) or ``"pooled"`` (pooled evidence that tells
+        demonstrations from the agent's own rows, see :mod:`sb3_peril.peril.context_encoder`).
     :param reward_decoder: also build the reward decoder ``p_psi(r | o, a, o', z)``
         (:class:`~sb3_peril.peril.reward_decoder.RewardDecoder`, trained with ``w_reward`` > 0; in the encoder
         optimiser), which the particle belief of meta-test adaptation needs.
-    :param reward_decoder_input: what the decoder reads of a row: ``"transition"`` ``(o, a, o')`` (that of models
-        saved before the option) or ``"next_obs"`` ``o'`` alone.
+    :param reward_decoder_input: what the decoder reads of a row: ``"transition"`` ``(o, a, o')`` or
+        ``"next_obs"`` ``o'`` alone.
     :param use_sde: must be False (not supported).
     :param log_std_init: initial log std of the actor.
     :param use_expln: see SAC.

@@ -3,8 +3,11 @@
 anything is loaded.
 
 A saved model is SB3's zip archive: a ``data`` entry (the model's attributes as JSON, read here as plain JSON: nothing
-is unpickled) and one ``.pth`` entry per state dict. A path is resolved as SB3 resolves it: the file as given, else
-the path with ``.zip`` (``.pkl`` for task buffers) appended.
+is unpickled) and one ``.pth`` entry per state dict. Its attributes record the sb3-peril version that saved it
+(:data:`VERSION_ATTRIBUTE`), as saved task buffers do: a file is loaded by the version that saved it only, so that
+every option a model has is in its file, and a file of another version (or of none, saved before sb3-peril recorded
+it) is refused with both versions named. A path is resolved as SB3 resolves it: the file as given, else the path with
+``.zip`` (``.pkl`` for task buffers) appended.
 """
 
 from __future__ import annotations
@@ -20,12 +23,15 @@ from typing import Any
 
 from stable_baselines3.common.save_util import load_from_pkl
 
+from sb3_peril import __version__
 from sb3_peril.peril.task_buffers import TaskBuffers
 
 #: the archive entries of every saved model
 MODEL_ENTRIES = ("data", "policy.pth")
 #: attributes in the ``data`` of every saved PERIL model (0.1.0 on) and of no SB3 algorithm
 PERIL_ATTRIBUTES = ("latent_dim", "max_context_size", "train_tasks", "test_tasks")
+#: the attribute of a saved model's ``data`` that records the sb3-peril version that saved it
+VERSION_ATTRIBUTE = "sb3_peril_version"
 #: what unpickling a corrupt, truncated or foreign file raises
 UNPICKLING_ERRORS = (
     pickle.UnpicklingError,
@@ -99,6 +105,27 @@ def _check_is_peril(data: dict[str, Any], name: str) -> None:
     )
 
 
+def _check_version(saved: str | None, caller: str, holds: str, verb: str = "records") -> None:
+    """Raise unless ``saved``, the sb3-peril version that a file records, is this one.
+
+    :param saved: the recorded version (``None``: the file records none).
+    :param caller: the loading function, which the message starts with.
+    :param holds: what the file holds, named with the file (``"'m.zip' holds a PERIL model"``).
+    :param verb: ``"records"``, or ``"record"`` after a plural ``holds``.
+    :raises ValueError: for another version or none, with both named.
+    """
+    if saved == __version__:
+        return
+    if saved is None:
+        by, remedy = "no version (saved before sb3-peril recorded it)", "train it again with this one"
+    else:
+        by, remedy = f"sb3-peril {saved}", f"load it with sb3-peril {saved}, or train it again with this one"
+    raise ValueError(
+        f"{caller}: {holds} that {verb} {by}; this is sb3-peril {__version__}, which loads what sb3-peril "
+        f"{__version__} saved only: {remedy}"
+    )
+
+
 def checked_model_file(path: PathOrStream) -> pathlib.Path | io.BufferedIOBase:
     """The file to give SB3's ``load``, checked to hold a complete saved PERIL model.
 
@@ -106,12 +133,13 @@ def checked_model_file(path: PathOrStream) -> pathlib.Path | io.BufferedIOBase:
         open binary stream (checked when seekable, then rewound).
     :return: the existing file of ``path``, or the stream ``path``.
     :raises FileNotFoundError: for a missing file, named as given.
-    :raises ValueError: for a file that is not a complete saved model (not a zip archive, truncated, corrupt).
+    :raises ValueError: for a file that is not a complete saved model (not a zip archive, truncated, corrupt), or a
+        model saved by another sb3-peril version (or by one that recorded none).
     :raises TypeError: for a model saved by another algorithm (e.g. SB3's ``SAC``).
     """
     if isinstance(path, (str, os.PathLike)):
         file = resolve_path(path, "zip", "PERIL.load")
-        _check_is_peril(_model_data(file, repr(str(path))), repr(str(path)))
+        _check_saved_model(_model_data(file, repr(str(path))), repr(str(path)))
         return file
     if isinstance(path, io.IOBase) and path.seekable():
         start = path.tell()
@@ -119,8 +147,14 @@ def checked_model_file(path: PathOrStream) -> pathlib.Path | io.BufferedIOBase:
             data = _model_data(path, "the stream")
         finally:
             path.seek(start)
-        _check_is_peril(data, "the stream")
+        _check_saved_model(data, "the stream")
     return path
+
+
+def _check_saved_model(data: dict[str, Any], name: str) -> None:
+    """Raise unless the saved attributes are a PERIL model's, saved by this sb3-peril version."""
+    _check_is_peril(data, name)
+    _check_version(data.get(VERSION_ATTRIBUTE), "PERIL.load", f"{name} holds a PERIL model")
 
 
 def load_task_buffers(path: PathOrStream, n_tasks: int, verbose: int = 0) -> TaskBuffers:
@@ -130,7 +164,8 @@ def load_task_buffers(path: PathOrStream, n_tasks: int, verbose: int = 0) -> Tas
     :param n_tasks: the model's number of training tasks (``0``: not checked).
     :param verbose: SB3's verbosity.
     :raises FileNotFoundError: for a missing file, named as given.
-    :raises ValueError: for a file that cannot be unpickled, or buffers of another number of tasks.
+    :raises ValueError: for a file that cannot be unpickled, buffers of another number of tasks, or buffers saved by
+        another sb3-peril version (or by one that recorded none).
     :raises TypeError: for a file that holds something else.
     """
     name = repr(str(path)) if isinstance(path, (str, os.PathLike)) else "the stream"
@@ -144,6 +179,8 @@ def load_task_buffers(path: PathOrStream, n_tasks: int, verbose: int = 0) -> Tas
         ) from error
     if not isinstance(buffers, TaskBuffers):
         raise TypeError(f"load_replay_buffer: {name} does not hold PERIL TaskBuffers but a {type(buffers).__name__}")
+    saved = getattr(buffers, VERSION_ATTRIBUTE, None)
+    _check_version(saved, "load_replay_buffer", f"{name} holds PERIL TaskBuffers", "record")
     if n_tasks and buffers.n_tasks != n_tasks:
         raise ValueError(f"load_replay_buffer: the buffers in {name} hold {buffers.n_tasks} tasks, the model has {n_tasks}")
     return buffers

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 import torch as th
 
+from sb3_peril import __version__
 from sb3_peril.meta_test_conditions import truncated_lengths
 from sb3_peril.peril.context_rows import thinned_mask
 from sb3_peril.peril.samples import ContextSamples, InferenceSamples, ReplaySamples, TrajectorySamples
@@ -41,9 +42,6 @@ class TaskBuffers:
     :param descriptor_dim: size of the privileged task descriptor ``b`` (for ``L_aux``).
     :param device: device of the sampled tensors.
     """
-
-    #: most demonstration rows in a training context (``None``: all; buffers saved before the limit have none)
-    max_demo_rows: int | None = None
 
     def __init__(
         self,
@@ -80,6 +78,8 @@ class TaskBuffers:
         self.descriptor_dim = int(descriptor_dim)
         self.device = th.device(device)
         self.max_demo_rows = None if max_demo_rows is None else int(max_demo_rows)
+        #: the sb3-peril version of the buffers, checked when they are loaded (:mod:`sb3_peril.peril.saved_models`)
+        self.sb3_peril_version = __version__
         self._allocate()
 
     def _allocate(self) -> None:

@@ -110,7 +110,7 @@ def test_belief_module_nll() -> None:
     assert np.isfinite(belief.nll(z, b).detach().numpy()).all()
 
 
-def test_standardisation_is_fitted_and_old_state_dicts_load_as_identity() -> None:
+def test_standardisation_is_fitted_and_kept_in_the_state_dict() -> None:
     encoder = make_encoder()
     rows = th.randn(50, encoder.transition_dim) * 3.0 + 5.0
     encoder.fit_normalization(rows)
@@ -118,12 +118,10 @@ def test_standardisation_is_fitted_and_old_state_dicts_load_as_identity() -> Non
     standardised = make_encoder()
     standardised.load_state_dict(encoder.state_dict())
     assert th.allclose(standardised(rows.unsqueeze(0))[0], encoder(rows.unsqueeze(0))[0])
-    # a state dict saved before the standardisation existed: the identity
-    old = {k: v for k, v in make_encoder().state_dict().items() if not k.startswith("input_")}
-    loaded = make_encoder()
-    loaded.load_state_dict(old)
-    assert th.equal(loaded.input_shift, th.zeros(encoder.transition_dim))
-    assert th.equal(loaded.input_scale, th.ones(encoder.transition_dim))
+    # a state dict without the standardisation is refused, not read as the identity
+    partial = {k: v for k, v in encoder.state_dict().items() if not k.startswith("input_")}
+    with pytest.raises(RuntimeError, match="input_shift"):
+        make_encoder().load_state_dict(partial)
 
 
 def test_bfloat16_factors_follow_float32_and_train_the_encoder() -> None:

@@ -173,19 +173,17 @@ def test_the_option_reward_decoder_input_builds_its_decoder_and_survives_save(tm
         tiny_peril(w_reward=1.0, reward_decoder_input="obs")
 
 
-def test_a_decoder_saved_before_the_option_loads_as_the_transition_decoder(
+def test_a_saved_decoder_keeps_its_input_where_the_family_options_change(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     model = tiny_peril(w_reward=1.0)
     model.learn(60)
-    # as a model saved before the option existed: neither the attribute nor the policy's argument
-    del model.reward_decoder_input
-    model.policy_kwargs.pop("reward_decoder_input")
-    model.save(tmp_path / "old.zip")
-    # even where its family's options now read the place reached alone
+    assert model.reward_decoder_input == "transition"
+    model.save(tmp_path / "m.zip")
+    # the family's options now read the place reached alone: the saved model keeps the input it was trained with
     monkeypatch.setitem(FAMILY_OPTIONS, "PointTasks", {"reward_decoder_input": "next_obs"})
     assert tiny_peril(w_reward=1.0).reward_decoder_input == "next_obs"
-    loaded = PERIL.load(tmp_path / "old.zip", env=gym.make(ENV_ID))
+    loaded = PERIL.load(tmp_path / "m.zip", env=gym.make(ENV_ID))
     assert loaded.reward_decoder_input == "transition" and loaded.policy.reward_decoder.inputs == "transition"
     for a, b in zip(model.policy.reward_decoder.parameters(), loaded.policy.reward_decoder.parameters(), strict=True):
         assert th.equal(a, b)

@@ -1,10 +1,11 @@
-"""A model saved by sb3-peril 0.1.0 (before the package was split into ``peril/`` and ``zoo/``) still loads and
-predicts identically.
+"""A model saved by sb3-peril 0.1.0 still loads and predicts identically.
 
-``data/peril_point_0.1.0.zip`` is a tiny ``peril_a`` model on ``PointTasks-v0`` (seed 0, ``TINY_CONFIG``), saved once
-and kept; ``data/peril_point_0.1.0.npz`` holds what it predicted when it was saved: deterministic actions and the new
-``predict`` state for five observations from the context of its first training task's demonstrations, and the
-posterior means and standard deviations of three training tasks' demonstrations.
+``data/peril_point_0.1.0.zip`` is a tiny ``peril_a`` model on ``PointTasks-v0`` (seed 0, ``TINY_CONFIG``), kept with
+every option it has and the version that saved it (:mod:`sb3_peril.peril.saved_models`); ``data/peril_point_0.1.0.npz``
+holds what it predicted when it was trained: deterministic actions and the new ``predict`` state for five
+observations from the context of its first training task's demonstrations, and the posterior means and standard
+deviations of three training tasks' demonstrations. Another version of sb3-peril refuses the file: that version keeps
+a model it saved instead.
 
 "Identically" is to within float32 rounding (``ULP_TOLERANCE``): the same arithmetic on another CPU's kernels can
 round a last bit differently (one action of ten differed by 6e-8 on a Xeon with AMX), while a model that loads
