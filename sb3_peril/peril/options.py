@@ -7,10 +7,12 @@ Each check raises a ``ValueError`` naming the argument and what it accepts, befo
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from stable_baselines3.common.type_aliases import Schedule
 
 from sb3_peril import __version__
 from sb3_peril.demonstrations import NOISE_STARTS, Demonstrations
@@ -27,22 +29,6 @@ from sb3_peril.peril.presets import (
     get_preset,
 )
 from sb3_peril.peril.task_buffers import TaskBuffers
-
-#: arguments of PERIL that must be integers >= 1, and >= 0
-_POSITIVE_ARGUMENTS: tuple[str, ...] = (
-    "n_demos",
-    "n_epochs",
-    "tasks_per_epoch",
-    "meta_batch_size",
-    "batch_size",
-    "max_context_size",
-)
-_POSITIVE_ARGUMENTS += ("max_demos", "n_envs", "latent_dim")
-#: arguments PERIL hands to SAC as they are
-SAC_ARGUMENTS: tuple[str, ...] = ("learning_rate", "buffer_size", "batch_size", "tau", "gamma", "gradient_steps", "ent_coef")
-SAC_ARGUMENTS += ("target_update_interval", "target_entropy", "stats_window_size", "tensorboard_log", "policy_kwargs")
-SAC_ARGUMENTS += ("verbose", "seed", "device")
-_COUNT_ARGUMENTS = ("steps_prior", "steps_posterior", "initial_steps", "context_batch_size", "bc_batch_size", "gradient_steps")
 
 #: the options a preset sets (each also an argument of :class:`~sb3_peril.PERIL`, ``None`` there meaning "the preset's")
 OPTION_NAMES = tuple(PRESETS["peril"])
@@ -141,27 +127,26 @@ def resolve_options(variant: str, given: Mapping[str, Any], family: str | None =
     return options
 
 
-def check_sac_settings(arguments: Mapping[str, Any]) -> None:
+def check_sac_settings(arguments: PERILArguments) -> None:
     """Check the settings PERIL hands to SAC and the episode limit: ``learning_rate`` a positive number (or a
     schedule), ``gamma`` in (0, 1], ``tau`` in (0, 1], ``ent_coef`` a positive number, ``"auto"`` or
     ``"auto_<positive number>"`` (as SB3 reads it), ``max_episode_steps`` ``None`` or a positive integer.
 
-    :param arguments: the arguments of :class:`~sb3_peril.PERIL` by name.
+    :param arguments: the arguments of :class:`~sb3_peril.PERIL` that hold them.
     :raises ValueError: naming the first argument out of its range and what it accepts.
     """
-    learning_rate = arguments["learning_rate"]
+    learning_rate = arguments.learning_rate
     if not callable(learning_rate) and not (_is_number(learning_rate) and 0 < learning_rate < math.inf):
         raise ValueError(f"learning_rate must be a positive number or a schedule (progress -> rate), got {learning_rate!r}")
-    for name in ("gamma", "tau"):
-        value = arguments[name]
+    for name, value in (("gamma", arguments.gamma), ("tau", arguments.tau)):
         if not (_is_number(value) and 0 < value <= 1):
             raise ValueError(f"{name} must be a number in (0, 1], got {value!r}")
-    ent_coef = arguments["ent_coef"]
+    ent_coef = arguments.ent_coef
     if not _is_entropy_coefficient(ent_coef):
         raise ValueError(
             f"ent_coef must be a positive number, 'auto' or 'auto_<initial value>' (e.g. 'auto_0.1'), got {ent_coef!r}"
         )
-    steps = arguments["max_episode_steps"]
+    steps = arguments.max_episode_steps
     if steps is not None and (not isinstance(steps, (int, np.integer)) or isinstance(steps, bool) or steps < 1):
         raise ValueError(f"max_episode_steps must be a positive integer or None (the env's limit), got {steps!r}")
 
@@ -196,6 +181,70 @@ def check_counts(positive: Mapping[str, Any], non_negative: Mapping[str, Any]) -
             if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < bound:
                 kind = "a positive integer" if bound else "a non-negative integer"
                 raise ValueError(f"{name} must be {kind}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class PERILArguments:
+    """The arguments of :class:`~sb3_peril.PERIL` that are not options of a preset, as given (see PERIL for each);
+    :meth:`check` checks them and :meth:`PERILSettings._configure` keeps them. ``n_envs``, ``batch_size``,
+    ``gradient_steps``, ``learning_rate``, ``gamma``, ``tau`` and ``ent_coef`` are here to be checked only: SAC
+    keeps them."""
+
+    n_envs: int
+    batch_size: int
+    gradient_steps: int
+    learning_rate: float | Schedule
+    gamma: float
+    tau: float
+    ent_coef: str | float
+    train_tasks: Sequence[Any] | None
+    test_tasks: Sequence[Any] | None
+    task_seed: int
+    n_demos: int
+    expert: Any
+    demo_seed: int
+    demo_cache_dir: str | None
+    max_demos: int
+    n_epochs: int
+    tasks_per_epoch: int
+    meta_batch_size: int
+    steps_prior: int
+    steps_posterior: int
+    initial_steps: int
+    context_batch_size: int
+    bc_batch_size: int
+    max_context_size: int
+    latent_dim: int
+    reward_scale: float
+    max_episode_steps: int | None
+
+    def check(self) -> None:
+        """Check the counts (:func:`check_counts`), then the settings of SAC and the episode limit
+        (:func:`check_sac_settings`).
+
+        :raises ValueError: naming the first argument out of its range and what it accepts.
+        """
+        positive = {
+            "n_demos": self.n_demos,
+            "n_epochs": self.n_epochs,
+            "tasks_per_epoch": self.tasks_per_epoch,
+            "meta_batch_size": self.meta_batch_size,
+            "batch_size": self.batch_size,
+            "max_context_size": self.max_context_size,
+            "max_demos": self.max_demos,
+            "n_envs": self.n_envs,
+            "latent_dim": self.latent_dim,
+        }
+        non_negative = {
+            "steps_prior": self.steps_prior,
+            "steps_posterior": self.steps_posterior,
+            "initial_steps": self.initial_steps,
+            "context_batch_size": self.context_batch_size,
+            "bc_batch_size": self.bc_batch_size,
+            "gradient_steps": self.gradient_steps,
+        }
+        check_counts(positive, non_negative)
+        check_sac_settings(self)
 
 
 class PERILSettings:
@@ -264,9 +313,9 @@ class PERILSettings:
     pretraining_steps_done: int
     _initial_collection_done: bool
 
-    def _configure(self, variant: str, arguments: dict[str, Any], options: dict[str, Any], family: str | None = None) -> None:
+    def _configure(self, variant: str, arguments: PERILArguments, options: dict[str, Any], family: str | None = None) -> None:
         """Resolve the options (``options`` over the variant's preset for the env's task family ``family``) and check
-        and keep the other ``arguments`` of ``__init__`` (by name)."""
+        and keep the other ``arguments`` of ``__init__``."""
         unknown = sorted(set(options) - set(OPTION_NAMES))
         if unknown:
             raise TypeError(f"PERIL got unexpected arguments {unknown}; its options are {', '.join(OPTION_NAMES)}")
@@ -275,28 +324,36 @@ class PERILSettings:
         self.sb3_peril_version = __version__
         self.variant = variant.lower()
         self.env_id = None
-        check_counts(
-            {name: arguments[name] for name in _POSITIVE_ARGUMENTS}, {name: arguments[name] for name in _COUNT_ARGUMENTS}
-        )
-        check_sac_settings(arguments)
-        if arguments["n_demos"] + self.n_heldout_demos > arguments["max_demos"]:
+        arguments.check()
+        if arguments.n_demos + self.n_heldout_demos > arguments.max_demos:
             origin = (
                 f"the {variant.lower()!r} preset sets n_heldout_demos={self.n_heldout_demos}"
                 if options.get("n_heldout_demos") is None
                 else f"n_heldout_demos={self.n_heldout_demos} as given"
             )
             raise ValueError(
-                f"n_demos + n_heldout_demos ({arguments['n_demos']} + {self.n_heldout_demos}) must not exceed max_demos "
-                f"({arguments['max_demos']}): {origin} (held-out demonstrations cloned by L_bc); raise max_demos or "
+                f"n_demos + n_heldout_demos ({arguments.n_demos} + {self.n_heldout_demos}) must not exceed max_demos "
+                f"({arguments.max_demos}): {origin} (held-out demonstrations cloned by L_bc); raise max_demos or "
                 "pass n_heldout_demos=..."
             )
-        for name in (*_POSITIVE_ARGUMENTS, *_COUNT_ARGUMENTS, "demo_seed", "task_seed"):
-            if name not in ("batch_size", "gradient_steps", "n_envs"):  # SAC keeps these
-                setattr(self, name, int(arguments[name]))
-        self.demo_cache_dir, self.expert = arguments["demo_cache_dir"], arguments["expert"]
-        self.reward_scale, self.max_episode_steps = float(arguments["reward_scale"]), arguments["max_episode_steps"]
-        self.train_tasks = list(arguments["train_tasks"] or [])
-        self.test_tasks = list(arguments["test_tasks"] or [])
+        self.n_demos = int(arguments.n_demos)
+        self.n_epochs = int(arguments.n_epochs)
+        self.tasks_per_epoch = int(arguments.tasks_per_epoch)
+        self.meta_batch_size = int(arguments.meta_batch_size)
+        self.max_context_size = int(arguments.max_context_size)
+        self.max_demos = int(arguments.max_demos)
+        self.latent_dim = int(arguments.latent_dim)
+        self.steps_prior = int(arguments.steps_prior)
+        self.steps_posterior = int(arguments.steps_posterior)
+        self.initial_steps = int(arguments.initial_steps)
+        self.context_batch_size = int(arguments.context_batch_size)
+        self.bc_batch_size = int(arguments.bc_batch_size)
+        self.demo_seed = int(arguments.demo_seed)
+        self.task_seed = int(arguments.task_seed)
+        self.demo_cache_dir, self.expert = arguments.demo_cache_dir, arguments.expert
+        self.reward_scale, self.max_episode_steps = float(arguments.reward_scale), arguments.max_episode_steps
+        self.train_tasks = list(arguments.train_tasks or [])
+        self.test_tasks = list(arguments.test_tasks or [])
         self.demonstrations = None
         self.descriptor_dim = 1
         self.task_buffers = None

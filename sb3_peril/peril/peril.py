@@ -34,7 +34,7 @@ from sb3_peril.meta_test_conditions import altered_task
 from sb3_peril.peril.adaptation import AdaptationResult, adapt, evaluate_tasks
 from sb3_peril.peril.collection import CollectionSettings, TaskCollector, collect_with_callback
 from sb3_peril.peril.losses import EntropyTemperature, LossSettings, training_losses
-from sb3_peril.peril.options import SAC_ARGUMENTS, PERILSettings
+from sb3_peril.peril.options import PERILArguments, PERILSettings
 from sb3_peril.peril.policies import MlpPolicy, PERILPolicy
 from sb3_peril.peril.precision import check_precision
 from sb3_peril.peril.presets import preset_learning_rate
@@ -180,14 +180,62 @@ class PERIL(SAC, PERILSettings):
         env, policy = _env_and_policy(env, policy, self.policy_aliases)
         if learning_rate is None:
             learning_rate = preset_learning_rate(variant)
-        arguments = locals()
+        arguments = PERILArguments(
+            n_envs=n_envs,
+            batch_size=batch_size,
+            gradient_steps=gradient_steps,
+            learning_rate=learning_rate,
+            gamma=gamma,
+            tau=tau,
+            ent_coef=ent_coef,
+            train_tasks=train_tasks,
+            test_tasks=test_tasks,
+            task_seed=task_seed,
+            n_demos=n_demos,
+            expert=expert,
+            demo_seed=demo_seed,
+            demo_cache_dir=demo_cache_dir,
+            max_demos=max_demos,
+            n_epochs=n_epochs,
+            tasks_per_epoch=tasks_per_epoch,
+            meta_batch_size=meta_batch_size,
+            steps_prior=steps_prior,
+            steps_posterior=steps_posterior,
+            initial_steps=initial_steps,
+            context_batch_size=context_batch_size,
+            bc_batch_size=bc_batch_size,
+            max_context_size=max_context_size,
+            latent_dim=latent_dim,
+            reward_scale=reward_scale,
+            max_episode_steps=max_episode_steps,
+        )
         self._configure(variant, arguments, options, task_family_of(env))
         self.encoder_precision = check_precision(encoder_precision, "encoder_precision")
         self.network_precision = check_precision(network_precision, "network_precision")
         if env is not None:
             env, self.env_id = make_task_env(env, n_envs)
-        sac_kwargs = {name: arguments[name] for name in SAC_ARGUMENTS}
-        super().__init__(policy, env, learning_starts=0, train_freq=1, _init_setup_model=False, **sac_kwargs)  # type: ignore[arg-type]
+        super().__init__(
+            policy,
+            env,  # type: ignore[arg-type]  # SAC takes None: a model without an env, as SB3's load makes it
+            learning_rate=learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=0,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=1,
+            gradient_steps=gradient_steps,
+            ent_coef=ent_coef,
+            target_update_interval=target_update_interval,
+            target_entropy=target_entropy,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=False,
+        )
         if env is not None:
             setup_tasks(self.env, self, n_train_tasks, n_test_tasks)  # type: ignore[arg-type]
             if demonstrations is not None:
@@ -280,7 +328,14 @@ class PERIL(SAC, PERILSettings):
         ``condition_share`` of them under a training condition when ``with_conditions``, telling ``progress`` the steps
         collected; False if a callback asked to stop."""
         assert self.env is not None and self.task_buffers is not None
-        settings = CollectionSettings(**{f.name: getattr(self, f.name) for f in dataclasses.fields(CollectionSettings)})
+        settings = CollectionSettings(
+            n_demos=self.n_demos,
+            use_demo_context=self.use_demo_context,
+            reward_scale=self.reward_scale,
+            training_context=self.training_context,
+            demo_augmentation=self.demo_augmentation,
+            condition_share=self.condition_share,
+        )
         conditions = self._training_conditions() if with_conditions else ()
         collector = TaskCollector(
             self.env, self.task_buffers, self.policy, self.train_tasks, settings, self._rng, self._shown_demos, conditions
@@ -343,7 +398,7 @@ class PERIL(SAC, PERILSettings):
         total_timesteps, callback = self._setup_learn(
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
         )
-        callback.on_training_start(locals(), globals())
+        callback.on_training_start(locals(), globals())  # SB3's callback protocol: learn's locals, as SB3's learn
         bar = progress_bar_of(callback)  # SB3's progress bar (progress_bar=True), told each phase
         if self.demonstrations is None and self.use_demo_context:
             self._generate_demonstrations(bar)
@@ -409,7 +464,26 @@ class PERIL(SAC, PERILSettings):
         return True
 
     def _loss_settings(self) -> LossSettings:
-        return LossSettings(**{f.name: getattr(self, f.name) for f in dataclasses.fields(LossSettings)})
+        return LossSettings(
+            n_demos=self.n_demos,
+            context_batch_size=self.context_batch_size,
+            bc_batch_size=self.bc_batch_size,
+            n_heldout_demos=self.n_heldout_demos,
+            use_demo_context=self.use_demo_context,
+            training_context=self.training_context,
+            bc_to_encoder=self.bc_to_encoder,
+            bc_loss=self.bc_loss,
+            w_kl=self.w_kl,
+            w_bc=self.w_bc,
+            w_mi=self.w_mi,
+            w_aux=self.w_aux,
+            w_infer=self.w_infer,
+            w_reward=self.w_reward,
+            critic_encoder_weight=self.critic_encoder_weight,
+            actor_q_scale=self.actor_q_scale,
+            gamma=self.gamma,
+            act_under_conditions=self.act_under_conditions,
+        )
 
     def pretrain(self, steps: int, progress_bar: Any = None) -> None:
         """Pre-training on the demonstrations: at most ``steps`` steps of ``L_bc`` (actor, and the encoder with
