@@ -41,6 +41,7 @@ import peril_envs
 from sb3_peril import PERIL, Demonstrations
 from sb3_peril.meta_test_conditions import CONDITIONS
 from sb3_peril.peril import losses
+from sb3_peril.peril.context_sampler import ContextSampler
 from sb3_peril.peril.precision import PRECISIONS, autocast_dtype
 from sb3_peril.peril.presets import ENCODER_TYPES
 from sb3_peril.peril.task_setup import build_task_buffers
@@ -94,7 +95,9 @@ def fill_peril(model: PERIL, rng: np.random.Generator, per_task: int) -> None:
                 rng.normal(size=horizon) - 3.0,
             )
         if rng.random() < model.condition_share:
-            buffers.set_shown(task, buffers.truncated_demos(task, model.n_demos, rng), CONDITIONS.index("truncated"))
+            buffers.set_shown(
+                task, ContextSampler(buffers).truncated_demos(task, model.n_demos, rng), CONDITIONS.index("truncated")
+            )
 
 
 def timed(fn: Callable[[int], Any], steps: int, warmup: int = 1) -> tuple[float, float]:

@@ -30,6 +30,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from sb3_peril.meta_test_conditions import CONDITIONS
+from sb3_peril.peril.context_sampler import ContextSampler
 from sb3_peril.peril.policies import PERILPolicy
 from sb3_peril.peril.task_buffers import TaskBuffers
 from sb3_peril.progress import PhaseProgress
@@ -162,6 +163,7 @@ class TaskCollector:
         conditions: Sequence[str] = (),
     ) -> None:
         self.env, self.buffers, self.policy, self.tasks = env, buffers, policy, tasks
+        self.sampler = ContextSampler(buffers)  # the prior contexts of the tasks' collections
         self.settings, self.rng = settings, rng
         self.shown_demos, self.conditions = shown_demos, tuple(conditions)
         self.device = policy.device  # looked up once: the policy's device property walks its parameters
@@ -326,10 +328,10 @@ class TaskCollector:
         if not self.settings.use_demo_context or buffers.demo_count[task_index] == 0:
             return th.zeros((0, buffers.width), device=self.device)
         if buffers.shown_condition[task_index] > 0:
-            rows, mask = buffers.shown_demo_rows(np.array([task_index]), buffers.max_demos)
+            rows, mask = self.sampler.shown_demo_rows(np.array([task_index]), buffers.max_demos)
         else:
-            rows, mask = buffers.demo_rows(np.array([task_index]), self.settings.n_demos, self.rng)
-            mask = buffers.thinned(mask)
+            rows, mask = self.sampler.demo_rows(np.array([task_index]), self.settings.n_demos, self.rng)
+            mask = self.sampler.thinned(mask)
         return self._tensor(rows[0][mask[0]])
 
     def _store(self, task_index: int, trajectory: tuple[np.ndarray, ...], latent: th.Tensor, prior_phase: bool) -> th.Tensor:

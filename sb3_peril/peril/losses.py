@@ -31,10 +31,10 @@ from torch.nn import functional as F
 
 from sb3_peril.peril.belief import BeliefModule
 from sb3_peril.peril.context_encoder import ContextEncoder
+from sb3_peril.peril.context_sampler import ContextSampler
 from sb3_peril.peril.policies import PERILPolicy
 from sb3_peril.peril.reward_decoder import RewardDecoder
 from sb3_peril.peril.samples import ContextSamples, InferenceSamples, ReplaySamples, TrajectorySamples
-from sb3_peril.peril.task_buffers import TaskBuffers
 
 #: most of the agent's own trajectories in a "mixed" training context (meta-test contexts hold up to R - 1 of them)
 MIXED_OWN_TRAJECTORIES = 3
@@ -155,16 +155,16 @@ class LossSettings:
 
 
 def training_context(
-    buffers: TaskBuffers, tasks: np.ndarray, n_demos: int, n_explore: int, settings: LossSettings, rng: np.random.Generator
+    sampler: ContextSampler, tasks: np.ndarray, n_demos: int, n_explore: int, settings: LossSettings, rng: np.random.Generator
 ) -> ContextSamples:
     """The contexts of ``tasks`` for one update: ``training_context="mixed"`` draws them like meta-test contexts
     (in pre-training too, from the initial collection's trajectories), ``"demos"`` as the paper (``n_demos``
     demonstrations plus ``n_explore`` rows of ``X_i``)."""
     if settings.training_context == "mixed":
-        return buffers.sample_mixed_context(
+        return sampler.sample_mixed_context(
             tasks, n_demos, MIXED_OWN_TRAJECTORIES, rng, settings.n_heldout_demos, settings.act_under_conditions
         )
-    return buffers.sample_context(tasks, n_demos, n_explore, rng, settings.n_heldout_demos)
+    return sampler.sample_context(tasks, n_demos, n_explore, rng, settings.n_heldout_demos)
 
 
 def sample_bc_rows(
@@ -189,15 +189,15 @@ def _action_dist(policy: PERILPolicy) -> SquashedDiagGaussianDistribution:
 
 
 def pretraining_losses(
-    policy: PERILPolicy, buffers: TaskBuffers, tasks: np.ndarray, settings: LossSettings, rng: np.random.Generator
+    policy: PERILPolicy, sampler: ContextSampler, tasks: np.ndarray, settings: LossSettings, rng: np.random.Generator
 ) -> dict[str, th.Tensor]:
     """``bc``, ``kl``, ``aux`` and ``reward`` of one pre-training step, each context ``k`` demonstrations
     (``"demos"``) or drawn like a meta-test context (``"mixed"``)."""
-    ctx = training_context(buffers, tasks, settings.n_demos, 0, settings, rng)
+    ctx = training_context(sampler, tasks, settings.n_demos, 0, settings, rng)
     mu, var = policy.encoder(ctx.context, ctx.mask, own_rows(ctx))
     z = policy.encoder.sample(mu, var)
     kl = kl_loss(policy.encoder, mu, var)
-    aux = aux_loss(policy.belief, z, buffers.sample_descriptors(tasks)) if settings.w_aux > 0 else kl * 0.0
+    aux = aux_loss(policy.belief, z, sampler.sample_descriptors(tasks)) if settings.w_aux > 0 else kl * 0.0
     obs_d, act_d, valid = sample_bc_rows(policy, ctx.clone_rows, ctx.clone_mask, settings.bc_batch_size, rng)
     z_bc = z if settings.bc_to_encoder else z.detach()
     mean, log_std, _ = policy.actor.get_action_dist_params(policy.actor_input(obs_d, z_bc.unsqueeze(1)).flatten(0, 1))
@@ -209,7 +209,7 @@ def pretraining_losses(
 
 
 def pretraining_validation_loss(
-    policy: PERILPolicy, buffers: TaskBuffers, tasks: np.ndarray, settings: LossSettings, seed: int, n_draws: int = 4
+    policy: PERILPolicy, sampler: ContextSampler, tasks: np.ndarray, settings: LossSettings, seed: int, n_draws: int = 4
 ) -> float:
     """The ``L_bc`` of pre-training (Eq. 15) on ``tasks`` that pre-training does not train on, each context drawn as
     in pre-training and ``z`` its posterior mean, without gradients: the same ``n_draws`` contexts and cloned rows at
@@ -218,7 +218,7 @@ def pretraining_validation_loss(
     values = []
     with th.no_grad():
         for _ in range(n_draws):
-            ctx = training_context(buffers, tasks, settings.n_demos, 0, settings, rng)
+            ctx = training_context(sampler, tasks, settings.n_demos, 0, settings, rng)
             mu, _ = policy.encoder(ctx.context, ctx.mask, own_rows(ctx))
             obs_d, act_d, valid = sample_bc_rows(policy, ctx.clone_rows, ctx.clone_mask, settings.bc_batch_size, rng)
             inputs = policy.actor_input(obs_d, mu.unsqueeze(1)).flatten(0, 1)
@@ -394,7 +394,7 @@ def _frozen_critic_q(policy: PERILPolicy, obs: th.Tensor, z_bar: th.Tensor, acti
 
 def training_losses(
     policy: PERILPolicy,
-    buffers: TaskBuffers,
+    sampler: ContextSampler,
     tasks: np.ndarray,
     batch_size: int,
     settings: LossSettings,
@@ -406,12 +406,12 @@ def training_losses(
     ``ent_coef_loss``, and
     the detached ``ent_coef`` and ``importance_weight``."""
     zero = th.zeros((), device=policy.device)
-    rb = buffers.sample_replay(tasks, batch_size, rng)
+    rb = sampler.sample_replay(tasks, batch_size, rng)
     ctx = training_context(
-        buffers, tasks, settings.n_demos if settings.use_demo_context else 0, settings.context_batch_size, settings, rng
+        sampler, tasks, settings.n_demos if settings.use_demo_context else 0, settings.context_batch_size, settings, rng
     )
     inference = ctx.inference if settings.w_infer > 0 else None
-    traj = buffers.sample_trajectories(tasks, rng) if settings.w_mi > 0 else None
+    traj = sampler.sample_trajectories(tasks, rng) if settings.w_mi > 0 else None
     bc_alone = settings.w_bc > 0 and settings.use_demo_context and settings.training_context != "mixed"
     post = _posteriors(policy.encoder, ctx, traj, inference, demos_alone=bc_alone)
     z = policy.encoder.sample(post.mu, post.var)  # z ~ q_phi(z | c_i), [R, |z|]
@@ -447,7 +447,7 @@ def training_losses(
     if post.traj is not None and post.mu_traj is not None and post.var_traj is not None and traj_weight is not None:
         log_q = policy.encoder.log_prob(post.traj.latents, post.mu_traj, post.var_traj)  # z_b collected with tau_b
         losses["info"] = info_loss(log_q, traj_weight, post.traj.valid)
-    losses["aux"] = aux_loss(policy.belief, z, buffers.sample_descriptors(tasks)) if settings.w_aux > 0 else zero
+    losses["aux"] = aux_loss(policy.belief, z, sampler.sample_descriptors(tasks)) if settings.w_aux > 0 else zero
     losses["reward"] = zero
     if settings.w_reward > 0 and policy.reward_decoder is not None:
         losses["reward"] = reward_loss(policy.reward_decoder, ctx, z, rb)

@@ -33,6 +33,7 @@ from sb3_peril.demonstrations import Demonstrations, default_expert_factory, gen
 from sb3_peril.meta_test_conditions import altered_task
 from sb3_peril.peril.adaptation import AdaptationResult, adapt, evaluate_tasks
 from sb3_peril.peril.collection import CollectionSettings, TaskCollector, collect_with_callback
+from sb3_peril.peril.context_sampler import ContextSampler
 from sb3_peril.peril.losses import EntropyTemperature, LossSettings, training_losses
 from sb3_peril.peril.options import PERILArguments, PERILSettings
 from sb3_peril.peril.policies import MlpPolicy, PERILPolicy
@@ -368,7 +369,7 @@ class PERIL(SAC, PERILSettings):
         of the task drawn afresh (``"altered"``, :func:`sb3_peril.meta_test_conditions.altered_task`)."""
         assert self.task_buffers is not None
         if condition == "truncated":
-            return self.task_buffers.truncated_demos(task_index, self.n_demos, self._rng)
+            return ContextSampler(self.task_buffers).truncated_demos(task_index, self.n_demos, self._rng)
         env, seed = self.make_single_env(), int(self._rng.integers(2**31))
         shown = altered_task(env, self.train_tasks[task_index], seed)
         expert = default_expert_factory if self.expert is None else self.expert  # not kept in the in-memory cache
@@ -502,7 +503,7 @@ class PERIL(SAC, PERILSettings):
         settings = self._loss_settings()
         result = run_pretraining(
             self.policy,
-            self.task_buffers,
+            ContextSampler(self.task_buffers),
             steps,
             self.meta_batch_size,
             settings,
@@ -591,9 +592,8 @@ class PERIL(SAC, PERILSettings):
             raise ValueError("compute_losses needs collected data: call learn()")
         learnt = self.log_ent_coef if self.ent_coef_optimizer is not None else None
         temperature = EntropyTemperature(learnt, getattr(self, "ent_coef_tensor", None), float(self.target_entropy))
-        return training_losses(
-            self.policy, self.task_buffers, tasks, batch_size, settings or self._loss_settings(), self._rng, temperature
-        )
+        sampler, settings = ContextSampler(self.task_buffers), settings or self._loss_settings()
+        return training_losses(self.policy, sampler, tasks, batch_size, settings, self._rng, temperature)
 
     def adapt(self, task: Any, *args: Any, **kwargs: Any) -> AdaptationResult:
         """Meta-test adaptation (Algorithm 3) on ``task``: :func:`sb3_peril.peril.adaptation.adapt` with this model

@@ -37,7 +37,8 @@ class ContextSamples(NamedTuple):
     demonstration rows), the demonstration rows ``L_bc`` clones, ``clone_rows [R, m, width]`` with ``clone_mask``,
     the contexts of a training condition (``None`` where no task has one) and ``bc_tasks [R]``, the tasks whose
     ``z`` ``L_bc`` may clone the true task's demonstrations with (``None``: all; not those whose context shows the
-    demonstrations of a training condition, :meth:`TaskBuffers.sample_mixed_context`)."""
+    demonstrations of a training condition,
+    :meth:`~sb3_peril.peril.context_sampler.ContextSampler.sample_mixed_context`)."""
 
     context: th.Tensor
     mask: th.Tensor

@@ -16,9 +16,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch as th
 
+from sb3_peril.peril.context_sampler import ContextSampler
 from sb3_peril.peril.losses import LossSettings, pretraining_losses, pretraining_validation_loss
 from sb3_peril.peril.policies import PERILPolicy
-from sb3_peril.peril.task_buffers import TaskBuffers
 
 
 def check_finite(names: Sequence[str], values: th.Tensor, phase: str, n_updates: int) -> np.ndarray:
@@ -36,7 +36,7 @@ def check_finite(names: Sequence[str], values: th.Tensor, phase: str, n_updates:
 
 def pretraining_step(
     policy: PERILPolicy,
-    buffers: TaskBuffers,
+    sampler: ContextSampler,
     tasks: np.ndarray,
     settings: LossSettings,
     rng: np.random.Generator,
@@ -44,7 +44,7 @@ def pretraining_step(
 ) -> np.ndarray:
     """One step of ``L_bc + w_kl L_KL + w_aux L_aux + w_reward L_reward`` (actor and encoder optimisers); returns the
     values of the first three."""
-    losses = pretraining_losses(policy, buffers, tasks, settings, rng)
+    losses = pretraining_losses(policy, sampler, tasks, settings, rng)
     values = check_finite(
         ["bc", "kl", "aux"], th.stack([losses["bc"], losses["kl"], losses["aux"]]), "pre-training", n_updates
     )
@@ -87,7 +87,7 @@ def pretraining_split(
 
 def run_pretraining(
     policy: PERILPolicy,
-    buffers: TaskBuffers,
+    sampler: ContextSampler,
     steps: int,
     meta_batch_size: int,
     settings: LossSettings,
@@ -104,17 +104,17 @@ def run_pretraining(
     best value. With ``patience`` 0, all ``steps`` steps on every task, as the paper. ``on_step`` is called after each
     step with its number and its ``bc``, ``kl`` and ``aux`` values (progress output).
     """
-    train_tasks, validation_tasks = pretraining_split(buffers.n_tasks, meta_batch_size, patience, rng)
+    train_tasks, validation_tasks = pretraining_split(sampler.buffers.n_tasks, meta_batch_size, patience, rng)
     validation_seed = int(rng.integers(2**31)) if len(validation_tasks) else 0
     history, curve = [], []
     best, since_best = np.inf, 0
     for step in range(1, steps + 1):
         tasks = rng.choice(train_tasks, meta_batch_size, replace=False)
-        history.append(pretraining_step(policy, buffers, tasks, settings, rng, n_updates))
+        history.append(pretraining_step(policy, sampler, tasks, settings, rng, n_updates))
         if on_step is not None:
             on_step(step, history[-1])
         if len(validation_tasks) and step % PRETRAINING_CHECK_INTERVAL == 0:
-            loss = pretraining_validation_loss(policy, buffers, validation_tasks, settings, validation_seed)
+            loss = pretraining_validation_loss(policy, sampler, validation_tasks, settings, validation_seed)
             curve.append((step, loss))
             best, since_best = (loss, 0) if loss < best else (best, since_best + 1)
             if since_best >= patience:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from sb3_peril.peril.context_sampler import ContextSampler
 from sb3_peril.peril.task_buffers import TaskBuffers
 
 
@@ -43,30 +44,30 @@ def test_sample_shapes() -> None:
     buffers = filled()
     rng = np.random.default_rng(0)
     tasks = np.array([0, 2])
-    rb = buffers.sample_replay(tasks, 7, rng)
+    rb = ContextSampler(buffers).sample_replay(tasks, 7, rng)
     assert rb.observations.shape == (2, 7, 2) and rb.actions.shape == (2, 7, 2)
     assert rb.next_observations.shape == (2, 7, 2)
     assert rb.rewards.shape == rb.sparse_rewards.shape == rb.dones.shape == (2, 7)
-    ctx = buffers.sample_context(tasks, n_demos=2, n_explore=5, rng=rng)
+    ctx = ContextSampler(buffers).sample_context(tasks, n_demos=2, n_explore=5, rng=rng)
     assert ctx.context.shape == (2, 2 * 10 + 5, buffers.width)
     assert ctx.mask.shape == ctx.demo_mask.shape == (2, 25)
     # one demo per task exists: 10 demo rows + 5 exploration rows are real
     assert ctx.mask.sum(1).tolist() == [15, 15] and ctx.demo_mask.sum(1).tolist() == [10, 10]
-    traj = buffers.sample_trajectories(tasks, rng)
+    traj = ContextSampler(buffers).sample_trajectories(tasks, rng)
     assert traj.context.shape == (2, 10, buffers.width) and traj.latents.shape == (2, 3)
     assert traj.log_probs.shape == (2, 10) and bool(traj.valid.all()) and traj.mask.sum().item() == 20
-    assert buffers.sample_descriptors(tasks).shape == (2, 2)
+    assert ContextSampler(buffers).sample_descriptors(tasks).shape == (2, 2)
 
 
 def test_per_task_isolation() -> None:
     buffers = filled()
     rng = np.random.default_rng(1)
     tasks = np.array([2, 0, 1])
-    rb = buffers.sample_replay(tasks, 64, rng)
+    rb = ContextSampler(buffers).sample_replay(tasks, 64, rng)
     for row, task in enumerate(tasks):
         assert bool((rb.observations[row] == task).all()) and bool((rb.rewards[row] == task).all())
-    ctx = buffers.sample_context(tasks, 1, 16, rng)
-    traj = buffers.sample_trajectories(tasks, rng)
+    ctx = ContextSampler(buffers).sample_context(tasks, 1, 16, rng)
+    traj = ContextSampler(buffers).sample_trajectories(tasks, rng)
     for row, task in enumerate(tasks):
         assert bool((ctx.context[row][ctx.mask[row]] == task).all())
         assert bool((traj.context[row][traj.mask[row]] == task).all()) and bool((traj.latents[row] == task).all())
@@ -78,19 +79,19 @@ def test_replay_ring_and_empty_errors() -> None:
     assert buffers.replay_pos.tolist() == [5, 5, 5]
     empty = TaskBuffers(2, 2, 2, 3, replay_capacity=10, encoder_capacity=10, max_episode_steps=5)
     with pytest.raises(ValueError, match="empty"):
-        empty.sample_replay(np.array([0]), 4, np.random.default_rng(0))
+        ContextSampler(empty).sample_replay(np.array([0]), 4, np.random.default_rng(0))
     with pytest.raises(ValueError, match="tasks"):
-        empty.sample_replay(np.array([5]), 4, np.random.default_rng(0))
-    ctx = empty.sample_context(np.array([0, 1]), 2, 4, np.random.default_rng(0))
+        ContextSampler(empty).sample_replay(np.array([5]), 4, np.random.default_rng(0))
+    ctx = ContextSampler(empty).sample_context(np.array([0, 1]), 2, 4, np.random.default_rng(0))
     assert not bool(ctx.mask.any())  # no demos, empty X_i: only padding
-    assert not bool(empty.sample_trajectories(np.array([0, 1]), np.random.default_rng(0)).valid.any())
+    assert not bool(ContextSampler(empty).sample_trajectories(np.array([0, 1]), np.random.default_rng(0)).valid.any())
 
 
 def test_clear_encoder_only_touches_its_task() -> None:
     buffers = filled()
     buffers.clear_encoder(1)
     assert buffers.enc_size.tolist() == [20, 0, 20]
-    ctx = buffers.sample_context(np.array([0, 1]), 0, 4, np.random.default_rng(0))
+    ctx = ContextSampler(buffers).sample_context(np.array([0, 1]), 0, 4, np.random.default_rng(0))
     assert ctx.mask.sum(1).tolist() == [4, 0]
     assert buffers.replay_size[1] == 20  # B_i is kept
 
@@ -140,7 +141,7 @@ def test_heldout_demonstrations_are_cloned_and_never_in_the_context() -> None:
     buffers = with_distinct_demos()
     rng = np.random.default_rng(0)
     for _ in range(20):
-        ctx = buffers.sample_context(np.array([0, 1, 2]), n_demos=2, n_explore=0, rng=rng, n_heldout=1)
+        ctx = ContextSampler(buffers).sample_context(np.array([0, 1, 2]), n_demos=2, n_explore=0, rng=rng, n_heldout=1)
         for i in range(3):
             in_context = set(ctx.context[i][ctx.mask[i]][:, 0].tolist())
             cloned = set(ctx.clone_rows[i][ctx.clone_mask[i]][:, 0].tolist())
@@ -150,7 +151,9 @@ def test_heldout_demonstrations_are_cloned_and_never_in_the_context() -> None:
 
 def test_without_other_demonstrations_the_context_ones_are_cloned() -> None:
     buffers = with_distinct_demos(n_demos=2)
-    ctx = buffers.sample_context(np.array([0]), n_demos=2, n_explore=0, rng=np.random.default_rng(0), n_heldout=1)
+    ctx = ContextSampler(buffers).sample_context(
+        np.array([0]), n_demos=2, n_explore=0, rng=np.random.default_rng(0), n_heldout=1
+    )
     assert set(ctx.clone_rows[0][ctx.clone_mask[0]][:, 0].tolist()) == {1.0, 2.0}
 
 
@@ -159,7 +162,7 @@ def test_mixed_contexts_draw_demos_only_own_only_and_both() -> None:
     rng = np.random.default_rng(0)
     kinds = set()
     for _ in range(60):
-        ctx = buffers.sample_mixed_context(np.array([0, 1, 2]), n_demos=2, max_own=2, rng=rng, n_heldout=1)
+        ctx = ContextSampler(buffers).sample_mixed_context(np.array([0, 1, 2]), n_demos=2, max_own=2, rng=rng, n_heldout=1)
         assert ctx.clone_mask.any(1).all()  # L_bc always has demonstrations to clone
         for i in range(3):
             values = ctx.context[i][ctx.mask[i]][:, 0]

@@ -10,6 +10,7 @@ import torch as th
 from point_tasks import tiny_peril
 
 from sb3_peril.peril.context_rows import thinned_mask, thinned_rows
+from sb3_peril.peril.context_sampler import ContextSampler
 from sb3_peril.peril.task_buffers import TaskBuffers
 
 
@@ -49,7 +50,7 @@ def test_training_contexts_thin_like_cap_context_and_clone_every_row() -> None:
     demos = [rng.uniform(-1, 1, (100, buffers.width)).astype(np.float32) for _ in range(3)]
     for rows in demos:
         buffers.add_demo(0, rows, 0.0)
-    context, mask, _, clone_mask = buffers.split_demo_rows(np.array([0]), 3, 0, np.random.default_rng(2))
+    context, mask, _, clone_mask = ContextSampler(buffers).split_demo_rows(np.array([0]), 3, 0, np.random.default_rng(2))
     assert mask.sum() == len(thinned_rows(300, 64)) <= 64 and clone_mask.sum() == 300
     shown = th.as_tensor(context[0][mask[0]])
     every = th.as_tensor(context[0][clone_mask[0]])  # the same demonstrations in the order drawn, every row

@@ -17,6 +17,7 @@ from sb3_peril import PERIL
 from sb3_peril.demonstrations import generate_demonstrations
 from sb3_peril.peril import losses
 from sb3_peril.peril.context_encoder import ContextEncoder, PooledContextEncoder, make_encoder
+from sb3_peril.peril.context_sampler import ContextSampler
 from sb3_peril.peril.task_buffers import TaskBuffers
 
 
@@ -32,7 +33,7 @@ def encoder_float32(encoder: ContextEncoder) -> Iterator[None]:
 
 def shown_rows(buffers: TaskBuffers, task: int) -> np.ndarray:
     """The real rows of the demonstrations shown to ``task``."""
-    rows, mask = buffers.shown_demo_rows(np.array([task]), buffers.max_demos)
+    rows, mask = ContextSampler(buffers).shown_demo_rows(np.array([task]), buffers.max_demos)
     return rows[0][mask[0]]
 
 
@@ -106,7 +107,7 @@ def test_truncated_demonstrations_stop_before_the_first_reward() -> None:
     demo[:, 0] = np.arange(10)
     demo[6:, 4] = 1.0
     buffers.add_demo(0, demo, ret=1.0)
-    (cut,) = buffers.truncated_demos(0, 1, np.random.default_rng(0))
+    (cut,) = ContextSampler(buffers).truncated_demos(0, 1, np.random.default_rng(0))
     np.testing.assert_array_equal(cut[:, 0], np.arange(6))
 
 
@@ -116,7 +117,9 @@ def test_inference_contexts_hold_the_shown_demonstrations_and_own_rows_and_l_inf
     buffers = conditioned.task_buffers
     assert buffers is not None
     tasks = np.flatnonzero(buffers.shown_condition > 0)[: conditioned.meta_batch_size]
-    ctx = buffers.sample_mixed_context(tasks, conditioned.n_demos, 3, np.random.default_rng(0), conditioned.n_heldout_demos)
+    ctx = ContextSampler(buffers).sample_mixed_context(
+        tasks, conditioned.n_demos, 3, np.random.default_rng(0), conditioned.n_heldout_demos
+    )
     assert ctx.inference is not None and bool(ctx.inference.tasks.all())
     n_shown = conditioned.n_demos * buffers.horizon
     shown_part = ctx.inference.context[:, :n_shown][ctx.inference.mask[:, :n_shown]]
@@ -144,7 +147,9 @@ def test_inference_contexts_of_tasks_without_a_condition_hold_their_own_demonstr
     exact = (buffers.shown_condition == 0) & (buffers.enc_traj_count > 0)
     tasks = np.concatenate([np.flatnonzero(exact)[:3], np.flatnonzero(buffers.shown_condition > 0)[:3]])
     assert exact[tasks].sum() == 3
-    ctx = buffers.sample_mixed_context(tasks, conditioned.n_demos, 3, np.random.default_rng(1), conditioned.n_heldout_demos)
+    ctx = ContextSampler(buffers).sample_mixed_context(
+        tasks, conditioned.n_demos, 3, np.random.default_rng(1), conditioned.n_heldout_demos
+    )
     assert ctx.inference is not None and bool(ctx.inference.tasks.all())
     n_demo_rows = conditioned.n_demos * buffers.horizon
     th.testing.assert_close(ctx.inference.context[:3, :n_demo_rows], ctx.context[:3, :n_demo_rows])
@@ -157,7 +162,9 @@ def test_one_encoder_pass_serves_l_infer_the_rows_it_shares_with_the_hybrid_cont
     assert buffers is not None
     exact = (buffers.shown_condition == 0) & (buffers.enc_traj_count > 0)
     tasks = np.concatenate([np.flatnonzero(exact)[:3], np.flatnonzero(buffers.shown_condition > 0)[:5]])
-    ctx = buffers.sample_mixed_context(tasks, conditioned.n_demos, 3, np.random.default_rng(2), conditioned.n_heldout_demos)
+    ctx = ContextSampler(buffers).sample_mixed_context(
+        tasks, conditioned.n_demos, 3, np.random.default_rng(2), conditioned.n_heldout_demos
+    )
     inference = ctx.inference
     assert inference is not None
     shared = inference.shared & inference.mask

@@ -13,6 +13,8 @@ import torch as th
 from point_tasks import tiny_peril
 from test_buffers import with_distinct_demos
 
+from sb3_peril.peril.context_sampler import ContextSampler
+
 
 def _shown(buffers: Any, task: int, value: float) -> None:
     """Show ``task`` two demonstrations of a training condition (``altered``, code 1) whose rows all hold ``value``."""
@@ -24,7 +26,9 @@ def test_a_task_under_a_condition_acts_on_the_demonstrations_it_was_shown() -> N
     _shown(buffers, 1, -5.0)
     rng = np.random.default_rng(0)
     for _ in range(30):
-        ctx = buffers.sample_mixed_context(np.array([0, 1, 2]), 2, 2, rng, n_heldout=1, act_under_conditions=True)
+        ctx = ContextSampler(buffers).sample_mixed_context(
+            np.array([0, 1, 2]), 2, 2, rng, n_heldout=1, act_under_conditions=True
+        )
         assert ctx.bc_tasks is not None and ctx.bc_tasks.tolist() == [True, False, True]
         demos = [set(ctx.context[i][ctx.demo_mask[i]][:, 0].tolist()) for i in range(3)]
         assert demos[1] <= {-5.0} and ctx.demo_mask[1].any()  # task 1: the shown rows only, and always some
@@ -36,7 +40,7 @@ def test_a_task_under_a_condition_acts_on_the_demonstrations_it_was_shown() -> N
         shared = inference.shared & inference.mask
         th.testing.assert_close(inference.context[shared], ctx.context[shared])  # "shared" rows are the very rows
         assert bool(inference.mask[1, :20].any() & inference.shared[1, :20].all())  # the shown rows serve both, in place
-    ctx = buffers.sample_mixed_context(np.array([0, 1, 2]), 2, 2, rng, n_heldout=1)
+    ctx = ContextSampler(buffers).sample_mixed_context(np.array([0, 1, 2]), 2, 2, rng, n_heldout=1)
     assert ctx.bc_tasks is None  # without the option: every context holds the task's own demonstrations
     assert all(10 < v <= 13 for v in ctx.context[1][ctx.demo_mask[1]][:, 0].tolist())
 
