@@ -1,5 +1,5 @@
 """The evaluation protocol's wall-clock: trials one at a time (``evaluate_tasks(..., n_envs=1)``) against trials side by
-side (the default ``n_envs``, :data:`sb3_peril.peril.adaptation.PARALLEL_TRIALS`), on the same model, tasks and
+side (the default ``n_envs``, :data:`sb3_peril.peril.evaluation.PARALLEL_TRIALS`), on the same model, tasks and
 demonstrations.
 
 For each env: a PERIL model of the variant at the budget (not trained: the cost of a rollout step does not depend on
@@ -26,7 +26,7 @@ from bench_learning import budget_config, meta_test_tasks
 from bench_log import BenchLog
 
 from sb3_peril import PERIL
-from sb3_peril.peril.adaptation import PARALLEL_TRIALS
+from sb3_peril.peril.evaluation import PARALLEL_TRIALS
 from sb3_peril.zoo import BUDGETS
 
 

@@ -10,8 +10,9 @@ if TYPE_CHECKING:
     from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
     from sb3_peril.noisy_bc import NoisyBC
     from sb3_peril.peril import PERIL, MlpPolicy, PERILPolicy
-    from sb3_peril.peril.adaptation import AdaptationResult, adapt, evaluate_tasks
+    from sb3_peril.peril.adaptation import AdaptationResult, adapt
     from sb3_peril.peril.context_encoder import ContextEncoder
+    from sb3_peril.peril.evaluation import evaluate_tasks
     from sb3_peril.peril.presets import PRESETS, VARIANTS, get_preset
     from sb3_peril.peril.task_buffers import TaskBuffers
 
@@ -28,7 +29,7 @@ _LAZY = {
     "PERILPolicy": "sb3_peril.peril",
     "AdaptationResult": "sb3_peril.peril.adaptation",
     "adapt": "sb3_peril.peril.adaptation",
-    "evaluate_tasks": "sb3_peril.peril.adaptation",
+    "evaluate_tasks": "sb3_peril.peril.evaluation",
     "ContextEncoder": "sb3_peril.peril.context_encoder",
     "PRESETS": "sb3_peril.peril.presets",
     "VARIANTS": "sb3_peril.peril.presets",

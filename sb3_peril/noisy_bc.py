@@ -27,7 +27,8 @@ from torch import nn
 from sb3_peril.demonstration_checks import check_actions, check_demonstrations_for, env_id_of
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
 from sb3_peril.meta_test_conditions import check_condition, trial_demonstrations
-from sb3_peril.peril.adaptation import AdaptationResult, demonstrations_per_task, k_shot_of, summarize
+from sb3_peril.peril.adaptation import AdaptationResult, k_shot_of
+from sb3_peril.peril.evaluation import demonstrations_per_task, summarize
 from sb3_peril.task_interface import episode_limit, is_success, set_task
 
 #: the settings Noisy-BC had before its tuning search, the search's starting point (its configuration 0)
@@ -273,8 +274,8 @@ class NoisyBC:
         allow_task_mismatch: bool = False,
         condition: str = "exact",
     ) -> dict[str, Any]:
-        """K-shot metrics over ``n_trials`` trials per task, seeded as :func:`sb3_peril.peril.adaptation.evaluate_tasks`
-        (see :func:`sb3_peril.peril.adaptation.summarize`). Every trial's policy is fitted in one batched pass
+        """K-shot metrics over ``n_trials`` trials per task, seeded as :func:`sb3_peril.peril.evaluation.evaluate_tasks`
+        (see :func:`sb3_peril.peril.evaluation.summarize`). Every trial's policy is fitted in one batched pass
         (:meth:`fit_many`), each the same as :meth:`adapt` fits it alone.
 
         :param tasks: the tasks.

@@ -1,4 +1,5 @@
-"""Meta-test adaptation (paper Algorithm 3) and the K-shot metrics of Table 1.
+"""Meta-test adaptation (paper Algorithm 3): one trial on a task (its evaluation protocol over many trials and tasks is
+:mod:`sb3_peril.peril.evaluation`).
 
 For a test task: the context starts as its ``k`` demonstrations; for ``r = 1..R``: draw ``z ~ q_phi(z|c)``, roll
 out the policy ``pi(a|o, z)`` for one episode, add the trajectory to the context (true sparse rewards). The K-shot
@@ -18,7 +19,7 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 
-from sb3_peril.demonstration_checks import check_demonstrations_for, demonstrations_by_task, env_id_of
+from sb3_peril.demonstration_checks import check_demonstrations_for, env_id_of
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
 from sb3_peril.meta_test_conditions import check_condition, trial_demonstrations
 from sb3_peril.peril.collection import action_dist_params
@@ -77,12 +78,9 @@ def k_shot_of(successes: Sequence[bool]) -> float:
     return float(hits[0]) if len(hits) else float("inf")
 
 
-#: the most trials :func:`evaluate_tasks` runs side by side by default (its ``n_envs``): at one trial a step, the
-#: policy's forward pass and its tensor conversions cost more than the env's step (benchmarks/bench_evaluation.py)
-PARALLEL_TRIALS = 16
-
-
-def _demos_for(model: AdaptableModel, env: gym.Env, tasks: Sequence[Any], seed: int) -> list[Demonstrations]:
+def demos_from_expert(model: AdaptableModel, env: gym.Env, tasks: Sequence[Any], seed: int) -> list[Demonstrations]:
+    """The demonstrations of ``tasks`` that adaptation generates when none are given: the model's ``n_demos`` per task
+    from its expert, seeded apart from the training tasks' (``demo_seed + 7919 + seed``)."""
     return generate_demonstrations(
         env, tasks, model.n_demos, expert=model.expert, seed=model.demo_seed + 7919 + seed, cache_dir=model.demo_cache_dir
     )
@@ -155,13 +153,13 @@ def adapt(
         and the env are left as they were); for ``belief="particles"`` without a reward decoder or training
         demonstrations.
     """
-    schedule = _checked_schedule(model, n_rollouts, std_scale, condition, latent_schedule)
+    schedule = checked_schedule(model, n_rollouts, std_scale, condition, latent_schedule)
     particles = model_belief(model, belief) == "particles" and not frozen
     if particles and particle_bank is None:
         particle_bank = model_particle_bank(model)
     env = model.make_single_env() if env is None else env
-    trial = _new_trial(model, env, task, demos, seed, allow_task_mismatch, condition, particle_bank if particles else None)
-    _run_trials(model, [trial], int(n_rollouts), model_deterministic(model, deterministic), schedule, frozen, float(std_scale))
+    trial = new_trial(model, env, task, demos, seed, allow_task_mismatch, condition, particle_bank if particles else None)
+    run_trials(model, [trial], int(n_rollouts), model_deterministic(model, deterministic), schedule, frozen, float(std_scale))
     return trial.result()
 
 
@@ -172,7 +170,7 @@ def model_deterministic(model: AdaptableModel, deterministic: bool | None) -> bo
     return bool(deterministic)
 
 
-def _checked_schedule(
+def checked_schedule(
     model: AdaptableModel, n_rollouts: int, std_scale: float, condition: str, latent_schedule: str | None
 ) -> str:
     """The trial's latent schedule, after checking the arguments of :func:`adapt` (``ValueError`` naming the bad one)."""
@@ -186,7 +184,7 @@ def _checked_schedule(
 
 
 @dataclass
-class _Trial:
+class Trial:
     """One adaptation trial under way in its own env: its prior context, the agent's own rows so far (the context
     update of Algorithm 3, line 5), its generator of latent draws and its rollouts' outcomes."""
 
@@ -217,7 +215,7 @@ class _Trial:
         )
 
 
-def _new_trial(
+def new_trial(
     model: AdaptableModel,
     env: gym.Env,
     task: Any,
@@ -226,7 +224,7 @@ def _new_trial(
     allow_task_mismatch: bool,
     condition: str,
     particle_bank: tuple[th.Tensor, float] | None,
-) -> _Trial:
+) -> Trial:
     """A trial of ``task`` in ``env`` (set to it), before its first rollout; with a ``particle_bank``, its belief is
     the particle belief."""
     policy = model.policy
@@ -238,14 +236,14 @@ def _new_trial(
             mean, _ = policy.posterior(demo_rows)
         belief = ParticleBelief(mean, *particle_bank, policy.reward_decoder)
     latent_dim = policy.latent_dim
-    return _Trial(
+    return Trial(
         task, shown, env, seed, demo_rows, generator, belief, demo_rows[:0], th.zeros(latent_dim, device=policy.device)
     )
 
 
-def _run_trials(
+def run_trials(
     model: AdaptableModel,
-    trials: Sequence[_Trial],
+    trials: Sequence[Trial],
     n_rollouts: int,
     deterministic: bool,
     schedule: str,
@@ -293,7 +291,7 @@ def _start_trial(
     if model.use_demo_context:
         base = 0 if seed is None else int(seed)
         demos, shown = trial_demonstrations(
-            env, task, demos, condition, lambda shown_task: _demos_for(model, env, [shown_task], base)[0], base
+            env, task, demos, condition, lambda shown_task: demos_from_expert(model, env, [shown_task], base)[0], base
         )
     demo_rows = _demonstration_context(model, env, task, demos, allow_task_mismatch or condition == "altered")
     policy.set_training_mode(False)
@@ -310,7 +308,7 @@ def _demonstration_context(
     """The trial's prior context: ``demos`` (checked) as packed rows, empty without demo context."""
     policy = model.policy
     if demos is not None:
-        check_demonstrations_for(demos, task, "demos", _env_id(model, env), env.action_space, allow_task_mismatch)
+        check_demonstrations_for(demos, task, "demos", adaptation_env_id(model, env), env.action_space, allow_task_mismatch)
         demos.check(policy.obs_dim, policy.action_dim, name="demos")
     if demos is not None and model.use_demo_context:
         return policy.as_context(demos, name="demos")
@@ -350,7 +348,7 @@ def _action_noise(seed: int | None, rollout: int, shape: tuple[int, int], device
 
 
 def _rollouts(
-    model: AdaptableModel, trials: Sequence[_Trial], latents: Sequence[th.Tensor], deterministic: bool, rollout: int
+    model: AdaptableModel, trials: Sequence[Trial], latents: Sequence[th.Tensor], deterministic: bool, rollout: int
 ) -> list[tuple[np.ndarray, float, bool]]:
     """One episode of ``pi(a|o, z)`` in each trial's env from the trial's start (``reset(seed=seed)``), all stepped
     together: one forward pass of the policy over the trials still running at each step. For each trial: its
@@ -398,158 +396,6 @@ def _rollouts(
     return [(np.stack(r), total, done) for r, total, done in zip(rows, totals, solved)]
 
 
-def summarize(results: Sequence[AdaptationResult]) -> dict[str, Any]:
-    """K-shot metrics over adaptation trials (one :class:`AdaptationResult` per trial).
-
-    ``k_mean`` is the mean K-shot, ``inf`` as soon as one trial never succeeds (as the paper's Table 1 counts it);
-    ``k_mean_capped`` counts a trial that never succeeds as ``R`` (the number of rollouts), and ``unsolved_rate`` is
-    the fraction of such trials. ``success_after_3`` is the fraction of trials solved within their first 3 rollouts
-    (``K < 3``); ``success_rate_per_rollout[r]`` the fraction of trials whose rollout ``r`` succeeded.
-    """
-    if not results:
-        raise ValueError("summarize needs at least one adaptation result")
-    k = np.array([r.k_shot for r in results], dtype=np.float64)
-    successes = np.stack([r.successes for r in results])
-    n_rollouts = successes.shape[1]
-    return {
-        "k_shots": k.tolist(),
-        "k_min": float(k.min()),
-        "k_mean": float(k.mean()),
-        "k_max": float(k.max()),
-        "k_mean_capped": float(np.minimum(k, n_rollouts).mean()),
-        "unsolved_rate": float(np.mean(np.isinf(k))),
-        "zero_shot_rate": float(np.mean(k == 0)),
-        "success_after_3": float(np.mean(k < 3)),
-        "success_rate_per_rollout": successes.mean(axis=0).tolist(),
-        "mean_return_per_rollout": np.stack([r.returns for r in results]).mean(axis=0).tolist(),
-        "n_tasks": len({id(r.task) for r in results}) if results else 0,
-        "n_trials": len(results),
-        "results": list(results),
-    }
-
-
-def _env_id(model: Any, env: gym.Env) -> str | None:
+def adaptation_env_id(model: Any, env: gym.Env) -> str | None:
     """The id of the env adaptation runs on: its spec's, else the model's."""
     return env_id_of(env) or getattr(model, "env_id", None)
-
-
-def demonstrations_per_task(
-    tasks: list[Any],
-    demos: Any,
-    env: gym.Env,
-    env_id: str | None,
-    allow_task_mismatch: bool = False,
-) -> list[Demonstrations] | None:
-    """One :class:`Demonstrations` per task from ``demos`` (a list in the order of ``tasks``, a dict by task, or
-    ``None``), each checked against its task, ``env_id`` and the env's action space before anything runs.
-
-    :param tasks: the tasks.
-    :param demos: the demonstrations given for them.
-    :param env: the env they are used on.
-    :param env_id: its id (``None``: unknown).
-    :param allow_task_mismatch: accept demonstrations of other tasks (a deliberate mismatch).
-    :raises TypeError: for one ``Demonstrations`` or another container.
-    :raises ValueError: for a missing task, a wrong count, or demonstrations of another task or env.
-    """
-    if demos is None:
-        return None
-    named = demonstrations_by_task(demos, tasks, "demos", "task")
-    return [
-        check_demonstrations_for(d, task, name, env_id, env.action_space, allow_task_mismatch)
-        for (name, d), task in zip(named, tasks)
-    ]
-
-
-def _demo_list(
-    model: AdaptableModel,
-    env: gym.Env,
-    tasks: list[Any],
-    demos: Sequence[Demonstrations] | dict[Any, Demonstrations] | None,
-    seed: int,
-    allow_task_mismatch: bool = False,
-) -> list[Demonstrations | None]:
-    checked = demonstrations_per_task(tasks, demos, env, _env_id(model, env), allow_task_mismatch)
-    if checked is not None:
-        return list(checked)
-    if model.use_demo_context:
-        return list(_demos_for(model, env, tasks, seed))
-    return [None] * len(tasks)
-
-
-def evaluate_tasks(
-    model: AdaptableModel,
-    tasks: Sequence[Any] | None = None,
-    demos: Sequence[Demonstrations] | dict[Any, Demonstrations] | None = None,
-    n_rollouts: int = 10,
-    deterministic: bool | None = None,
-    latent_schedule: str | None = None,
-    env: gym.Env | None = None,
-    seed: int = 0,
-    n_trials: int = 1,
-    frozen: bool = False,
-    allow_task_mismatch: bool = False,
-    condition: str = "exact",
-    std_scale: float = 1.0,
-    belief: str | None = None,
-    n_envs: int | None = None,
-) -> dict[str, Any]:
-    """``n_trials`` independent adaptation trials per task, aggregated (see :func:`summarize`).
-
-    Every rollout of a trial starts from the same pose; each trial has its own (seed ``seed + 100 * task + trial``).
-    Up to ``n_envs`` trials run side by side, each in its own env (:meth:`~sb3_peril.PERIL.make_eval_envs`): their
-    rollouts step together, with one forward pass of the policy over them at each step.
-
-    :param tasks: the tasks (default: the model's test tasks).
-    :param demos: one ``Demonstrations`` per task (list in order, or dict by task); ``None`` generates them.
-    :param deterministic: act on the actor's mean (``None``: the model's option ``adaptation_actions``; see
-        :func:`adapt`).
-    :param n_trials: trials per task.
-    :param frozen: keep every trial's context at the demonstrations (see :func:`adapt`).
-    :param allow_task_mismatch: use demonstrations that record other tasks than those they are given for (a
-        deliberate mismatch); by default each must record its task, so a list in another order is refused.
-    :param condition: ``"exact"``, ``"altered"`` (``demos`` must be ``None``) or ``"truncated"`` (see :func:`adapt`);
-        the summary records it.
-    :param std_scale: factor on the posterior's std in the latent draws (see :func:`adapt`).
-    :param belief: ``"posterior"``, ``"particles"`` or ``None`` for the model's (see :func:`adapt`); the summary
-        records the belief adapted with.
-    :param n_envs: most trials run side by side (``None``: :data:`PARALLEL_TRIALS`, or 1 with ``env`` given, the one
-        env they then share).
-    :raises ValueError: before any rollout, for demonstrations of another task or env, or a particle belief the model
-        cannot have (see :func:`adapt`).
-    """
-    tasks = list(model.test_tasks if tasks is None else tasks)
-    if not tasks:
-        raise ValueError("tasks: no tasks to evaluate (the model has no test tasks)")
-    if int(n_trials) != n_trials or n_trials < 1:
-        raise ValueError(f"n_trials must be a positive integer, got {n_trials!r}")
-    if env is not None and n_envs not in (None, 1):
-        raise ValueError(f"n_envs must be 1 (or None) when env is given (the trials can only share that env), got {n_envs!r}")
-    width = 1 if env is not None else PARALLEL_TRIALS if n_envs is None else n_envs
-    if isinstance(width, bool) or not isinstance(width, (int, np.integer)) or width < 1:
-        raise ValueError(f"n_envs must be a positive integer, got {n_envs!r}")
-    schedule = _checked_schedule(model, n_rollouts, std_scale, condition, latent_schedule)
-    acting_on_mean = model_deterministic(model, deterministic)
-    given_env, env = env, model.make_single_env() if env is None else env
-    belief = model_belief(model, belief)
-    bank = model_particle_bank(model) if belief == "particles" and not frozen else None
-    if check_condition(condition, demos) == "altered":
-        demo_list: list[Demonstrations | None] = [None] * len(tasks)
-    else:
-        demo_list = _demo_list(model, env, tasks, demos, seed, allow_task_mismatch)
-    trials = [(task, d, seed + 100 * i + t) for i, (task, d) in enumerate(zip(tasks, demo_list)) for t in range(int(n_trials))]
-    n_chunks = -(-len(trials) // int(width))  # the trials split evenly over the fewest chunks of at most n_envs
-    envs = [given_env] if given_env is not None else model.make_eval_envs(-(-len(trials) // n_chunks))
-    results: list[AdaptationResult] = []
-    for chunk in np.array_split(np.arange(len(trials)), n_chunks):
-        running = []
-        for trial_env, j in zip(envs, chunk):
-            task, d, trial_seed = trials[j]
-            running.append(_new_trial(model, trial_env, task, d, trial_seed, allow_task_mismatch, condition, bank))
-        _run_trials(model, running, int(n_rollouts), acting_on_mean, schedule, frozen, float(std_scale))
-        results.extend(trial.result() for trial in running)
-    summary = summarize(results)
-    summary["n_tasks"] = len(tasks)
-    summary["condition"] = condition
-    summary["belief"] = "posterior" if frozen else belief  # frozen takes the posterior's path whatever the belief
-    summary["actions"] = "mean" if acting_on_mean else "sample"
-    return summary

@@ -5,7 +5,8 @@ of ``L_bc + w_kl L_KL (+ w_aux L_aux)`` on the demonstrations, then epochs of co
 (:mod:`sb3_peril.peril.collection`) on ``tasks_per_epoch`` sampled tasks and ``gradient_steps`` updates
 (:mod:`sb3_peril.peril.updates`, :mod:`sb3_peril.peril.losses`), each over ``meta_batch_size`` tasks in one forward
 pass. The options, and why the ``peril`` preset departs from the paper's recipe, are in :mod:`sb3_peril.peril.presets`;
-meta-test adaptation (Algorithm 3) is :mod:`sb3_peril.peril.adaptation`.
+meta-test adaptation (Algorithm 3) is :mod:`sb3_peril.peril.adaptation`, its evaluation protocol
+:mod:`sb3_peril.peril.evaluation`.
 """
 
 from __future__ import annotations
@@ -31,9 +32,10 @@ from stable_baselines3.sac import SAC
 import peril_envs  # noqa: F401  (registers the environment ids)
 from sb3_peril.demonstrations import Demonstrations, default_expert_factory, generate_demonstrations
 from sb3_peril.meta_test_conditions import altered_task
-from sb3_peril.peril.adaptation import AdaptationResult, adapt, evaluate_tasks
+from sb3_peril.peril.adaptation import AdaptationResult, adapt
 from sb3_peril.peril.collection import CollectionSettings, TaskCollector, collect_with_callback
 from sb3_peril.peril.context_sampler import ContextSampler
+from sb3_peril.peril.evaluation import evaluate_tasks
 from sb3_peril.peril.losses import EntropyTemperature, LossSettings, training_losses
 from sb3_peril.peril.options import PERILArguments, PERILSettings
 from sb3_peril.peril.policies import MlpPolicy, PERILPolicy
@@ -603,7 +605,7 @@ class PERIL(SAC, PERILSettings):
         return adapt(self, task, *args, **kwargs)
 
     def evaluate_tasks(self, tasks: Sequence[Any] | None = None, *args: Any, **kwargs: Any) -> dict[str, Any]:
-        """K-shot metrics over ``tasks`` (default: the test tasks): :func:`sb3_peril.peril.adaptation.evaluate_tasks`
+        """K-shot metrics over ``tasks`` (default: the test tasks): :func:`sb3_peril.peril.evaluation.evaluate_tasks`
         with this model (``demos``, ``n_rollouts``, ``deterministic``, ``latent_schedule``, ``env``, ``seed``,
         ``n_trials``, ``frozen``, ``allow_task_mismatch``, ``condition``, ``std_scale``, ``belief``)."""
         return evaluate_tasks(self, tasks, *args, **kwargs)

@@ -14,7 +14,7 @@ from point_tasks import tiny_peril
 
 from sb3_peril import PERIL, AdaptationResult
 from sb3_peril.demonstrations import generate_demonstrations
-from sb3_peril.peril.adaptation import summarize
+from sb3_peril.peril.evaluation import summarize
 
 
 @pytest.fixture(scope="module")
