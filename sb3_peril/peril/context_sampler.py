@@ -193,19 +193,7 @@ class ContextSampler:
         if n_demos <= 0:
             demo_exists = np.zeros_like(demo_exists)
             clone_mask = np.zeros_like(clone_mask)
-        # 1..max_own distinct whole trajectories of X_i per task
-        max_traj = buffers.enc_traj_start.shape[1]
-        keys = rng.random((n, max_traj))
-        keys[np.arange(max_traj)[None, :] >= buffers.enc_traj_count[tasks][:, None]] = np.inf
-        chosen = np.argsort(keys, axis=1)[:, :max_own]
-        exists = np.take_along_axis(keys, chosen, axis=1) < np.inf
-        exists &= np.arange(max_own)[None, :] < rng.integers(1, max_own + 1, size=(n, 1))
-        steps = np.arange(horizon)[None, None, :]
-        start = buffers.enc_traj_start[tasks[:, None], chosen]
-        length = np.where(exists, buffers.enc_traj_len[tasks[:, None], chosen], 0)
-        idx = np.minimum(start[:, :, None] + steps, buffers.encoder_capacity - 1).reshape(n, -1)
-        own_context = buffers.enc_context[tasks[:, None], idx]
-        own_mask = (steps < length[:, :, None]).reshape(n, -1)
+        own_context, own_mask = self._own_trajectories(tasks, max_own, rng)
         # 0: demonstrations only, 1: demonstrations and own, 2: own only (a task of a training condition keeps its
         # demonstrations: its posterior is the target of L_infer)
         mode = rng.integers(0, 3, size=n) if n_demos > 0 else np.full(n, 2)
@@ -228,6 +216,23 @@ class ContextSampler:
             inference=inference,
             bc_tasks=self._tensor(~acting) if acting.any() else None,
         )
+
+    def _own_trajectories(self, tasks: np.ndarray, max_own: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """A random number from 1 to ``max_own`` of distinct whole trajectories of ``X_i`` per task (fewer where it has
+        fewer), as padded rows ``[R, max_own * H, width]`` and their mask (each trajectory in its own ``H`` rows)."""
+        buffers = self.buffers
+        n, horizon = len(tasks), buffers.horizon
+        max_traj = buffers.enc_traj_start.shape[1]
+        keys = rng.random((n, max_traj))
+        keys[np.arange(max_traj)[None, :] >= buffers.enc_traj_count[tasks][:, None]] = np.inf
+        chosen = np.argsort(keys, axis=1)[:, :max_own]
+        exists = np.take_along_axis(keys, chosen, axis=1) < np.inf
+        exists &= np.arange(max_own)[None, :] < rng.integers(1, max_own + 1, size=(n, 1))
+        steps = np.arange(horizon)[None, None, :]
+        start = buffers.enc_traj_start[tasks[:, None], chosen]
+        length = np.where(exists, buffers.enc_traj_len[tasks[:, None], chosen], 0)
+        idx = np.minimum(start[:, :, None] + steps, buffers.encoder_capacity - 1).reshape(n, -1)
+        return buffers.enc_context[tasks[:, None], idx], (steps < length[:, :, None]).reshape(n, -1)
 
     def _inference_samples(
         self,

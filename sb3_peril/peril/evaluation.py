@@ -151,6 +151,43 @@ def evaluate_tasks(
     tasks = list(model.test_tasks if tasks is None else tasks)
     if not tasks:
         raise ValueError("tasks: no tasks to evaluate (the model has no test tasks)")
+    width = _side_by_side(n_trials, env, n_envs)
+    schedule = checked_schedule(model, n_rollouts, std_scale, condition, latent_schedule)
+    acting_on_mean = model_deterministic(model, deterministic)
+    given_env, env = env, model.make_single_env() if env is None else env
+    belief = model_belief(model, belief)
+    bank = model_particle_bank(model) if belief == "particles" and not frozen else None
+    trials = _seeded_trials(model, env, tasks, demos, seed, n_trials, allow_task_mismatch, condition)
+    n_chunks = -(-len(trials) // width)  # the trials split evenly over the fewest chunks of at most n_envs
+    envs = [given_env] if given_env is not None else model.make_eval_envs(-(-len(trials) // n_chunks))
+    results: list[AdaptationResult] = []
+    for chunk in np.array_split(np.arange(len(trials)), n_chunks):
+        starts = zip(envs, [trials[j] for j in chunk])
+        running = [new_trial(model, e, task, d, s, allow_task_mismatch, condition, bank) for e, (task, d, s) in starts]
+        run_trials(model, running, int(n_rollouts), acting_on_mean, schedule, frozen, float(std_scale))
+        results.extend(trial.result() for trial in running)
+    return _recorded(summarize(results), len(tasks), condition, belief, frozen, acting_on_mean)
+
+
+def _recorded(
+    summary: dict[str, Any], n_tasks: int, condition: str, belief: str, frozen: bool, acting_on_mean: bool
+) -> dict[str, Any]:
+    """``summary`` (of :func:`summarize`) with what :func:`evaluate_tasks` ran: its number of tasks, the meta-test
+    condition, the belief adapted with (the posterior's when ``frozen``, whose trials take its path whatever the
+    belief) and whether the actions were the actor's mean (``"mean"``) or drawn (``"sample"``)."""
+    summary["n_tasks"] = n_tasks
+    summary["condition"] = condition
+    summary["belief"] = "posterior" if frozen else belief
+    summary["actions"] = "mean" if acting_on_mean else "sample"
+    return summary
+
+
+def _side_by_side(n_trials: int, env: gym.Env | None, n_envs: int | None) -> int:
+    """The most trials :func:`evaluate_tasks` runs side by side: ``n_envs``, :data:`PARALLEL_TRIALS` for ``None``,
+    1 in the one ``env`` given.
+
+    :raises ValueError: for ``n_trials`` or ``n_envs`` not a positive integer, or ``n_envs`` > 1 with ``env``.
+    """
     if int(n_trials) != n_trials or n_trials < 1:
         raise ValueError(f"n_trials must be a positive integer, got {n_trials!r}")
     if env is not None and n_envs not in (None, 1):
@@ -158,29 +195,24 @@ def evaluate_tasks(
     width = 1 if env is not None else PARALLEL_TRIALS if n_envs is None else n_envs
     if isinstance(width, bool) or not isinstance(width, (int, np.integer)) or width < 1:
         raise ValueError(f"n_envs must be a positive integer, got {n_envs!r}")
-    schedule = checked_schedule(model, n_rollouts, std_scale, condition, latent_schedule)
-    acting_on_mean = model_deterministic(model, deterministic)
-    given_env, env = env, model.make_single_env() if env is None else env
-    belief = model_belief(model, belief)
-    bank = model_particle_bank(model) if belief == "particles" and not frozen else None
+    return int(width)
+
+
+def _seeded_trials(
+    model: AdaptableModel,
+    env: gym.Env,
+    tasks: list[Any],
+    demos: Sequence[Demonstrations] | dict[Any, Demonstrations] | None,
+    seed: int,
+    n_trials: int,
+    allow_task_mismatch: bool,
+    condition: str,
+) -> list[tuple[Any, Demonstrations | None, int]]:
+    """The trials of :func:`evaluate_tasks` in order, ``n_trials`` per task: each its task, its demonstrations
+    (checked, or generated; ``None`` under ``"altered"``, which draws them at the trial) and its seed
+    (``seed + 100 * task + trial``)."""
     if check_condition(condition, demos) == "altered":
         demo_list: list[Demonstrations | None] = [None] * len(tasks)
     else:
         demo_list = _demo_list(model, env, tasks, demos, seed, allow_task_mismatch)
-    trials = [(task, d, seed + 100 * i + t) for i, (task, d) in enumerate(zip(tasks, demo_list)) for t in range(int(n_trials))]
-    n_chunks = -(-len(trials) // int(width))  # the trials split evenly over the fewest chunks of at most n_envs
-    envs = [given_env] if given_env is not None else model.make_eval_envs(-(-len(trials) // n_chunks))
-    results: list[AdaptationResult] = []
-    for chunk in np.array_split(np.arange(len(trials)), n_chunks):
-        running = []
-        for trial_env, j in zip(envs, chunk):
-            task, d, trial_seed = trials[j]
-            running.append(new_trial(model, trial_env, task, d, trial_seed, allow_task_mismatch, condition, bank))
-        run_trials(model, running, int(n_rollouts), acting_on_mean, schedule, frozen, float(std_scale))
-        results.extend(trial.result() for trial in running)
-    summary = summarize(results)
-    summary["n_tasks"] = len(tasks)
-    summary["condition"] = condition
-    summary["belief"] = "posterior" if frozen else belief  # frozen takes the posterior's path whatever the belief
-    summary["actions"] = "mean" if acting_on_mean else "sample"
-    return summary
+    return [(task, d, seed + 100 * i + t) for i, (task, d) in enumerate(zip(tasks, demo_list)) for t in range(int(n_trials))]

@@ -392,6 +392,39 @@ def _frozen_critic_q(policy: PERILPolicy, obs: th.Tensor, z_bar: th.Tensor, acti
         policy.critic.requires_grad_(True)
 
 
+def _actor_pass(
+    policy: PERILPolicy,
+    obs: th.Tensor,
+    z_bar: th.Tensor,
+    z: th.Tensor,
+    post: _Posteriors,
+    ctx: ContextSamples,
+    settings: LossSettings,
+    rng: np.random.Generator,
+) -> tuple[th.Tensor, th.Tensor, th.Tensor | None]:
+    """One actor pass over ``[RL rows | BC rows]``: the replay rows ``[obs, z_bar]`` and, where ``L_bc`` is on, the
+    demonstration rows it clones with the ``z`` inferred for them.
+
+    :return: the RL rows' actions drawn from the policy, their log-probabilities ``[N, 1]``, and ``L_bc`` (Eq. 15;
+        ``None`` where it is off).
+    """
+    rows = [policy.actor_input(obs, z_bar)]
+    bc_on = settings.w_bc > 0 and settings.use_demo_context
+    if bc_on:
+        z_demo = _demo_latent(policy, post, ctx, z, settings)
+        obs_d, act_d, valid_d = sample_bc_rows(policy, ctx.clone_rows, ctx.clone_mask, settings.bc_batch_size, rng)
+        if ctx.bc_tasks is not None:  # a z inferred from a training condition's demonstrations clones nothing
+            valid_d = valid_d & ctx.bc_tasks.unsqueeze(1)
+        rows.append(policy.actor_input(obs_d, z_demo.unsqueeze(1)).flatten(0, 1))
+    mean, log_std, _ = policy.actor.get_action_dist_params(th.cat(rows, dim=0))
+    n_rl = obs.shape[0]
+    actions_pi, log_prob = _action_dist(policy).log_prob_from_params(mean[:n_rl], log_std[:n_rl])
+    bc = None
+    if bc_on:
+        bc = bc_loss(mean[n_rl:], log_std[n_rl:], act_d.flatten(0, 1), valid_d, settings.bc_loss, _action_dist(policy))
+    return actions_pi, log_prob.reshape(-1, 1), bc
+
+
 def training_losses(
     policy: PERILPolicy,
     sampler: ContextSampler,
@@ -418,24 +451,9 @@ def training_losses(
     z_rl = z.unsqueeze(1).expand(len(tasks), batch_size, policy.latent_dim).reshape(-1, policy.latent_dim)
     z_bar = z_rl.detach()
     obs = rb.observations.reshape(len(tasks) * batch_size, -1)
-    # one actor pass over [RL rows | BC rows]
-    rows = [policy.actor_input(obs, z_bar)]
-    bc_on = settings.w_bc > 0 and settings.use_demo_context
-    if bc_on:
-        z_demo = _demo_latent(policy, post, ctx, z, settings)
-        obs_d, act_d, valid_d = sample_bc_rows(policy, ctx.clone_rows, ctx.clone_mask, settings.bc_batch_size, rng)
-        if ctx.bc_tasks is not None:  # a z inferred from a training condition's demonstrations clones nothing
-            valid_d = valid_d & ctx.bc_tasks.unsqueeze(1)
-        rows.append(policy.actor_input(obs_d, z_demo.unsqueeze(1)).flatten(0, 1))
-    mean, log_std, _ = policy.actor.get_action_dist_params(th.cat(rows, dim=0))
     n_rl = obs.shape[0]
-    actions_pi, log_prob = _action_dist(policy).log_prob_from_params(mean[:n_rl], log_std[:n_rl])
-    log_prob = log_prob.reshape(-1, 1)
-    losses = {"bc": zero}
-    if bc_on:
-        losses["bc"] = bc_loss(
-            mean[n_rl:], log_std[n_rl:], act_d.flatten(0, 1), valid_d, settings.bc_loss, _action_dist(policy)
-        )
+    actions_pi, log_prob, bc = _actor_pass(policy, obs, z_bar, z, post, ctx, settings, rng)
+    losses = {"bc": zero if bc is None else bc}
     ent_coef, losses["ent_coef_loss"] = _temperature(temperature, log_prob, zero)
     target_q, traj_weight = _soft_target(policy, rb, z_bar, ent_coef, post, settings.gamma)
     # L_critic reaches the encoder through z, its gradient there scaled by critic_encoder_weight

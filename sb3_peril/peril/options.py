@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import torch as th
 from stable_baselines3.common.type_aliases import Schedule
 
 from sb3_peril import __version__
@@ -185,18 +186,26 @@ def check_counts(positive: Mapping[str, Any], non_negative: Mapping[str, Any]) -
 
 @dataclass(frozen=True)
 class PERILArguments:
-    """The arguments of :class:`~sb3_peril.PERIL` that are not options of a preset, as given (see PERIL for each);
-    :meth:`check` checks them and :meth:`PERILSettings._configure` keeps them. ``n_envs``, ``batch_size``,
-    ``gradient_steps``, ``learning_rate``, ``gamma``, ``tau`` and ``ent_coef`` are here to be checked only: SAC
-    keeps them."""
+    """The arguments of :class:`~sb3_peril.PERIL` other than its env, policy, variant, precisions and the options of a
+    preset, as given (see PERIL for each): SAC's (:meth:`sac_kwargs`), which SAC keeps, and PERIL's own, which
+    :meth:`PERILSettings._configure` keeps; :meth:`check` checks both where PERIL checks them."""
 
-    n_envs: int
-    batch_size: int
-    gradient_steps: int
     learning_rate: float | Schedule
-    gamma: float
+    buffer_size: int
+    batch_size: int
     tau: float
+    gamma: float
+    gradient_steps: int
     ent_coef: str | float
+    target_update_interval: int
+    target_entropy: str | float
+    stats_window_size: int
+    tensorboard_log: str | None
+    policy_kwargs: dict[str, Any] | None
+    verbose: int
+    seed: int | None
+    device: th.device | str
+    n_envs: int
     train_tasks: Sequence[Any] | None
     test_tasks: Sequence[Any] | None
     task_seed: int
@@ -245,6 +254,26 @@ class PERILArguments:
         }
         check_counts(positive, non_negative)
         check_sac_settings(self)
+
+    def sac_kwargs(self) -> dict[str, Any]:
+        """The keyword arguments of SAC's ``__init__`` that PERIL hands on as they were given."""
+        return {
+            "learning_rate": self.learning_rate,
+            "buffer_size": self.buffer_size,
+            "batch_size": self.batch_size,
+            "tau": self.tau,
+            "gamma": self.gamma,
+            "gradient_steps": self.gradient_steps,
+            "ent_coef": self.ent_coef,
+            "target_update_interval": self.target_update_interval,
+            "target_entropy": self.target_entropy,
+            "stats_window_size": self.stats_window_size,
+            "tensorboard_log": self.tensorboard_log,
+            "policy_kwargs": self.policy_kwargs,
+            "verbose": self.verbose,
+            "seed": self.seed,
+            "device": self.device,
+        }
 
 
 class PERILSettings:

@@ -184,13 +184,22 @@ class PERIL(SAC, PERILSettings):
         if learning_rate is None:
             learning_rate = preset_learning_rate(variant)
         arguments = PERILArguments(
-            n_envs=n_envs,
-            batch_size=batch_size,
-            gradient_steps=gradient_steps,
             learning_rate=learning_rate,
-            gamma=gamma,
+            buffer_size=buffer_size,
+            batch_size=batch_size,
             tau=tau,
+            gamma=gamma,
+            gradient_steps=gradient_steps,
             ent_coef=ent_coef,
+            target_update_interval=target_update_interval,
+            target_entropy=target_entropy,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            n_envs=n_envs,
             train_tasks=train_tasks,
             test_tasks=test_tasks,
             task_seed=task_seed,
@@ -217,28 +226,8 @@ class PERIL(SAC, PERILSettings):
         self.network_precision = check_precision(network_precision, "network_precision")
         if env is not None:
             env, self.env_id = make_task_env(env, n_envs)
-        super().__init__(
-            policy,
-            env,  # type: ignore[arg-type]  # SAC takes None: a model without an env, as SB3's load makes it
-            learning_rate=learning_rate,
-            buffer_size=buffer_size,
-            learning_starts=0,
-            batch_size=batch_size,
-            tau=tau,
-            gamma=gamma,
-            train_freq=1,
-            gradient_steps=gradient_steps,
-            ent_coef=ent_coef,
-            target_update_interval=target_update_interval,
-            target_entropy=target_entropy,
-            stats_window_size=stats_window_size,
-            tensorboard_log=tensorboard_log,
-            policy_kwargs=policy_kwargs,
-            verbose=verbose,
-            seed=seed,
-            device=device,
-            _init_setup_model=False,
-        )
+        # the ignore: SAC takes env=None (a model without an env, as SB3's load makes it)
+        super().__init__(policy, env, learning_starts=0, train_freq=1, _init_setup_model=False, **arguments.sac_kwargs())  # type: ignore[arg-type]
         if env is not None:
             setup_tasks(self.env, self, n_train_tasks, n_test_tasks)  # type: ignore[arg-type]
             if demonstrations is not None:
