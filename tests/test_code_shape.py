@@ -3,8 +3,7 @@
 A function's length is its ``def`` line through the last line of its body, docstring, comments and blank lines
 included (methods and nested functions count on their own). A parameter list of more than :data:`MAX_SIGNATURE_LINES`
 lines is left out of the count: the constructors whose keyword arguments are PERIL's and SB3's public API, one a line
-as ruff writes them, are measured by their ``def`` line and their body. :data:`EXEMPT` names the functions that may be
-longer for now, each with the reason.
+as ruff writes them, are measured by their ``def`` line and their body.
 """
 
 from __future__ import annotations
@@ -17,10 +16,6 @@ PACKAGE = Path(__file__).resolve().parent.parent / "sb3_peril" / "peril"
 MAX_LINES = 60
 #: a longer parameter list (the lines after the ``def`` line and before the body) is not counted in the length
 MAX_SIGNATURE_LINES = 30
-#: the functions (``module.py:qualified name``) that may be longer, and why
-EXEMPT = {
-    "options.py:resolve_options": "the presets' resolution is being rewritten on main, where it is to be shaped",
-}
 
 Function = ast.FunctionDef | ast.AsyncFunctionDef
 
@@ -99,14 +94,7 @@ def test_the_package_has_functions_to_measure() -> None:
 
 
 def test_no_function_is_over_the_limit() -> None:
-    over = {name: n for name, n in lengths().items() if n > MAX_LINES and name not in EXEMPT}
+    over = {name: n for name, n in lengths().items() if n > MAX_LINES}
     assert not over, f"functions over {MAX_LINES} lines (split them into well-named helpers): " + ", ".join(
         f"{name} ({n})" for name, n in sorted(over.items())
     )
-
-
-def test_the_exempt_functions_exist_and_still_need_it() -> None:
-    found = lengths()
-    for name in EXEMPT:
-        assert name in found, f"{name} is exempt but no longer exists: take it out of EXEMPT"
-        assert found[name] > MAX_LINES, f"{name} fits in {MAX_LINES} lines now: take it out of EXEMPT"

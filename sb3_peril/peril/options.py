@@ -49,47 +49,75 @@ def resolve_options(variant: str, given: Mapping[str, Any], family: str | None =
     if unknown:
         raise ValueError(f"unknown PERIL options {unknown}; the options are {', '.join(OPTION_NAMES)}")
     merged = {**preset, **{name: value for name, value in given.items() if value is not None}}
-    options: dict[str, Any] = {
-        name: bool(merged[name])
-        for name in (
-            "use_demo_context",
-            "demo_augmentation",
-            "bc_to_encoder",
-            "normalize_context",
-            "act_under_conditions",
-            "terminate_on_success",
-        )
-    }
-    options.update({name: float(merged[name]) for name in ("w_kl", "w_bc", "w_mi", "w_aux", "w_infer", "w_reward")})
-    for name in ("pretraining_steps", "n_heldout_demos", "pretraining_patience", "critic_warmup_updates"):
+    options = {**_flags_weights_and_counts(merged), **_choices(merged)}
+    options.update(_training_conditions(merged, options))
+    options.update(_demonstration_noise(merged))
+    options.update(_loss_scales(merged))
+    _check_weights_and_combinations(options)
+    return options
+
+
+#: the options that are switches, the loss weights and the step counts
+_FLAGS = (
+    "use_demo_context",
+    "demo_augmentation",
+    "bc_to_encoder",
+    "normalize_context",
+    "act_under_conditions",
+    "terminate_on_success",
+)
+_WEIGHTS = ("w_kl", "w_bc", "w_mi", "w_aux", "w_infer", "w_reward")
+_COUNTS = ("pretraining_steps", "n_heldout_demos", "pretraining_patience", "critic_warmup_updates")
+
+
+def _flags_weights_and_counts(merged: Mapping[str, Any]) -> dict[str, Any]:
+    """The switches as ``bool``, the loss weights as ``float`` (checked later, with the combinations) and the step
+    counts as non-negative ``int``."""
+    options: dict[str, Any] = {name: bool(merged[name]) for name in _FLAGS}
+    options.update({name: float(merged[name]) for name in _WEIGHTS})
+    for name in _COUNTS:
         value = merged[name]
         if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 0:
             raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
         options[name] = int(value)
-    options["bc_loss"] = check_choice("bc_loss", merged["bc_loss"], BC_LOSSES)
-    options["training_context"] = check_choice("training_context", merged["training_context"], TRAINING_CONTEXTS)
-    options["latent_schedule"] = check_choice("latent_schedule", merged["latent_schedule"], LATENT_SCHEDULES)
-    options["encoder_type"] = check_choice("encoder_type", merged["encoder_type"], ENCODER_TYPES)
-    options["adaptation_belief"] = check_choice("adaptation_belief", merged["adaptation_belief"], ADAPTATION_BELIEFS)
-    options["adaptation_actions"] = check_choice("adaptation_actions", merged["adaptation_actions"], ADAPTATION_ACTIONS)
-    options["reward_decoder_input"] = check_choice(
-        "reward_decoder_input", merged["reward_decoder_input"], REWARD_DECODER_INPUTS
-    )
+    return options
+
+
+def _choices(merged: Mapping[str, Any]) -> dict[str, str]:
+    """The options that name one of a few choices, each checked against its accepted names."""
+    accepted = {
+        "bc_loss": BC_LOSSES,
+        "training_context": TRAINING_CONTEXTS,
+        "latent_schedule": LATENT_SCHEDULES,
+        "encoder_type": ENCODER_TYPES,
+        "adaptation_belief": ADAPTATION_BELIEFS,
+        "adaptation_actions": ADAPTATION_ACTIONS,
+        "reward_decoder_input": REWARD_DECODER_INPUTS,
+    }
+    return {name: check_choice(name, merged[name], names) for name, names in accepted.items()}
+
+
+def _training_conditions(merged: Mapping[str, Any], options: Mapping[str, Any]) -> dict[str, float]:
+    """``condition_share`` in [0, 1], checked against the training context and ``act_under_conditions``."""
     share = merged["condition_share"]
     if not (_is_number(share) and 0.0 <= share <= 1.0):
         raise ValueError(f"condition_share must be a number in [0, 1], got {share!r}")
-    options["condition_share"] = float(share)
-    if options["condition_share"] > 0 and options["training_context"] != "mixed":
+    if share > 0 and options["training_context"] != "mixed":
         raise ValueError(
             f"condition_share > 0 needs training_context='mixed' (the contexts of L_infer are drawn like meta-test "
             f"contexts), got training_context={options['training_context']!r}"
         )
-    if options["act_under_conditions"] and options["condition_share"] <= 0:
+    if options["act_under_conditions"] and share <= 0:
         raise ValueError(
             "act_under_conditions=True needs condition_share > 0 (it trains the actor and the critics of the tasks "
-            f"collected under a training condition), got condition_share={options['condition_share']!r}"
+            f"collected under a training condition), got condition_share={float(share)!r}"
         )
-    options["demo_noise_from"] = check_choice("demo_noise_from", merged["demo_noise_from"], NOISE_STARTS)
+    return {"condition_share": float(share)}
+
+
+def _demonstration_noise(merged: Mapping[str, Any]) -> dict[str, Any]:
+    """``demo_noise_from`` checked, and ``demo_noise``: one std >= 0, or one per action dimension (a tuple)."""
+    options: dict[str, Any] = {"demo_noise_from": check_choice("demo_noise_from", merged["demo_noise_from"], NOISE_STARTS)}
     noise = merged["demo_noise"]
     stds = list(noise) if isinstance(noise, (list, tuple)) else [noise]
     if not stds or not all(_is_number(std) and std >= 0 for std in stds):
@@ -98,19 +126,31 @@ def resolve_options(variant: str, given: Mapping[str, Any], family: str | None =
             f"action dimension, got {noise!r}"
         )
     options["demo_noise"] = tuple(float(std) for std in stds) if isinstance(noise, (list, tuple)) else float(noise)
-    options["critic_encoder_weight"] = float(merged["critic_encoder_weight"])
-    if not 0.0 <= options["critic_encoder_weight"] < math.inf:
+    return options
+
+
+def _loss_scales(merged: Mapping[str, Any]) -> dict[str, float | None]:
+    """``critic_encoder_weight``, ``pretraining_learning_rate`` and ``actor_q_scale``, each checked."""
+    weight = float(merged["critic_encoder_weight"])
+    if not 0.0 <= weight < math.inf:
         raise ValueError(f"critic_encoder_weight must be a finite number >= 0, got {merged['critic_encoder_weight']!r}")
     rate = merged["pretraining_learning_rate"]
     if rate is not None and not (_is_number(rate) and rate > 0):
         raise ValueError(f"pretraining_learning_rate must be a positive number or None (the learning rate), got {rate!r}")
-    options["pretraining_learning_rate"] = None if rate is None else float(rate)
     # 0 switches the scaling off (the paper's L_actor), stored as the paper preset's None; None given: the preset's
     scale = merged["actor_q_scale"]
     if scale is not None and not (_is_number(scale) and scale >= 0):
         raise ValueError(f"actor_q_scale must be a finite number >= 0 (0: L_actor unscaled, as the paper), got {scale!r}")
-    options["actor_q_scale"] = float(scale) if scale else None
-    for name in ("w_kl", "w_bc", "w_mi", "w_aux", "w_infer", "w_reward"):
+    return {
+        "critic_encoder_weight": weight,
+        "pretraining_learning_rate": None if rate is None else float(rate),
+        "actor_q_scale": float(scale) if scale else None,
+    }
+
+
+def _check_weights_and_combinations(options: Mapping[str, Any]) -> None:
+    """Raise for a loss weight that is negative or not finite, and for options that need each other."""
+    for name in _WEIGHTS:
         if not math.isfinite(options[name]) or options[name] < 0:
             raise ValueError(f"{name} must be a finite non-negative number, got {options[name]!r}")
     if options["adaptation_belief"] == "particles" and options["w_reward"] <= 0:
@@ -125,7 +165,6 @@ def resolve_options(variant: str, given: Mapping[str, Any], family: str | None =
             "use_demo_context=False (no demonstrations) cannot be combined with w_bc, w_mi, demo_augmentation or "
             "condition_share"
         )
-    return options
 
 
 def check_sac_settings(arguments: PERILArguments) -> None:
