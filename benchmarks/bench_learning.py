@@ -323,7 +323,7 @@ def reevaluate(
 
 
 def _tag(overrides: dict[str, Any]) -> str:
-    """The name suffix of a run with option overrides, e.g. ``+w_bc=4.0`` (a list as ``+demo_noise=0,0,0.5``)."""
+    """The name suffix of a run with option overrides, e.g. ``+w_bc=4.0`` (a list's values joined by commas)."""
 
     def text(value: Any) -> str:
         return ",".join(str(v) for v in value) if isinstance(value, (list, tuple)) else str(value)

@@ -167,29 +167,19 @@ class ContextSampler:
         max_own: int,
         rng: np.random.Generator,
         n_heldout: int = 0,
-        act_under_conditions: bool = False,
     ) -> ContextSamples:
         """Contexts drawn like meta-test contexts: per task, at random, its ``n_demos`` demonstrations only, the
         demonstrations plus 1 to ``max_own`` whole trajectories of ``X_i``, or those trajectories only.
 
         ``mask`` marks the rows in each context, ``demo_mask`` its demonstration rows; ``L_bc`` clones ``n_heldout``
         held-out demonstrations (see :meth:`split_demo_rows`). A task without trajectories in ``X_i`` gets its
-        demonstrations only. With ``act_under_conditions``, a task whose last collection was under a training
-        condition has the demonstrations it was shown in place of its own (what the agent saw when it collected
-        the trajectories of ``X_i``, and sees at meta-test); ``bc_tasks`` then leaves it out of ``L_bc``, whose
-        ``z`` must be inferred from demonstrations of the true task.
+        demonstrations only. A task whose last collection was under a training condition keeps its own
+        demonstrations here: the actor and the critics act on a belief of the true task.
         """
         buffers = self.buffers
         tasks = buffers.check_tasks(tasks)
-        n, horizon = len(tasks), buffers.horizon
+        n = len(tasks)
         demo_context, demo_exists, clone, clone_mask = self.split_demo_rows(tasks, max(n_demos, 1), n_heldout, rng)
-        acting = np.zeros(n, dtype=bool)
-        if act_under_conditions and n_demos > 0:
-            acting = buffers.shown_condition[tasks] > 0
-            if acting.any():
-                shown_rows, shown_mask = self.shown_demo_rows(tasks, demo_context.shape[1] // horizon)
-                demo_context = np.where(acting[:, None, None], shown_rows, demo_context)
-                demo_exists = np.where(acting[:, None], shown_mask, demo_exists)
         if n_demos <= 0:
             demo_exists = np.zeros_like(demo_exists)
             clone_mask = np.zeros_like(clone_mask)
@@ -204,9 +194,7 @@ class ContextSampler:
         use_own = (mode > 0)[:, None] & own_mask
         inference = None
         if n_demos > 0 and has_own.any() and bool((buffers.shown_condition > 0).any()):  # training conditions in use
-            inference = self._inference_samples(
-                tasks, shown & ~acting, has_own, demo_context, demo_exists, own_context, own_mask, rng
-            )
+            inference = self._inference_samples(tasks, shown, has_own, demo_context, demo_exists, own_context, own_mask, rng)
         return ContextSamples(
             context=self._tensor(np.concatenate([demo_context, own_context], axis=1)),
             mask=self._tensor(np.concatenate([use_demos, use_own], axis=1)),
@@ -214,7 +202,6 @@ class ContextSampler:
             clone_rows=self._tensor(clone),
             clone_mask=self._tensor(clone_mask),
             inference=inference,
-            bc_tasks=self._tensor(~acting) if acting.any() else None,
         )
 
     def _own_trajectories(self, tasks: np.ndarray, max_own: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -250,7 +237,7 @@ class ContextSampler:
 
         The demonstrations are those shown under the task's condition for a task under one, the hybrid context's
         (``demo_context``) for the others; ``swap`` marks the tasks under a condition whose hybrid context holds their
-        own demonstrations instead (all of them, unless ``act_under_conditions`` put the shown ones there already).
+        own demonstrations instead.
         The encoder must learn when its own rows contradict the demonstrations, not that they always do (at
         meta-test, most demonstrations are right). The own rows are, half the time each, the trajectories of
         ``own_context`` (for a task under a condition, collected under the shown demonstrations, which mostly

@@ -151,7 +151,6 @@ class LossSettings:
     critic_encoder_weight: float
     actor_q_scale: float | None
     gamma: float
-    act_under_conditions: bool
 
 
 def training_context(
@@ -161,9 +160,7 @@ def training_context(
     (in pre-training too, from the initial collection's trajectories), ``"demos"`` as the paper (``n_demos``
     demonstrations plus ``n_explore`` rows of ``X_i``)."""
     if settings.training_context == "mixed":
-        return sampler.sample_mixed_context(
-            tasks, n_demos, MIXED_OWN_TRAJECTORIES, rng, settings.n_heldout_demos, settings.act_under_conditions
-        )
+        return sampler.sample_mixed_context(tasks, n_demos, MIXED_OWN_TRAJECTORIES, rng, settings.n_heldout_demos)
     return sampler.sample_context(tasks, n_demos, n_explore, rng, settings.n_heldout_demos)
 
 
@@ -206,25 +203,6 @@ def pretraining_losses(
     if settings.w_reward > 0 and policy.reward_decoder is not None:
         reward = reward_loss(policy.reward_decoder, ctx, z)
     return {"bc": bc, "kl": kl, "aux": aux, "reward": reward}
-
-
-def pretraining_validation_loss(
-    policy: PERILPolicy, sampler: ContextSampler, tasks: np.ndarray, settings: LossSettings, seed: int, n_draws: int = 4
-) -> float:
-    """The ``L_bc`` of pre-training (Eq. 15) on ``tasks`` that pre-training does not train on, each context drawn as
-    in pre-training and ``z`` its posterior mean, without gradients: the same ``n_draws`` contexts and cloned rows at
-    every call (drawn from ``seed``), so that it follows the model alone."""
-    rng = np.random.default_rng(seed)
-    values = []
-    with th.no_grad():
-        for _ in range(n_draws):
-            ctx = training_context(sampler, tasks, settings.n_demos, 0, settings, rng)
-            mu, _ = policy.encoder(ctx.context, ctx.mask, own_rows(ctx))
-            obs_d, act_d, valid = sample_bc_rows(policy, ctx.clone_rows, ctx.clone_mask, settings.bc_batch_size, rng)
-            inputs = policy.actor_input(obs_d, mu.unsqueeze(1)).flatten(0, 1)
-            mean, log_std, _ = policy.actor.get_action_dist_params(inputs)
-            values.append(float(bc_loss(mean, log_std, act_d.flatten(0, 1), valid, settings.bc_loss, _action_dist(policy))))
-    return float(np.mean(values))
 
 
 @dataclass
@@ -413,8 +391,6 @@ def _actor_pass(
     if bc_on:
         z_demo = _demo_latent(policy, post, ctx, z, settings)
         obs_d, act_d, valid_d = sample_bc_rows(policy, ctx.clone_rows, ctx.clone_mask, settings.bc_batch_size, rng)
-        if ctx.bc_tasks is not None:  # a z inferred from a training condition's demonstrations clones nothing
-            valid_d = valid_d & ctx.bc_tasks.unsqueeze(1)
         rows.append(policy.actor_input(obs_d, z_demo.unsqueeze(1)).flatten(0, 1))
     mean, log_std, _ = policy.actor.get_action_dist_params(th.cat(rows, dim=0))
     n_rl = obs.shape[0]

@@ -16,7 +16,7 @@ import torch as th
 from stable_baselines3.common.type_aliases import Schedule
 
 from sb3_peril import __version__
-from sb3_peril.demonstrations import NOISE_STARTS, Demonstrations
+from sb3_peril.demonstrations import Demonstrations
 from sb3_peril.peril.presets import (
     ADAPTATION_ACTIONS,
     ADAPTATION_BELIEFS,
@@ -24,7 +24,6 @@ from sb3_peril.peril.presets import (
     ENCODER_TYPES,
     LATENT_SCHEDULES,
     PRESETS,
-    REWARD_DECODER_INPUTS,
     TRAINING_CONTEXTS,
     check_choice,
     get_preset,
@@ -51,7 +50,6 @@ def resolve_options(variant: str, given: Mapping[str, Any], family: str | None =
     merged = {**preset, **{name: value for name, value in given.items() if value is not None}}
     options = {**_flags_weights_and_counts(merged), **_choices(merged)}
     options.update(_training_conditions(merged, options))
-    options.update(_demonstration_noise(merged))
     options.update(_loss_scales(merged))
     _check_weights_and_combinations(options)
     return options
@@ -63,11 +61,9 @@ _FLAGS = (
     "demo_augmentation",
     "bc_to_encoder",
     "normalize_context",
-    "act_under_conditions",
-    "terminate_on_success",
 )
 _WEIGHTS = ("w_kl", "w_bc", "w_mi", "w_aux", "w_infer", "w_reward")
-_COUNTS = ("pretraining_steps", "n_heldout_demos", "pretraining_patience", "critic_warmup_updates")
+_COUNTS = ("pretraining_steps", "n_heldout_demos", "critic_warmup_updates")
 
 
 def _flags_weights_and_counts(merged: Mapping[str, Any]) -> dict[str, Any]:
@@ -92,13 +88,12 @@ def _choices(merged: Mapping[str, Any]) -> dict[str, str]:
         "encoder_type": ENCODER_TYPES,
         "adaptation_belief": ADAPTATION_BELIEFS,
         "adaptation_actions": ADAPTATION_ACTIONS,
-        "reward_decoder_input": REWARD_DECODER_INPUTS,
     }
     return {name: check_choice(name, merged[name], names) for name, names in accepted.items()}
 
 
 def _training_conditions(merged: Mapping[str, Any], options: Mapping[str, Any]) -> dict[str, float]:
-    """``condition_share`` in [0, 1], checked against the training context and ``act_under_conditions``."""
+    """``condition_share`` in [0, 1], checked against the training context."""
     share = merged["condition_share"]
     if not (_is_number(share) and 0.0 <= share <= 1.0):
         raise ValueError(f"condition_share must be a number in [0, 1], got {share!r}")
@@ -107,26 +102,7 @@ def _training_conditions(merged: Mapping[str, Any], options: Mapping[str, Any]) 
             f"condition_share > 0 needs training_context='mixed' (the contexts of L_infer are drawn like meta-test "
             f"contexts), got training_context={options['training_context']!r}"
         )
-    if options["act_under_conditions"] and share <= 0:
-        raise ValueError(
-            "act_under_conditions=True needs condition_share > 0 (it trains the actor and the critics of the tasks "
-            f"collected under a training condition), got condition_share={float(share)!r}"
-        )
     return {"condition_share": float(share)}
-
-
-def _demonstration_noise(merged: Mapping[str, Any]) -> dict[str, Any]:
-    """``demo_noise_from`` checked, and ``demo_noise``: one std >= 0, or one per action dimension (a tuple)."""
-    options: dict[str, Any] = {"demo_noise_from": check_choice("demo_noise_from", merged["demo_noise_from"], NOISE_STARTS)}
-    noise = merged["demo_noise"]
-    stds = list(noise) if isinstance(noise, (list, tuple)) else [noise]
-    if not stds or not all(_is_number(std) and std >= 0 for std in stds):
-        raise ValueError(
-            f"demo_noise must be a finite number >= 0 (a std in the action space's units) or a list of them, one per "
-            f"action dimension, got {noise!r}"
-        )
-    options["demo_noise"] = tuple(float(std) for std in stds) if isinstance(noise, (list, tuple)) else float(noise)
-    return options
 
 
 def _loss_scales(merged: Mapping[str, Any]) -> dict[str, float | None]:
@@ -331,7 +307,6 @@ class PERILSettings:
     w_infer: float
     w_reward: float
     pretraining_steps: int
-    pretraining_patience: int
     critic_warmup_updates: int
     n_heldout_demos: int
     bc_loss: str
@@ -339,16 +314,11 @@ class PERILSettings:
     latent_schedule: str
     adaptation_belief: str
     adaptation_actions: str
-    reward_decoder_input: str
     critic_encoder_weight: float
     actor_q_scale: float | None
     pretraining_learning_rate: float | None
     encoder_type: str
     condition_share: float
-    act_under_conditions: bool
-    terminate_on_success: bool
-    demo_noise: float | tuple[float, ...]
-    demo_noise_from: str
     # the other settings of __init__, and the state of a training run
     #: the sb3-peril version of the model, recorded in its saved data (:mod:`sb3_peril.peril.saved_models`)
     sb3_peril_version: str

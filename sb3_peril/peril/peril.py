@@ -247,7 +247,6 @@ class PERIL(SAC, PERILSettings):
             "network_precision": self.network_precision,
             "encoder_type": self.encoder_type,
             "reward_decoder": self.w_reward > 0,
-            "reward_decoder_input": self.reward_decoder_input,
         }
         self.policy_kwargs = {**sizes, **self.policy_kwargs}
         # SB3 would allocate a ReplayBuffer of buffer_size: PERIL uses TaskBuffers (allocated lazily in learn)
@@ -336,17 +335,6 @@ class PERIL(SAC, PERILSettings):
         self._n_augmented += collector.n_augmented
         return go_on
 
-    def _end_episodes_on_success(self) -> None:
-        """``terminate_on_success``: the training env's episodes end at their first success (its
-        ``terminate_on_success`` attribute set on every sub-env); the meta-test envs are left as they are."""
-        assert self.env is not None
-        if not env_has(self.env, "terminate_on_success"):
-            raise ValueError(
-                "terminate_on_success=True needs an env with a terminate_on_success attribute (every peril_envs "
-                "family has one); this env has none: pass terminate_on_success=False"
-            )
-        self.env.env_method("set_wrapper_attr", "terminate_on_success", True)
-
     def _training_conditions(self) -> tuple[str, ...]:
         """The conditions of ``condition_share``: ``"truncated"``, and ``"altered"`` where the env has
         ``altered_task``."""
@@ -381,8 +369,6 @@ class PERIL(SAC, PERILSettings):
         and ``progress_bar=True`` names the phase on SB3's progress bar (:mod:`sb3_peril.progress`)."""
         if self.env is None:
             raise ValueError("PERIL.learn needs an environment: load the model with env=... or call set_env")
-        if self.terminate_on_success:
-            self._end_episodes_on_success()
         if total_timesteps is None:
             total_timesteps = self._default_total_timesteps()
         elif total_timesteps < 0:
@@ -474,15 +460,14 @@ class PERIL(SAC, PERILSettings):
             critic_encoder_weight=self.critic_encoder_weight,
             actor_q_scale=self.actor_q_scale,
             gamma=self.gamma,
-            act_under_conditions=self.act_under_conditions,
         )
 
     def pretrain(self, steps: int, progress_bar: Any = None) -> None:
-        """Pre-training on the demonstrations: at most ``steps`` steps of ``L_bc`` (actor, and the encoder with
-        ``bc_to_encoder``) and ``L_KL (+ L_aux)`` (encoder) (see :func:`sb3_peril.peril.losses.pretraining_losses`),
-        stopped early by ``pretraining_patience`` (:func:`sb3_peril.peril.updates.run_pretraining`); the steps it
-        took are ``pretraining_steps_done``. With ``verbose >= 1`` it prints its progress and mean losses
-        (:mod:`sb3_peril.progress`), and tells ``progress_bar`` (SB3's, or ``None``) how far it is."""
+        """Pre-training on the demonstrations: ``steps`` steps of ``L_bc`` (actor, and the encoder with
+        ``bc_to_encoder``) and ``L_KL (+ L_aux)`` (encoder) (see :func:`sb3_peril.peril.losses.pretraining_losses`,
+        :func:`sb3_peril.peril.updates.run_pretraining`); the steps it took are ``pretraining_steps_done``. With
+        ``verbose >= 1`` it prints its progress and mean losses (:mod:`sb3_peril.progress`), and tells
+        ``progress_bar`` (SB3's, or ``None``) how far it is."""
         assert self.task_buffers is not None
         progress = PhaseProgress("Pre-training", steps, "steps", self.verbose, progress_bar)
         progress.say(f"{steps} steps on the demonstrations of {self.task_buffers.n_tasks} training tasks")
@@ -500,7 +485,6 @@ class PERIL(SAC, PERILSettings):
             settings,
             self._rng,
             self._n_updates,
-            self.pretraining_patience,
             self._pretraining_reporter(progress),
         )
         for optimizer in optimizers:
@@ -511,12 +495,7 @@ class PERIL(SAC, PERILSettings):
                 if name != "aux" or self.w_aux > 0:
                     self.logger.record(f"train/pretrain_{name}_loss", float(value))
             self.logger.record("train/pretrain_steps", result.steps)
-        if result.validation:
-            self.logger.record("train/pretrain_validation_bc_loss", result.validation[-1][1])
-        validation = f", validation L_bc {result.validation[-1][1]:.4f}" if result.validation else ""
-        progress.say(
-            f"{result.steps} steps done in {progress.elapsed():.1f} s, mean {self._loss_text(result.means)}{validation}"
-        )
+        progress.say(f"{result.steps} steps done in {progress.elapsed():.1f} s, mean {self._loss_text(result.means)}")
 
     def _loss_text(self, means: np.ndarray) -> str:
         """Pre-training's mean ``bc``, ``kl`` (and ``aux`` where it is trained) losses, as its progress lines show them."""

@@ -30,7 +30,7 @@ from sb3_peril.peril.belief import BeliefModule
 from sb3_peril.peril.context_encoder import make_encoder
 from sb3_peril.peril.context_rows import joins_context, thinned_rows
 from sb3_peril.peril.precision import MixedPrecisionMLP, check_precision
-from sb3_peril.peril.presets import ENCODER_TYPES, REWARD_DECODER_INPUTS, check_choice
+from sb3_peril.peril.presets import ENCODER_TYPES, check_choice
 from sb3_peril.peril.reward_decoder import RewardDecoder
 
 
@@ -47,6 +47,23 @@ def _checked_spaces(
     if int(latent_dim) != latent_dim or latent_dim < 1:
         raise ValueError(f"latent_dim must be a positive integer, got {latent_dim!r}")
     return observation_space, action_space
+
+
+def _augmented_space(observation_space: spaces.Box, latent_dim: int) -> spaces.Box:
+    """The space of ``[obs, z]``, the input of the actor and the critics: the observation's bounds, then unbounded
+    latent entries."""
+    low = np.concatenate([observation_space.low, np.full(latent_dim, -np.inf)]).astype(np.float32)
+    high = np.concatenate([observation_space.high, np.full(latent_dim, np.inf)]).astype(np.float32)
+    return spaces.Box(low=low, high=high, dtype=np.float32)
+
+
+def _checked_demo_rows(max_context_size: int, max_demo_rows: int | None) -> int:
+    """The most demonstration rows of a context: ``max_demo_rows`` (``None``: all ``max_context_size`` rows), at most
+    ``max_context_size``; a ``ValueError`` unless it is positive."""
+    rows = min(max_context_size, max_context_size if max_demo_rows is None else int(max_demo_rows))
+    if rows < 1:
+        raise ValueError(f"max_demo_rows must be a positive integer or None, got {max_demo_rows!r}")
+    return rows
 
 
 class PERILPolicy(SACPolicy):
@@ -77,8 +94,6 @@ class PERILPolicy(SACPolicy):
     :param reward_decoder: also build the reward decoder ``p_psi(r | o, a, o', z)``
         (:class:`~sb3_peril.peril.reward_decoder.RewardDecoder`, trained with ``w_reward`` > 0; in the encoder
         optimiser), which the particle belief of meta-test adaptation needs.
-    :param reward_decoder_input: what the decoder reads of a row: ``"transition"`` ``(o, a, o')`` or
-        ``"next_obs"`` ``o'`` alone.
     :param use_sde: must be False (not supported).
     :param log_std_init: initial log std of the actor.
     :param use_expln: see SAC.
@@ -111,7 +126,6 @@ class PERILPolicy(SACPolicy):
         network_precision: str = "float32",
         encoder_type: str = "product",
         reward_decoder: bool = False,
-        reward_decoder_input: str = "transition",
         use_sde: bool = False,
         log_std_init: float = -3,
         use_expln: bool = False,
@@ -125,27 +139,16 @@ class PERILPolicy(SACPolicy):
         share_features_extractor: bool = False,
     ) -> None:
         observation_space, action_space = _checked_spaces(observation_space, action_space, use_sde, latent_dim)
-        self.latent_dim = int(latent_dim)
-        self.encoder_feature_dim = int(encoder_feature_dim)
-        self.encoder_arch = encoder_arch
-        self.factor_arch = factor_arch
-        self.descriptor_dim = int(descriptor_dim)
-        self.belief_arch = belief_arch
-        self.max_context_size = int(max_context_size)
-        self.max_demo_rows = min(self.max_context_size, self.max_context_size if max_demo_rows is None else int(max_demo_rows))
-        if self.max_demo_rows < 1:
-            raise ValueError(f"max_demo_rows must be a positive integer or None, got {max_demo_rows!r}")
+        self.latent_dim, self.descriptor_dim = int(latent_dim), int(descriptor_dim)
+        self.encoder_feature_dim, self.max_context_size = int(encoder_feature_dim), int(max_context_size)
+        self.encoder_arch, self.factor_arch, self.belief_arch = encoder_arch, factor_arch, belief_arch
+        self.max_demo_rows = _checked_demo_rows(self.max_context_size, max_demo_rows)
         self.encoder_precision = check_precision(encoder_precision, "encoder_precision")
         self.network_precision = check_precision(network_precision, "network_precision")
         self.encoder_type = check_choice("encoder_type", encoder_type, ENCODER_TYPES)
         self.use_reward_decoder = bool(reward_decoder)
-        self.reward_decoder_input = check_choice("reward_decoder_input", reward_decoder_input, REWARD_DECODER_INPUTS)
-        self.obs_dim = int(observation_space.shape[0])
-        self.action_dim = int(action_space.shape[0])
-        low = np.concatenate([observation_space.low, np.full(self.latent_dim, -np.inf)]).astype(np.float32)
-        high = np.concatenate([observation_space.high, np.full(self.latent_dim, np.inf)]).astype(np.float32)
-        #: the space of ``[obs, z]``, the input of the actor and the critics
-        self.augmented_observation_space = spaces.Box(low=low, high=high, dtype=np.float32)
+        self.obs_dim, self.action_dim = int(observation_space.shape[0]), int(action_space.shape[0])
+        self.augmented_observation_space = _augmented_space(observation_space, self.latent_dim)
         super().__init__(
             observation_space,
             action_space,
@@ -191,9 +194,7 @@ class PERILPolicy(SACPolicy):
         self.reward_decoder: RewardDecoder | None = None
         if self.use_reward_decoder:  # initialised aside from the global generator, which the actor and critics drew from
             with th.random.fork_rng(devices=[]):
-                self.reward_decoder = RewardDecoder(
-                    self.obs_dim, self.action_dim, self.latent_dim, None, self.activation_fn, self.reward_decoder_input
-                )
+                self.reward_decoder = RewardDecoder(self.obs_dim, self.action_dim, self.latent_dim, None, self.activation_fn)
             self.reward_decoder.to(self.device)
         decoder = [] if self.reward_decoder is None else list(self.reward_decoder.parameters())
         # encoder step: L_critic + w_kl L_KL + w_mi L_info + w_aux L_aux reaches phi (and lambda through L_aux), and
@@ -231,7 +232,6 @@ class PERILPolicy(SACPolicy):
                 "network_precision": self.network_precision,
                 "encoder_type": self.encoder_type,
                 "reward_decoder": self.use_reward_decoder,
-                "reward_decoder_input": self.reward_decoder_input,
                 "share_features_extractor": self.share_features_extractor,
             }
         )

@@ -51,10 +51,6 @@ each a named option of :class:`~sb3_peril.PERIL`:
   at 0.1 it squeezes the posterior means of all tasks together.
 - ``pretraining_steps`` 4000 at ``pretraining_learning_rate`` 1e-3 (paper 1000 at 3e-4): pre-training is where the
   encoder learns to read demonstrations, and it is cheap (no env steps).
-- ``pretraining_patience`` 0 (as the paper: all ``pretraining_steps`` steps): with ``n`` > 0 pre-training stops once
-  its ``L_bc`` on a tenth of the training tasks, held out of pre-training, has not improved for ``n`` checks of 200
-  steps (:func:`sb3_peril.peril.updates.run_pretraining`). It is off because the held-out tasks' ``L_bc`` flattens
-  long before what RL builds on is learnt, so stopping there costs results.
 - ``critic_warmup_updates`` 0 (paper: none): with ``n`` > 0 the first ``n`` updates of the RL phase train the actor
   on ``w_bc L_bc`` alone and keep ``L_critic`` off the encoder while the critic fits; both join after them. Off in the
   preset: on Reach3D it does not stop the first RL epoch's fall of zero-shot, which ``w_mi`` 0 nearly does. On (200,
@@ -83,12 +79,6 @@ each a named option of :class:`~sb3_peril.PERIL`:
   drifting away from it. ``actor_q_scale=0`` switches the scaling off (the paper's ``L_actor``; ``None`` means the
   preset's, as for every option), which learns Key2D markedly worse.
 
-- ``demo_noise`` and ``demo_noise_from`` (paper: none; 0 and ``"start"`` in every preset): the training tasks'
-  demonstrations recorded under Gaussian action noise of that std (one, or one per action dimension) from the first
-  step or from the step after the first rewarded one, labelled with the expert's own action (DART, Laskey et al.,
-  2017: states off the expert's path, with its correction there). Off: tried against Key2D's handle swept past
-  alpha, the noisy demonstrations lost most of its zero-shot.
-
 - ``encoder_type`` (paper ``"product"``, the product of Gaussian factors): ``"pooled"`` pools the per-transition
   features of the demonstrations, the agent's own rows and the rewarded rows of each apart and reads the posterior
   from their means with a network (:class:`~sb3_peril.peril.context_encoder.PooledContextEncoder`), so that a
@@ -114,17 +104,6 @@ each a named option of :class:`~sb3_peril.PERIL`:
   the product encoder at the cpu budget's lower Key2D temperature (``ent_coef`` 0.03, ``hyperparams/cpu/peril.yml``)
   does better. The reaching families keep the product encoder without the conditions: the pooled encoder loses their
   exact figures, and the product encoder with the conditions adapts nowhere.
-- ``act_under_conditions`` (paper: none; off in every preset): with training conditions, the actor and the critics
-  of a task whose last collection was under a condition take their ``z`` from what the agent was shown (the
-  condition's demonstrations, alone or with the trajectories it collected under them), as at meta-test, and learn
-  the true task's reward with it; ``L_bc`` leaves those tasks out (it clones the true task, whose ``z`` a shown
-  context does not hold). Without it the policy only ever acts on a belief of the true task, so a belief that
-  cannot single out the goal (a reaching goal moved 60 px in an unknown direction lies anywhere on a ring) gets
-  the behaviour of its mean, the ring's centre; with it the critic can learn what a search of the ring earns.
-- ``terminate_on_success`` (paper: none; off in every preset): the training env's episodes end at their first
-  success (the env's ``terminate_on_success``; the meta-test envs are left as they are). With the dense reward's
-  cost per step, reaching the goal sooner is then worth more than staying near where it may be: a search pays, and
-  hovering at the centre of the places the goal may be does not.
 - ``w_reward`` (paper: none; 0 in every preset but Reach2D's, 10, for its particle belief below): the weight of
   ``L_reward``, the reward decoder's cross-entropy of the sparse rewards of the training contexts' rows and the replay
   rows given the ``z`` of the task's context, detached (:class:`~sb3_peril.peril.reward_decoder.RewardDecoder`; it
@@ -133,11 +112,6 @@ each a named option of :class:`~sb3_peril.PERIL`:
   each predicts the sparse rewards seen so far, updated at every step, so that a rollout that reached a place without
   reward rules out the latents of a goal there, and the policy moves on to the most likely one left within the same
   episode.
-- ``reward_decoder_input`` (paper: none; ``"transition"`` in every preset): what the reward decoder reads of a row,
-  ``"transition"`` ``(o, a, o')`` or ``"next_obs"`` ``o'`` alone (:mod:`sb3_peril.peril.reward_decoder`). The
-  transition decoder reads the action's size more than the place (the expert stops at the goal); ``"next_obs"`` reads
-  the place but is blurred at Reach3D's 1 cm success radius, finds few more moved goals and costs exact zero-shot, so
-  no preset uses it.
 - ``adaptation_belief`` (paper ``"posterior"``, the encoder's posterior of the context, Algorithm 3): the belief that
   meta-test adaptation holds when ``adapt`` / ``evaluate_tasks`` are not told one; ``"particles"`` is the particle
   belief above and needs ``w_reward`` > 0. ``"posterior"`` in every preset but Reach2D's (:data:`FAMILY_OPTIONS`:
@@ -166,7 +140,6 @@ TRAINING_CONTEXTS = ("demos", "mixed")
 LATENT_SCHEDULES = ("sample", "mean", "explore", "explore_keep")
 ADAPTATION_BELIEFS = ("posterior", "particles")
 ADAPTATION_ACTIONS = ("sample", "mean")
-REWARD_DECODER_INPUTS = ("transition", "next_obs")
 
 _PAPER_INFERENCE: dict[str, Any] = {
     "bc_to_encoder": False,
@@ -175,21 +148,15 @@ _PAPER_INFERENCE: dict[str, Any] = {
     "latent_schedule": "sample",
     "adaptation_belief": "posterior",
     "adaptation_actions": "sample",
-    "reward_decoder_input": "transition",
     "n_heldout_demos": 0,
     "normalize_context": False,
     "pretraining_learning_rate": None,
-    "pretraining_patience": 0,
     "critic_warmup_updates": 0,
     "critic_encoder_weight": 1.0,
     "actor_q_scale": None,
     "encoder_type": "product",
     "condition_share": 0.0,
     "w_infer": 1.0,
-    "act_under_conditions": False,
-    "terminate_on_success": False,
-    "demo_noise": 0.0,
-    "demo_noise_from": "start",
 }
 _FIXED_INFERENCE: dict[str, Any] = {
     "bc_to_encoder": True,
@@ -198,21 +165,15 @@ _FIXED_INFERENCE: dict[str, Any] = {
     "latent_schedule": "explore",
     "adaptation_belief": "posterior",
     "adaptation_actions": "sample",
-    "reward_decoder_input": "transition",
     "n_heldout_demos": 3,
     "normalize_context": True,
     "pretraining_learning_rate": 1e-3,
-    "pretraining_patience": 0,
     "critic_warmup_updates": 0,
     "critic_encoder_weight": 0.1,
     "actor_q_scale": 1.0,
     "encoder_type": "product",
     "condition_share": 0.0,
     "w_infer": 1.0,
-    "act_under_conditions": False,
-    "terminate_on_success": False,
-    "demo_noise": 0.0,
-    "demo_noise_from": "start",
 }
 
 _PERIL_FIXED: dict[str, Any] = {

@@ -1,6 +1,5 @@
 """The reward decoder ``p_psi(r | o, a, o', z)``: the probability that a transition earns the sparse reward in the task
-that ``z`` stands for (ours; the paper has no such module). With ``inputs="next_obs"`` it reads the state reached
-alone, ``p_psi(r | o', z)``.
+that ``z`` stands for (ours; the paper has no such module).
 
 The context encoder's product of Gaussian factors can only add precision: a failed rollout cannot say "the goal is not
 here". The decoder can: under the belief ``z`` of a goal at the place a rollout reached, it predicts the sparse reward
@@ -16,29 +15,19 @@ from stable_baselines3.common.torch_layers import create_mlp
 from torch import nn
 from torch.nn import functional as F
 
-from sb3_peril.peril.presets import REWARD_DECODER_INPUTS, check_choice
-
 #: the decoder's probabilities are kept within ``[PROB_FLOOR, 1 - PROB_FLOOR]`` in a likelihood: one row never makes
 #: a latent impossible, so a decoder that is wrong on a row costs a bounded amount of belief
 PROB_FLOOR = 0.02
 
 
 class RewardDecoder(nn.Module):
-    """``p_psi(r = 1 | o, a, o', z)`` as an MLP ``[2|o| + |a| + |z|, 64, 64, 1]`` with a logit output (``[|o| + |z|,
-    64, 64, 1]`` of ``o'`` and ``z`` with ``inputs="next_obs"``).
+    """``p_psi(r = 1 | o, a, o', z)`` as an MLP ``[2|o| + |a| + |z|, 64, 64, 1]`` with a logit output.
 
     :param obs_dim: size of an observation.
     :param action_dim: size of an action (scaled to [-1, 1], as in the context rows).
     :param latent_dim: size of ``z``.
     :param net_arch: hidden layers.
     :param activation_fn: activation between layers.
-    :param inputs: what it reads of a transition, one of
-        :data:`~sb3_peril.peril.presets.REWARD_DECODER_INPUTS`: ``"transition"`` ``(o, a, o')``, or ``"next_obs"``
-        ``o'`` alone. A family whose sparse reward is a function of the state reached loses nothing with ``o'``, and
-        the decoder cannot take the shortcut that an expert's small actions at the goal offer it: on Reach3D, with
-        ``(o, a, o')``, it predicted the reward mostly from the action's size (the option ``reward_decoder_input`` of
-        PERIL, whose docs give the figures).
-    :raises ValueError: for another ``inputs``, naming the accepted values.
     """
 
     def __init__(
@@ -48,21 +37,18 @@ class RewardDecoder(nn.Module):
         latent_dim: int,
         net_arch: list[int] | None = None,
         activation_fn: type[nn.Module] = nn.ReLU,
-        inputs: str = "transition",
     ) -> None:
         super().__init__()
-        self.inputs = check_choice("inputs", inputs, REWARD_DECODER_INPUTS)
         self.obs_dim, self.action_dim, self.latent_dim = int(obs_dim), int(action_dim), int(latent_dim)
         self.net_arch = [64, 64] if net_arch is None else list(net_arch)
-        read = 2 * self.obs_dim + self.action_dim if inputs == "transition" else self.obs_dim
-        self.net = nn.Sequential(*create_mlp(read + self.latent_dim, 1, self.net_arch, activation_fn))
+        self.net = nn.Sequential(
+            *create_mlp(2 * self.obs_dim + self.action_dim + self.latent_dim, 1, self.net_arch, activation_fn)
+        )
 
     def forward(self, obs: th.Tensor, actions: th.Tensor, next_obs: th.Tensor, z: th.Tensor) -> th.Tensor:
-        """The logit of the sparse reward of each transition ``[...]`` (``z`` broadcast over the rows); with
-        ``inputs="next_obs"``, ``obs`` and ``actions`` are not read."""
+        """The logit of the sparse reward of each transition ``[...]`` (``z`` broadcast over the rows)."""
         z = z.expand(*next_obs.shape[:-1], self.latent_dim)
-        read = [obs, actions, next_obs] if self.inputs == "transition" else [next_obs]
-        return self.net(th.cat([*read, z], dim=-1)).squeeze(-1)
+        return self.net(th.cat([obs, actions, next_obs, z], dim=-1)).squeeze(-1)
 
     def rows_logits(self, rows: th.Tensor, latents: th.Tensor) -> th.Tensor:
         """The logits ``[N, T]`` of the sparse reward of context rows ``rows [T, 2|o| + |a| + 1]`` ``(o, a, r_sparse,

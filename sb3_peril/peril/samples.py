@@ -35,10 +35,7 @@ class InferenceSamples(NamedTuple):
 class ContextSamples(NamedTuple):
     """Padded contexts of ``R`` tasks: ``context [R, n, width]``, ``mask`` (its real rows), ``demo_mask`` (its
     demonstration rows), the demonstration rows ``L_bc`` clones, ``clone_rows [R, m, width]`` with ``clone_mask``,
-    the contexts of a training condition (``None`` where no task has one) and ``bc_tasks [R]``, the tasks whose
-    ``z`` ``L_bc`` may clone the true task's demonstrations with (``None``: all; not those whose context shows the
-    demonstrations of a training condition,
-    :meth:`~sb3_peril.peril.context_sampler.ContextSampler.sample_mixed_context`)."""
+    and the contexts of a training condition (``None`` where no task has one)."""
 
     context: th.Tensor
     mask: th.Tensor
@@ -46,7 +43,6 @@ class ContextSamples(NamedTuple):
     clone_rows: th.Tensor
     clone_mask: th.Tensor
     inference: InferenceSamples | None = None
-    bc_tasks: th.Tensor | None = None
 
 
 class TrajectorySamples(NamedTuple):

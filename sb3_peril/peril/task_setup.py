@@ -287,9 +287,7 @@ def training_demonstrations(
     env: gym.Env, settings: PERILSettings, on_task: Callable[[int], None] | None = None
 ) -> list[Demonstrations]:
     """``n_demos + n_heldout_demos`` demonstrations of every training task from the settings' expert (cached in
-    ``demo_cache_dir`` when set), recorded under the action noise of ``demo_noise`` from ``demo_noise_from`` with the
-    expert's own actions as labels (:func:`~sb3_peril.demonstrations.rollout_expert`); ``on_task`` is called with
-    the number of tasks done after each (progress output)."""
+    ``demo_cache_dir`` when set); ``on_task`` is called with the number of tasks done after each (progress output)."""
     return generate_demonstrations(
         env,
         settings.train_tasks,
@@ -297,7 +295,5 @@ def training_demonstrations(
         expert=settings.expert,
         seed=settings.demo_seed,
         cache_dir=settings.demo_cache_dir,
-        action_noise=settings.demo_noise,
-        noise_from=settings.demo_noise_from,
         on_task=on_task,
     )

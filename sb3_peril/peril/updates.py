@@ -11,13 +11,13 @@ disjoint parameters, except ``L_critic``, which reaches the encoder through ``z`
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import torch as th
 
 from sb3_peril.peril.context_sampler import ContextSampler
-from sb3_peril.peril.losses import LossSettings, pretraining_losses, pretraining_validation_loss
+from sb3_peril.peril.losses import LossSettings, pretraining_losses
 from sb3_peril.peril.policies import PERILPolicy
 
 
@@ -59,30 +59,12 @@ def pretraining_step(
     return values
 
 
-#: pre-training's early stopping: the share of the training tasks it holds out to validate on, and how often (steps)
-PRETRAINING_VALIDATION_SHARE, PRETRAINING_CHECK_INTERVAL = 0.1, 200
-
-
 @dataclass
 class PretrainingResult:
-    """What a pre-training run did: the mean ``bc``, ``kl`` and ``aux`` values, its steps, and the validation curve
-    (``(step, L_bc on the held-out tasks)`` at each check; empty without early stopping)."""
+    """What a pre-training run did: the mean ``bc``, ``kl`` and ``aux`` values and its steps."""
 
     means: np.ndarray
     steps: int
-    validation: list[tuple[int, float]] = field(default_factory=list)
-
-
-def pretraining_split(
-    n_tasks: int, meta_batch_size: int, patience: int, rng: np.random.Generator
-) -> tuple[np.ndarray, np.ndarray]:
-    """The training tasks pre-training trains on, and those it validates on (``PRETRAINING_VALIDATION_SHARE`` of them,
-    drawn from ``rng``): none without early stopping (``patience`` 0) or where too few tasks would be left to train on."""
-    n_validation = round(PRETRAINING_VALIDATION_SHARE * n_tasks) if patience > 0 else 0
-    if n_validation < 1 or n_tasks - n_validation < meta_batch_size:
-        return np.arange(n_tasks), np.arange(0)
-    order = rng.permutation(n_tasks)
-    return np.sort(order[n_validation:]), np.sort(order[:n_validation])
 
 
 def run_pretraining(
@@ -93,34 +75,21 @@ def run_pretraining(
     settings: LossSettings,
     rng: np.random.Generator,
     n_updates: int,
-    patience: int = 0,
     on_step: Callable[[int, np.ndarray], None] | None = None,
 ) -> PretrainingResult:
-    """At most ``steps`` pre-training steps, each on ``meta_batch_size`` training tasks drawn without replacement.
-
-    With ``patience`` > 0, early stopping: a share of the tasks (:func:`pretraining_split`) is held out, ``L_bc`` on
-    them (:func:`~sb3_peril.peril.losses.pretraining_validation_loss`) is measured every
-    ``PRETRAINING_CHECK_INTERVAL`` steps, and pre-training stops once ``patience`` checks in a row have not lowered its
-    best value. With ``patience`` 0, all ``steps`` steps on every task, as the paper. ``on_step`` is called after each
-    step with its number and its ``bc``, ``kl`` and ``aux`` values (progress output).
+    """``steps`` pre-training steps on every training task, as the paper, each on ``meta_batch_size`` of them drawn
+    without replacement. ``on_step`` is called after each step with its number and its ``bc``, ``kl`` and ``aux``
+    values (progress output).
     """
-    train_tasks, validation_tasks = pretraining_split(sampler.buffers.n_tasks, meta_batch_size, patience, rng)
-    validation_seed = int(rng.integers(2**31)) if len(validation_tasks) else 0
-    history, curve = [], []
-    best, since_best = np.inf, 0
+    train_tasks = np.arange(sampler.buffers.n_tasks)
+    history = []
     for step in range(1, steps + 1):
         tasks = rng.choice(train_tasks, meta_batch_size, replace=False)
         history.append(pretraining_step(policy, sampler, tasks, settings, rng, n_updates))
         if on_step is not None:
             on_step(step, history[-1])
-        if len(validation_tasks) and step % PRETRAINING_CHECK_INTERVAL == 0:
-            loss = pretraining_validation_loss(policy, sampler, validation_tasks, settings, validation_seed)
-            curve.append((step, loss))
-            best, since_best = (loss, 0) if loss < best else (best, since_best + 1)
-            if since_best >= patience:
-                break
     means = np.mean(np.stack(history), axis=0) if history else np.full(3, np.nan)
-    return PretrainingResult(means, len(history), curve)
+    return PretrainingResult(means, len(history))
 
 
 def training_step(

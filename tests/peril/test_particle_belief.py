@@ -7,17 +7,15 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from point_tasks import ENV_ID, tiny_peril
+from point_tasks import tiny_peril
 
 from sb3_peril import PERIL
 from sb3_peril.peril.particle_belief import ParticleBelief, latent_bank
-from sb3_peril.peril.presets import FAMILY_OPTIONS
 from sb3_peril.peril.reward_decoder import RewardDecoder
 
 
@@ -143,47 +141,9 @@ def test_adaptation_belief_particles_needs_a_reward_decoder_and_a_known_name() -
     assert tiny_peril().adaptation_belief == "posterior"
 
 
-def test_a_next_obs_decoder_reads_the_place_reached_alone() -> None:
+def test_the_decoder_reads_the_whole_transition() -> None:
     th.manual_seed(0)
     obs, actions, next_obs, z = th.randn(6, 2), th.randn(6, 2), th.randn(6, 2), th.randn(2)
-    reached = RewardDecoder(2, 2, 2, inputs="next_obs")
-    assert reached.net[0].in_features == 2 + 2
-    logits = reached(obs, actions, next_obs, z)
-    assert th.equal(logits, reached(th.randn(6, 2), th.randn(6, 2), next_obs, z))  # o and a are not read
-    assert not th.allclose(logits, reached(obs, actions, next_obs + 1.0, z))
-    transition = RewardDecoder(2, 2, 2)  # the default reads (o, a, o'): another action, another probability
-    assert transition.inputs == "transition" and transition.net[0].in_features == 2 + 2 + 2 + 2
-    assert not th.allclose(transition(obs, actions, next_obs, z), transition(obs, actions + 1.0, next_obs, z))
-    with pytest.raises(ValueError, match="inputs must be one of 'transition', 'next_obs', got 'action'"):
-        RewardDecoder(2, 2, 2, inputs="action")
-
-
-def test_the_option_reward_decoder_input_builds_its_decoder_and_survives_save(tmp_path: Path) -> None:
-    model = tiny_peril(w_reward=1.0, reward_decoder_input="next_obs")
-    model.learn(60)
-    decoder = model.policy.reward_decoder
-    assert decoder is not None and decoder.inputs == "next_obs"
-    assert decoder.net[0].in_features == model.policy.obs_dim + model.policy.latent_dim
-    model.save(tmp_path / "m.zip")
-    loaded = PERIL.load(tmp_path / "m.zip")
-    assert loaded.reward_decoder_input == "next_obs" and loaded.policy.reward_decoder.inputs == "next_obs"
-    for a, b in zip(decoder.parameters(), loaded.policy.reward_decoder.parameters(), strict=True):
-        assert th.equal(a, b)
-    with pytest.raises(ValueError, match="reward_decoder_input must be one of 'transition', 'next_obs', got 'obs'"):
-        tiny_peril(w_reward=1.0, reward_decoder_input="obs")
-
-
-def test_a_saved_decoder_keeps_its_input_where_the_family_options_change(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    model = tiny_peril(w_reward=1.0)
-    model.learn(60)
-    assert model.reward_decoder_input == "transition"
-    model.save(tmp_path / "m.zip")
-    # the family's options now read the place reached alone: the saved model keeps the input it was trained with
-    monkeypatch.setitem(FAMILY_OPTIONS, "PointTasks", {"reward_decoder_input": "next_obs"})
-    assert tiny_peril(w_reward=1.0).reward_decoder_input == "next_obs"
-    loaded = PERIL.load(tmp_path / "m.zip", env=gym.make(ENV_ID))
-    assert loaded.reward_decoder_input == "transition" and loaded.policy.reward_decoder.inputs == "transition"
-    for a, b in zip(model.policy.reward_decoder.parameters(), loaded.policy.reward_decoder.parameters(), strict=True):
-        assert th.equal(a, b)
+    decoder = RewardDecoder(2, 2, 2)  # reads (o, a, o'): another action, another probability
+    assert decoder.net[0].in_features == 2 + 2 + 2 + 2
+    assert not th.allclose(decoder(obs, actions, next_obs, z), decoder(obs, actions + 1.0, next_obs, z))

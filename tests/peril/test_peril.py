@@ -140,24 +140,3 @@ def test_progress_bar() -> None:
     model = tiny_peril()
     model.learn(total_timesteps=40, progress_bar=True)
     assert model.num_timesteps == 40
-
-
-def test_demo_noise_reaches_the_training_demonstrations() -> None:
-    """``demo_noise`` records the training tasks' demonstrations off the expert's path (the generator's own test
-    checks their labels); the default leaves them on it."""
-    from sb3_peril import generate_demonstrations
-    from sb3_peril.peril.task_setup import training_demonstrations
-
-    sizes = {"n_train_tasks": 4, "n_test_tasks": 2, "meta_batch_size": 2, "tasks_per_epoch": 2}
-    noisy = PERIL("Reach2D-v0", demo_noise=0.3, demo_noise_from="success", **sizes)
-    plain = PERIL("Reach2D-v0", **sizes)
-    assert plain.demo_noise == PRESETS["peril"]["demo_noise"] == 0.0
-    env = plain.make_single_env()
-    k = plain.n_demos + plain.n_heldout_demos
-    for model, noise in ((noisy, 0.3), (plain, 0.0)):
-        made = training_demonstrations(env, model)
-        wanted = generate_demonstrations(env, model.train_tasks, k, action_noise=noise, noise_from="success")
-        assert all(np.array_equal(a.observations, b.observations) for a, b in zip(made, wanted))
-    assert not np.array_equal(
-        training_demonstrations(env, noisy)[0].observations, training_demonstrations(env, plain)[0].observations
-    )

@@ -4,7 +4,8 @@
 every option it has and the version that saved it (:mod:`sb3_peril.peril.saved_models`); ``data/peril_point_0.1.0.npz``
 holds what it predicted when it was trained: deterministic actions and the new ``predict`` state for five
 observations from the context of its first training task's demonstrations, and the posterior means and standard
-deviations of three training tasks' demonstrations. Another version of sb3-peril refuses the file: that version keeps
+deviations of three training tasks' demonstrations. ``data/make_saved_model_fixture.py`` makes both, again whenever
+what a saved model holds changes. Another version of sb3-peril refuses the file: that version keeps
 a model it saved instead.
 
 "Identically" is to within float32 rounding (``ULP_TOLERANCE``): the same arithmetic on another CPU's kernels can
