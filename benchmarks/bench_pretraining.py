@@ -6,7 +6,7 @@ the zero-shot rate (one rollout per task from the demonstrations' posterior) and
 different tasks are, in posterior standard deviations. It is the ablation behind the task-inference options of
 ``sb3_peril/peril/presets.py``.
 
-    python benchmarks/bench_pretraining.py --env Peg2D-v0 --set normalize_context=false
+    python benchmarks/bench_pretraining.py --env Peg2D-v0 --set task_inference=paper
     python benchmarks/bench_pretraining.py --env Reach3D-v0 --set n_train_tasks=40
 
 Each run writes what it printed to a new file, ``--out`` or by default

@@ -17,8 +17,8 @@ family and every rerun.
     python benchmarks/tune.py --select    # per method, the configuration with the best mean validation score
 
 The search spaces (:data:`SPACES`) give every method the generic options whose part it has (:data:`GENERIC`: the
-learning rate, ``w_kl``, ``critic_encoder_weight``, ``latent_schedule``, ``reward_scale``; :data:`DEMO_CONTEXT`:
-``normalize_context`` and ``training_context`` for the methods with demonstrations in the context), and keep the
+learning rate, ``w_kl``, ``reward_scale``; :data:`DEMO_CONTEXT`: ``task_inference`` for the methods with
+demonstrations in the context, the paper's or PERIL's way of training task inference), and keep the
 options that only PERIL has (``w_bc``, ``w_mi``, ``demo_augmentation``; ``w_aux`` for PERIL-A) to PERIL. Noisy-BC
 searches its own fit (noise, learning rate, steps).
 """
@@ -51,14 +51,11 @@ Dimension = tuple[Any, ...]
 GENERIC: dict[str, Dimension] = {
     "learning_rate": ("log", 1e-4, 1e-3),
     "w_kl": ("log", 1e-4, 1e-1),
-    "critic_encoder_weight": ("choice", (0.1, 1.0)),
-    "latent_schedule": ("choice", ("sample", "explore")),
     "reward_scale": ("choice", (1.0, 5.0, 25.0)),
 }
 #: open to the methods whose context holds demonstrations (not PEARL)
 DEMO_CONTEXT: dict[str, Dimension] = {
-    "normalize_context": ("choice", (False, True)),
-    "training_context": ("choice", ("demos", "mixed")),
+    "task_inference": ("choice", ("paper", "peril")),
 }
 #: PERIL's own (its imitation and information losses, demonstration augmentation)
 PERIL_OWN: dict[str, Dimension] = {
@@ -205,7 +202,7 @@ def run_tuning_trial(config: dict[str, Any], report: Callable[[dict[str, Any]], 
         timesteps = 0
     else:
         overrides = dict(config["overrides"])
-        if overrides.get("training_context") == "demos":
+        if overrides.get("task_inference") == "paper":
             overrides.setdefault("condition_share", 0.0)  # the training conditions need mixed contexts (a family's preset)
         model = PERIL(env_id, variant=SEARCHED_FROM[method], seed=seed, device="cpu", **{**settings, **overrides})
         record["options"] = {name: getattr(model, name) for name in OPTION_NAMES}

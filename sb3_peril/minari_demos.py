@@ -386,7 +386,7 @@ def demonstrations_needed(algo: str, env_id: str, split: str = "train") -> int:
     import gymnasium as gym
 
     from sb3_peril import PERIL
-    from sb3_peril.peril.presets import PRESETS, VARIANTS, get_preset
+    from sb3_peril.peril.presets import PRESETS, TASK_INFERENCES, VARIANTS, get_preset
 
     if algo.lower() not in PRESETS:
         raise ValueError(f"--algo: unknown algorithm {algo!r}; the presets are {', '.join(VARIANTS)}")
@@ -397,7 +397,7 @@ def demonstrations_needed(algo: str, env_id: str, split: str = "train") -> int:
         family: str | None = gym.spec(env_id.split(":")[-1]).name
     except gym.error.Error:  # an unknown env: check_request names it
         family = None
-    return n_demos + int(get_preset(algo, family)["n_heldout_demos"])
+    return n_demos + TASK_INFERENCES[get_preset(algo, family)["task_inference"]].n_heldout_demos
 
 
 def main(argv: Sequence[str] | None = None) -> int:

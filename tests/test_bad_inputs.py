@@ -323,7 +323,7 @@ def test_too_few_demonstrations_for_the_heldout_ones_warn_once() -> None:
     with pytest.warns(UserWarning, match=r"fewer than n_demos \+ n_heldout_demos \(3 \+ 3 = 6\) .*the fewest: 4") as caught:
         tiny_peril(demonstrations=[_arrays(k=4)] * n)
     heldout = [str(w.message) for w in caught if "n_heldout_demos" in str(w.message)]
-    assert len(heldout) == 1 and "'peril' preset sets n_heldout_demos=3" in heldout[0]
+    assert len(heldout) == 1 and "task_inference='peril' holds out n_heldout_demos=3" in heldout[0]
 
 
 def test_adapt_refuses_demonstrations_of_another_task(trained: PERIL) -> None:

@@ -4,6 +4,7 @@ its JSON; the choice is the best configuration finished on every family; ASHA's 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -66,11 +67,11 @@ def _config(tmp_path: Path, method: str, overrides: dict[str, Any]) -> dict[str,
 
 def test_a_trial_reports_every_rung_and_writes_its_json(tmp_path: Path) -> None:
     reports: list[dict[str, Any]] = []
-    record = tune.run_tuning_trial(_config(tmp_path, "metail", {"w_kl": 0.01, "training_context": "mixed"}), reports.append)
+    record = tune.run_tuning_trial(_config(tmp_path, "metail", {"w_kl": 0.01, "task_inference": "peril"}), reports.append)
     assert [r["rung"] for r in reports] == list(range(1, len(reports) + 1)) and len(reports) >= 2  # along the run, then final
     saved = json.loads(Path(tmp_path / "metail" / "Reach2D-v0_t1_s0_cpu.json").read_text())
     assert saved == record and saved["finished"] and saved["split"] == "validation"
-    assert saved["options"]["w_kl"] == 0.01 and saved["options"]["training_context"] == "mixed"
+    assert saved["options"]["w_kl"] == 0.01 and saved["options"]["task_inference"] == "peril"
     assert saved["final"]["success_after_3"] == reports[-1]["success_after_3"]
     bc = tune.run_tuning_trial(_config(tmp_path, "noisy_bc", {"noise_fraction": 0.1, "n_steps": 20}), reports.append)
     assert bc["finished"] and len(bc["curve"]) == 1
@@ -92,16 +93,21 @@ def test_the_shipped_presets_are_the_committed_searches_choices() -> None:
 
     from sb3_peril import PERIL
     from sb3_peril.noisy_bc import NoisyBC
-    from sb3_peril.peril.presets import preset_learning_rate
+    from sb3_peril.peril.presets import TASK_INFERENCES, preset_learning_rate
+
+    def values(variant: str) -> dict[str, Any]:
+        """The preset's options with its task_inference as its nine values, which the searches drew one by one."""
+        preset = dict(PRESETS[variant])
+        return {**preset, **dataclasses.asdict(TASK_INFERENCES[preset.pop("task_inference")])}
 
     chosen = {m: c["chosen"]["overrides"] for m, c in json.loads((tune.RESULTS / "choices.json").read_text()).items()}
     assert set(chosen) == set(tune.METHODS)
     arguments = {name: p.default for name, p in inspect.signature(PERIL).parameters.items()}
     for method in ("metail", "pearl", "peril", "peril_a"):
         start, options = tune.SEARCHED_FROM[method], chosen[method]
-        assert PRESETS[method] == {**PRESETS[start], **{k: v for k, v in options.items() if k in PRESETS[start]}}, method
+        assert values(method) == {**values(start), **{k: v for k, v in options.items() if k in values(start)}}, method
         assert preset_learning_rate(method) == options.get("learning_rate", preset_learning_rate(start)), method
-        others = {k: v for k, v in options.items() if k not in PRESETS[start] and k != "learning_rate"}
+        others = {k: v for k, v in options.items() if k not in values(start) and k != "learning_rate"}
         assert all(arguments[k] == v for k, v in others.items()), (method, others)  # e.g. reward_scale, a PERIL argument
     defaults = {name: p.default for name, p in inspect.signature(NoisyBC).parameters.items()}
     assert {name: defaults[name] for name in UNTUNED} == {**UNTUNED, **chosen["noisy_bc"]}

@@ -11,7 +11,8 @@ record whose folders hold no such run is reported as broken, not as a validation
 record. Family options (``FAMILY_OPTIONS``) are checked like the preset's own. The baselines ``metail`` and ``pearl``
 depart from ``metail_paper`` and ``pearl_paper`` where their tuning search chose so, and Noisy-BC's defaults from the
 settings it had before its search (``sb3_peril.noisy_bc.UNTUNED``); the learning rate counts as an option
-(``preset_learning_rate``).
+(``preset_learning_rate``). The option ``task_inference`` counts as the nine values its choice stands for
+(``sb3_peril.peril.presets.TASK_INFERENCES``), each chosen by runs that varied it alone.
 """
 
 from __future__ import annotations
@@ -22,7 +23,14 @@ from pathlib import Path
 from typing import Any
 
 from sb3_peril.noisy_bc import UNTUNED, NoisyBC
-from sb3_peril.peril.presets import FAMILY_OPTIONS, FAMILY_VARIANTS, PRESETS, preset_learning_rate
+from sb3_peril.peril.presets import (
+    FAMILY_OPTIONS,
+    FAMILY_VARIANTS,
+    PRESETS,
+    TASK_INFERENCES,
+    TaskInference,
+    preset_learning_rate,
+)
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 
@@ -68,14 +76,40 @@ def departures(variant: str) -> dict[str, tuple[Any, Any]]:
         defaults = inspect.signature(NoisyBC).parameters
         return {name: (defaults[name].default, value) for name, value in UNTUNED.items() if defaults[name].default != value}
     recipe = PAPER_RECIPE[variant]
-    ours = {**PRESETS[variant], "learning_rate": preset_learning_rate(variant)}
-    paper = {**PRESETS[recipe], "learning_rate": preset_learning_rate(recipe)}
+    ours = {**with_task_inference(PRESETS[variant]), "learning_rate": preset_learning_rate(variant)}
+    paper = {**with_task_inference(PRESETS[recipe]), "learning_rate": preset_learning_rate(recipe)}
     out = {name: (value, paper[name]) for name, value in ours.items() if value != paper[name]}
     if variant in FAMILY_VARIANTS:
         for options in FAMILY_OPTIONS.values():
             out.update({name: (value, paper[name]) for name, value in options.items() if value != paper[name]})
     if variant == "peril_a":
-        out = {name: pair for name, pair in out.items() if PRESETS["peril"][name] != PRESETS["peril_a"][name]}
+        peril, peril_a = with_task_inference(PRESETS["peril"]), with_task_inference(PRESETS["peril_a"])
+        out = {name: pair for name, pair in out.items() if peril[name] != peril_a[name]}
+    return out
+
+
+def _inference_values(inference: TaskInference) -> dict[str, Any]:
+    """The values of a ``task_inference`` choice by name, each validated on its own."""
+    return {
+        "bc_to_encoder": inference.bc_to_encoder,
+        "bc_loss": inference.bc_loss,
+        "training_context": inference.training_context,
+        "latent_schedule": inference.latent_schedule,
+        "n_heldout_demos": inference.n_heldout_demos,
+        "normalize_context": inference.normalize_context,
+        "pretraining_learning_rate": inference.pretraining_learning_rate,
+        "critic_encoder_weight": inference.critic_encoder_weight,
+        "actor_q_scale": inference.actor_q_scale,
+    }
+
+
+def with_task_inference(options: dict[str, Any]) -> dict[str, Any]:
+    """``options`` (a preset, or the options a run recorded) with its ``task_inference`` choice, where it has one, in
+    place of the nine values it stands for: the runs that chose them varied each apart, and the runs made before the
+    choice recorded the nine."""
+    out: dict[str, Any] = {}
+    for name, value in options.items():
+        out.update(_inference_values(TASK_INFERENCES[value]) if name == "task_inference" else {name: value})
     return out
 
 

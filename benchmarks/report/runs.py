@@ -25,6 +25,8 @@ from sb3_peril.peril.presets import PRESETS, get_preset, preset_learning_rate
 from sb3_peril.peril.task_setup import task_family_of
 from sb3_peril.zoo.configs import budget_kwargs
 
+from .presets import with_task_inference
+
 #: the seeds of the sweep (reproduce.py's default)
 SEEDS = (0, 1, 2)
 MULTI = "Multi2D-v0"
@@ -164,11 +166,12 @@ def recipe_differences(run: Run) -> dict[str, tuple[Any, Any]] | None:
     if run.method not in PRESETS or not isinstance(options, dict):
         return None
     settings = tag_settings(run.tag)
-    today = {**get_preset(run.method, task_family_of(run.env)), **budget_kwargs(run.env, str(run.record["budget"]))}
+    preset = with_task_inference(get_preset(run.method, task_family_of(run.env)))
+    today = {**preset, **budget_kwargs(run.env, str(run.record["budget"]))}
     today.setdefault("learning_rate", preset_learning_rate(run.method))
     today.update({name: value for name, value in settings.items() if name in today})
-    recorded = {**run.record.get("config", {}), **options}
-    off = PRESETS["peril_paper"]
+    recorded = with_task_inference({**run.record.get("config", {}), **options})
+    off = with_task_inference(PRESETS["peril_paper"])
     recorded.update({name: off[name] for name in off if name not in recorded})
     return {name: (value, today[name]) for name, value in sorted(recorded.items()) if name in today and today[name] != value}
 

@@ -24,7 +24,7 @@ from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
 from sb3_peril.meta_test_conditions import check_condition, trial_demonstrations
 from sb3_peril.peril.collection import action_dist_params
 from sb3_peril.peril.particle_belief import ParticleBelief, check_belief, latent_bank
-from sb3_peril.peril.presets import LATENT_SCHEDULES, check_choice
+from sb3_peril.peril.presets import LATENT_SCHEDULES, TaskInference, check_choice
 from sb3_peril.task_interface import DEFAULT_EPISODE_LIMIT, is_success, set_task, sparse_reward
 
 
@@ -33,7 +33,6 @@ class AdaptableModel(Protocol):
     its meta-test settings, its test tasks and a way to make a single env and demonstrations."""
 
     policy: Any
-    latent_schedule: str
     adaptation_actions: str
     adaptation_belief: str
     use_demo_context: bool
@@ -44,6 +43,9 @@ class AdaptableModel(Protocol):
     demo_seed: int
     demo_cache_dir: str | None
     demonstrations: list[Demonstrations] | None
+
+    @property
+    def inference(self) -> TaskInference: ...
 
     def make_single_env(self) -> gym.Env: ...
 
@@ -130,7 +132,7 @@ def adapt(
         ``adaptation_actions`` (``"mean"`` or ``"sample"``).
     :param latent_schedule: ``"sample"`` (a fresh ``z ~ q(z|c)`` each rollout, Algorithm 3), ``"mean"``, ``"explore"``
         (the mean at the first rollout and once one succeeded, else sampled) or ``"explore_keep"`` (after a success
-        the ``z`` that succeeded); ``None``: the model's.
+        the ``z`` that succeeded); ``None``: that of the model's ``task_inference``.
     :param env: a single env (default: a copy of the model's env).
     :param seed: seeds the start pose (every rollout of the trial resets with it) and the latent draws; ``None`` for
         unseeded.
@@ -179,7 +181,7 @@ def checked_schedule(
     if not (isinstance(std_scale, (int, float)) and 0 < std_scale < np.inf):
         raise ValueError(f"std_scale must be a positive number, got {std_scale!r}")
     check_condition(condition)
-    schedule = model.latent_schedule if latent_schedule is None else latent_schedule
+    schedule = model.inference.latent_schedule if latent_schedule is None else latent_schedule
     return check_choice("latent_schedule", schedule, LATENT_SCHEDULES)
 
 

@@ -20,11 +20,11 @@ from sb3_peril.demonstrations import Demonstrations
 from sb3_peril.peril.presets import (
     ADAPTATION_ACTIONS,
     ADAPTATION_BELIEFS,
-    BC_LOSSES,
     ENCODER_TYPES,
-    LATENT_SCHEDULES,
     PRESETS,
-    TRAINING_CONTEXTS,
+    TASK_INFERENCE_NAMES,
+    TASK_INFERENCES,
+    TaskInference,
     check_choice,
     get_preset,
 )
@@ -50,7 +50,6 @@ def resolve_options(variant: str, given: Mapping[str, Any], family: str | None =
     merged = {**preset, **{name: value for name, value in given.items() if value is not None}}
     options = {**_flags_weights_and_counts(merged), **_choices(merged)}
     options.update(_training_conditions(merged, options))
-    options.update(_loss_scales(merged))
     _check_weights_and_combinations(options)
     return options
 
@@ -59,11 +58,9 @@ def resolve_options(variant: str, given: Mapping[str, Any], family: str | None =
 _FLAGS = (
     "use_demo_context",
     "demo_augmentation",
-    "bc_to_encoder",
-    "normalize_context",
 )
 _WEIGHTS = ("w_kl", "w_bc", "w_mi", "w_aux", "w_infer", "w_reward")
-_COUNTS = ("pretraining_steps", "n_heldout_demos", "critic_warmup_updates")
+_COUNTS = ("pretraining_steps", "critic_warmup_updates")
 
 
 def _flags_weights_and_counts(merged: Mapping[str, Any]) -> dict[str, Any]:
@@ -82,9 +79,7 @@ def _flags_weights_and_counts(merged: Mapping[str, Any]) -> dict[str, Any]:
 def _choices(merged: Mapping[str, Any]) -> dict[str, str]:
     """The options that name one of a few choices, each checked against its accepted names."""
     accepted = {
-        "bc_loss": BC_LOSSES,
-        "training_context": TRAINING_CONTEXTS,
-        "latent_schedule": LATENT_SCHEDULES,
+        "task_inference": TASK_INFERENCE_NAMES,
         "encoder_type": ENCODER_TYPES,
         "adaptation_belief": ADAPTATION_BELIEFS,
         "adaptation_actions": ADAPTATION_ACTIONS,
@@ -97,31 +92,12 @@ def _training_conditions(merged: Mapping[str, Any], options: Mapping[str, Any]) 
     share = merged["condition_share"]
     if not (_is_number(share) and 0.0 <= share <= 1.0):
         raise ValueError(f"condition_share must be a number in [0, 1], got {share!r}")
-    if share > 0 and options["training_context"] != "mixed":
+    if share > 0 and TASK_INFERENCES[options["task_inference"]].training_context != "mixed":
         raise ValueError(
-            f"condition_share > 0 needs training_context='mixed' (the contexts of L_infer are drawn like meta-test "
-            f"contexts), got training_context={options['training_context']!r}"
+            f"condition_share > 0 needs task_inference='peril' (its training contexts are drawn like meta-test "
+            f"contexts, as those of L_infer), got task_inference={options['task_inference']!r}"
         )
     return {"condition_share": float(share)}
-
-
-def _loss_scales(merged: Mapping[str, Any]) -> dict[str, float | None]:
-    """``critic_encoder_weight``, ``pretraining_learning_rate`` and ``actor_q_scale``, each checked."""
-    weight = float(merged["critic_encoder_weight"])
-    if not 0.0 <= weight < math.inf:
-        raise ValueError(f"critic_encoder_weight must be a finite number >= 0, got {merged['critic_encoder_weight']!r}")
-    rate = merged["pretraining_learning_rate"]
-    if rate is not None and not (_is_number(rate) and rate > 0):
-        raise ValueError(f"pretraining_learning_rate must be a positive number or None (the learning rate), got {rate!r}")
-    # 0 switches the scaling off (the paper's L_actor), stored as the paper preset's None; None given: the preset's
-    scale = merged["actor_q_scale"]
-    if scale is not None and not (_is_number(scale) and scale >= 0):
-        raise ValueError(f"actor_q_scale must be a finite number >= 0 (0: L_actor unscaled, as the paper), got {scale!r}")
-    return {
-        "critic_encoder_weight": weight,
-        "pretraining_learning_rate": None if rate is None else float(rate),
-        "actor_q_scale": float(scale) if scale else None,
-    }
 
 
 def _check_weights_and_combinations(options: Mapping[str, Any]) -> None:
@@ -298,8 +274,6 @@ class PERILSettings:
     # the options of the preset (sb3_peril.peril.presets)
     use_demo_context: bool
     demo_augmentation: bool
-    bc_to_encoder: bool
-    normalize_context: bool
     w_kl: float
     w_bc: float
     w_mi: float
@@ -308,15 +282,9 @@ class PERILSettings:
     w_reward: float
     pretraining_steps: int
     critic_warmup_updates: int
-    n_heldout_demos: int
-    bc_loss: str
-    training_context: str
-    latent_schedule: str
+    task_inference: str
     adaptation_belief: str
     adaptation_actions: str
-    critic_encoder_weight: float
-    actor_q_scale: float | None
-    pretraining_learning_rate: float | None
     encoder_type: str
     condition_share: float
     # the other settings of __init__, and the state of a training run
@@ -351,6 +319,12 @@ class PERILSettings:
     pretraining_steps_done: int
     _initial_collection_done: bool
 
+    @property
+    def inference(self) -> TaskInference:
+        """The values of the option ``task_inference`` (:data:`~sb3_peril.peril.presets.TASK_INFERENCES`): how task
+        inference is trained and acted on."""
+        return TASK_INFERENCES[self.task_inference]
+
     def _configure(self, variant: str, arguments: PERILArguments, options: dict[str, Any], family: str | None = None) -> None:
         """Resolve the options (``options`` over the variant's preset for the env's task family ``family``) and check
         and keep the other ``arguments`` of ``__init__``."""
@@ -363,16 +337,17 @@ class PERILSettings:
         self.variant = variant.lower()
         self.env_id = None
         arguments.check()
-        if arguments.n_demos + self.n_heldout_demos > arguments.max_demos:
+        heldout = self.inference.n_heldout_demos
+        if arguments.n_demos + heldout > arguments.max_demos:
             origin = (
-                f"the {variant.lower()!r} preset sets n_heldout_demos={self.n_heldout_demos}"
-                if options.get("n_heldout_demos") is None
-                else f"n_heldout_demos={self.n_heldout_demos} as given"
+                f"the {variant.lower()!r} preset's task_inference={self.task_inference!r}"
+                if options.get("task_inference") is None
+                else f"task_inference={self.task_inference!r} as given"
             )
             raise ValueError(
-                f"n_demos + n_heldout_demos ({arguments.n_demos} + {self.n_heldout_demos}) must not exceed max_demos "
-                f"({arguments.max_demos}): {origin} (held-out demonstrations cloned by L_bc); raise max_demos or "
-                "pass n_heldout_demos=..."
+                f"n_demos + n_heldout_demos ({arguments.n_demos} + {heldout}) must not exceed max_demos "
+                f"({arguments.max_demos}): {origin} holds out {heldout} (demonstrations cloned by L_bc); raise "
+                "max_demos or pass task_inference='paper'"
             )
         self.n_demos = int(arguments.n_demos)
         self.n_epochs = int(arguments.n_epochs)

@@ -125,7 +125,7 @@ class PERIL(SAC, PERILSettings):
     :param device: device (``"auto"``, ``"cpu"``, ``"cuda"``...).
     :param _init_setup_model: whether to build the networks (``False`` when loading).
     :param options: options by name over the variant's (``None``: the preset's), each described in
-        :mod:`sb3_peril.peril.presets`: ``w_kl``, ``w_bc``, ``w_mi``, ``w_aux``, ``bc_loss``, ``latent_schedule``...
+        :mod:`sb3_peril.peril.presets`: ``w_kl``, ``w_bc``, ``w_mi``, ``w_aux``, ``task_inference``...
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MlpPolicy}  # type: ignore[assignment]
@@ -319,21 +319,31 @@ class PERIL(SAC, PERILSettings):
         ``condition_share`` of them under a training condition when ``with_conditions``, telling ``progress`` the steps
         collected; False if a callback asked to stop."""
         assert self.env is not None and self.task_buffers is not None
-        settings = CollectionSettings(
-            n_demos=self.n_demos,
-            use_demo_context=self.use_demo_context,
-            reward_scale=self.reward_scale,
-            training_context=self.training_context,
-            demo_augmentation=self.demo_augmentation,
-            condition_share=self.condition_share,
-        )
         conditions = self._training_conditions() if with_conditions else ()
         collector = TaskCollector(
-            self.env, self.task_buffers, self.policy, self.train_tasks, settings, self._rng, self._shown_demos, conditions
+            self.env,
+            self.task_buffers,
+            self.policy,
+            self.train_tasks,
+            self._collection_settings(),
+            self._rng,
+            self._shown_demos,
+            conditions,
         )
         go_on = collect_with_callback(self, collector, tasks, steps_prior, steps_posterior, callback, budget, progress)
         self._n_augmented += collector.n_augmented
         return go_on
+
+    def _collection_settings(self) -> CollectionSettings:
+        """The settings of collection (:class:`~sb3_peril.peril.collection.CollectionSettings`), from this model's."""
+        return CollectionSettings(
+            n_demos=self.n_demos,
+            use_demo_context=self.use_demo_context,
+            reward_scale=self.reward_scale,
+            training_context=self.inference.training_context,
+            demo_augmentation=self.demo_augmentation,
+            condition_share=self.condition_share,
+        )
 
     def _training_conditions(self) -> tuple[str, ...]:
         """The conditions of ``condition_share``: ``"truncated"``, and ``"altered"`` where the env has
@@ -404,7 +414,7 @@ class PERIL(SAC, PERILSettings):
     def _generate_demonstrations(self, bar: Any = None) -> None:
         """The training tasks' demonstrations from the expert (:func:`~sb3_peril.peril.task_setup.training_demonstrations`),
         checked, with their progress (``bar``: SB3's progress bar, or ``None``)."""
-        n_tasks, per_task = len(self.train_tasks), self.n_demos + self.n_heldout_demos
+        n_tasks, per_task = len(self.train_tasks), self.n_demos + self.inference.n_heldout_demos
         progress = PhaseProgress("Demonstrations", n_tasks, "tasks", self.verbose, bar)
         progress.say(f"{per_task} per task on {n_tasks} training tasks, rolled by the expert")
         demos = training_demonstrations(self.make_single_env(), self, progress.update)
@@ -446,19 +456,19 @@ class PERIL(SAC, PERILSettings):
             n_demos=self.n_demos,
             context_batch_size=self.context_batch_size,
             bc_batch_size=self.bc_batch_size,
-            n_heldout_demos=self.n_heldout_demos,
+            n_heldout_demos=self.inference.n_heldout_demos,
             use_demo_context=self.use_demo_context,
-            training_context=self.training_context,
-            bc_to_encoder=self.bc_to_encoder,
-            bc_loss=self.bc_loss,
+            training_context=self.inference.training_context,
+            bc_to_encoder=self.inference.bc_to_encoder,
+            bc_loss=self.inference.bc_loss,
             w_kl=self.w_kl,
             w_bc=self.w_bc,
             w_mi=self.w_mi,
             w_aux=self.w_aux,
             w_infer=self.w_infer,
             w_reward=self.w_reward,
-            critic_encoder_weight=self.critic_encoder_weight,
-            actor_q_scale=self.actor_q_scale,
+            critic_encoder_weight=self.inference.critic_encoder_weight,
+            actor_q_scale=self.inference.actor_q_scale,
             gamma=self.gamma,
         )
 
@@ -475,7 +485,7 @@ class PERIL(SAC, PERILSettings):
         optimizers = [self.actor.optimizer, self.policy.encoder_optimizer]
         lr = self.lr_schedule(self._current_progress_remaining)
         for optimizer in optimizers:
-            update_learning_rate_of(optimizer, self.pretraining_learning_rate or lr)
+            update_learning_rate_of(optimizer, self.inference.pretraining_learning_rate or lr)
         settings = self._loss_settings()
         result = run_pretraining(
             self.policy,

@@ -3,13 +3,13 @@
 ================  ============  ======  =====  =====  =====  ============  ============  ==============  ==========
 variant           demo context  w_kl    w_bc   w_mi   w_aux  augmentation  pre-training  task inference  paper
 ================  ============  ======  =====  =====  =====  ============  ============  ==============  ==========
-``peril``         yes           0.0001  4.0    0.0    0.0    yes           4000          fixed (below)   PERIL
-``peril_a``       yes           0.0001  4.0    0.0    4.0    yes           4000          fixed (below)   PERIL-A
-``peril_paper``   yes           0.1     0.5    0.2    0.0    yes           1000          as written      PERIL
-``metail``        yes           0.1     0.0    0.0    0.0    no            0             as written      MetaIL
-``metail_paper``  yes           0.1     0.0    0.0    0.0    no            0             as written      MetaIL
-``pearl``         no            0.0023  0.0    0.0    0.0    no            0             as written      PEARL
-``pearl_paper``   no            0.1     0.0    0.0    0.0    no            0             as written      PEARL
+``peril``         yes           0.0001  4.0    0.0    0.0    yes           4000          ``"peril"``     PERIL
+``peril_a``       yes           0.0001  4.0    0.0    4.0    yes           4000          ``"peril"``     PERIL-A
+``peril_paper``   yes           0.1     0.5    0.2    0.0    yes           1000          ``"paper"``     PERIL
+``metail``        yes           0.1     0.0    0.0    0.0    no            0             ``"paper"``     MetaIL
+``metail_paper``  yes           0.1     0.0    0.0    0.0    no            0             ``"paper"``     MetaIL
+``pearl``         no            0.0023  0.0    0.0    0.0    no            0             ``"paper"``     PEARL
+``pearl_paper``   no            0.1     0.0    0.0    0.0    no            0             ``"paper"``     PEARL
 ================  ============  ======  =====  =====  =====  ============  ============  ==============  ==========
 
 The baselines ``metail`` and ``pearl`` are the configurations chosen by their own tuning searches (``benchmarks/tune.py``:
@@ -34,8 +34,11 @@ options change.
 
 **Task inference, paper against ours.** The paper's recipe as written (``peril_paper``) does not learn to tell tasks
 apart on our families: its encoder is reached in pre-training by ``L_KL`` alone and collapses to the prior, and the
-critic's gradient is too weak and too noisy to pull it out in a CPU budget. The fixed presets change these things,
-each a named option of :class:`~sb3_peril.PERIL`:
+critic's gradient is too weak and too noisy to pull it out in a CPU budget. The fixed presets change these things:
+a few loss weights and pre-training's length, and the option ``task_inference``, one named choice of nine values that
+move together (:data:`TASK_INFERENCES`: ``"paper"``, the paper's as written, in every preset but ``peril`` and
+``peril_a``, which take ``"peril"``). The nine are fields of :class:`TaskInference`; each is given below by its name
+with ``"peril"``'s value against the paper's:
 
 - ``bc_to_encoder`` (paper ``False``): ``L_bc`` also trains the encoder, i.e. ``z`` is not detached in Eq. 15.
   Cloning the task's demonstrated actions is then a supervised signal that forces ``z`` to carry the task.
@@ -49,8 +52,8 @@ each a named option of :class:`~sb3_peril.PERIL`:
   zero-shot through the first RL epochs, and no family loses beyond noise.
 - ``w_kl`` 0.0001 (paper 0.1): the KL of a product of ~200 factors to the prior is large against a BC loss of ~0.1;
   at 0.1 it squeezes the posterior means of all tasks together.
-- ``pretraining_steps`` 4000 at ``pretraining_learning_rate`` 1e-3 (paper 1000 at 3e-4): pre-training is where the
-  encoder learns to read demonstrations, and it is cheap (no env steps).
+- ``pretraining_steps`` 4000 at ``pretraining_learning_rate`` 1e-3 (of ``task_inference``; paper 1000 at 3e-4):
+  pre-training is where the encoder learns to read demonstrations, and it is cheap (no env steps).
 - ``critic_warmup_updates`` 0 (paper: none): with ``n`` > 0 the first ``n`` updates of the RL phase train the actor
   on ``w_bc L_bc`` alone and keep ``L_critic`` off the encoder while the critic fits; both join after them. Off in the
   preset: on Reach3D it does not stop the first RL epoch's fall of zero-shot, which ``w_mi`` 0 nearly does. On (200,
@@ -76,8 +79,7 @@ each a named option of :class:`~sb3_peril.PERIL`:
   gradient, so that the critic's early, noisy targets do not undo what ``L_bc`` taught it.
 - ``actor_q_scale`` 1 (paper: none): ``L_actor`` is divided by the batch's mean ``|Q|`` (as TD3+BC, Fujimoto and
   Gu 2021), so that ``w_bc L_bc`` keeps its weight as ``Q`` grows and RL refines the cloned policy instead of
-  drifting away from it. ``actor_q_scale=0`` switches the scaling off (the paper's ``L_actor``; ``None`` means the
-  preset's, as for every option), which learns Key2D markedly worse.
+  drifting away from it. The paper's unscaled ``L_actor`` learns Key2D markedly worse.
 
 - ``encoder_type`` (paper ``"product"``, the product of Gaussian factors): ``"pooled"`` pools the per-transition
   features of the demonstrations, the agent's own rows and the rewarded rows of each apart and reads the posterior
@@ -131,50 +133,86 @@ each a named option of :class:`~sb3_peril.PERIL`:
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 #: accepted values of the string options
-BC_LOSSES = ("nll", "mse")
 ENCODER_TYPES = ("product", "pooled", "corrected")
-TRAINING_CONTEXTS = ("demos", "mixed")
 LATENT_SCHEDULES = ("sample", "mean", "explore", "explore_keep")
 ADAPTATION_BELIEFS = ("posterior", "particles")
 ADAPTATION_ACTIONS = ("sample", "mean")
 
-_PAPER_INFERENCE: dict[str, Any] = {
-    "bc_to_encoder": False,
-    "bc_loss": "nll",
-    "training_context": "demos",
-    "latent_schedule": "sample",
+
+@dataclass(frozen=True)
+class TaskInference:
+    """How task inference is trained and acted on: the values of one choice of the option ``task_inference``, which
+    move together (the module's docstring gives each against the paper's).
+
+    :param bc_to_encoder: ``L_bc`` also trains the encoder (``z`` not detached in Eq. 15).
+    :param bc_loss: ``L_bc`` as the log-likelihood (``"nll"``, Eq. 15) or the squared error of the squashed actor mean
+        (``"mse"``).
+    :param training_context: the training contexts: ``k`` demonstrations plus rows of ``X_i`` (``"demos"``) or drawn
+        like meta-test contexts (``"mixed"``).
+    :param latent_schedule: how collection draws ``z`` and how meta-test adaptation does when not told
+        (:data:`LATENT_SCHEDULES`).
+    :param n_heldout_demos: the demonstrations per training task that ``L_bc`` clones beyond those of the context.
+    :param normalize_context: the encoder standardises its input by the training demonstrations' statistics.
+    :param pretraining_learning_rate: the optimisers' learning rate in pre-training (``None``: the run's).
+    :param critic_encoder_weight: the scale of ``L_critic``'s gradient on the encoder.
+    :param actor_q_scale: ``L_actor`` divided by the batch's mean ``|Q|`` times this (``None``: unscaled, as the
+        paper).
+    """
+
+    bc_to_encoder: bool
+    bc_loss: str
+    training_context: str
+    latent_schedule: str
+    n_heldout_demos: int
+    normalize_context: bool
+    pretraining_learning_rate: float | None
+    critic_encoder_weight: float
+    actor_q_scale: float | None
+
+
+#: the choices of ``task_inference``: the paper's as written, and PERIL's (the presets ``peril`` and ``peril_a``)
+TASK_INFERENCES: dict[str, TaskInference] = {
+    "paper": TaskInference(
+        bc_to_encoder=False,
+        bc_loss="nll",
+        training_context="demos",
+        latent_schedule="sample",
+        n_heldout_demos=0,
+        normalize_context=False,
+        pretraining_learning_rate=None,
+        critic_encoder_weight=1.0,
+        actor_q_scale=None,
+    ),
+    "peril": TaskInference(
+        bc_to_encoder=True,
+        bc_loss="mse",
+        training_context="mixed",
+        latent_schedule="explore",
+        n_heldout_demos=3,
+        normalize_context=True,
+        pretraining_learning_rate=1e-3,
+        critic_encoder_weight=0.1,
+        actor_q_scale=1.0,
+    ),
+}
+#: accepted values of ``task_inference``
+TASK_INFERENCE_NAMES = tuple(TASK_INFERENCES)
+
+#: the options of every preset beyond its task inference, as the paper has them
+_SHARED_INFERENCE: dict[str, Any] = {
     "adaptation_belief": "posterior",
     "adaptation_actions": "sample",
-    "n_heldout_demos": 0,
-    "normalize_context": False,
-    "pretraining_learning_rate": None,
     "critic_warmup_updates": 0,
-    "critic_encoder_weight": 1.0,
-    "actor_q_scale": None,
     "encoder_type": "product",
     "condition_share": 0.0,
     "w_infer": 1.0,
 }
-_FIXED_INFERENCE: dict[str, Any] = {
-    "bc_to_encoder": True,
-    "bc_loss": "mse",
-    "training_context": "mixed",
-    "latent_schedule": "explore",
-    "adaptation_belief": "posterior",
-    "adaptation_actions": "sample",
-    "n_heldout_demos": 3,
-    "normalize_context": True,
-    "pretraining_learning_rate": 1e-3,
-    "critic_warmup_updates": 0,
-    "critic_encoder_weight": 0.1,
-    "actor_q_scale": 1.0,
-    "encoder_type": "product",
-    "condition_share": 0.0,
-    "w_infer": 1.0,
-}
+_PAPER_INFERENCE: dict[str, Any] = {"task_inference": "paper", **_SHARED_INFERENCE}
+_FIXED_INFERENCE: dict[str, Any] = {"task_inference": "peril", **_SHARED_INFERENCE}
 
 _PERIL_FIXED: dict[str, Any] = {
     "use_demo_context": True,

@@ -23,7 +23,6 @@ from sb3_peril.demonstration_checks import check_demonstrations_for, demonstrati
 from sb3_peril.demonstrations import Demonstrations, generate_demonstrations
 from sb3_peril.peril.options import PERILSettings
 from sb3_peril.peril.policies import PERILPolicy
-from sb3_peril.peril.presets import get_preset
 from sb3_peril.peril.task_buffers import TaskBuffers
 from sb3_peril.task_interface import DEFAULT_EPISODE_LIMIT, episode_limit, set_task
 
@@ -222,16 +221,16 @@ def check_demonstrations(
 def _warn_few_heldout(demos: list[Demonstrations], settings: PERILSettings) -> None:
     """One warning when some tasks hold fewer than ``n_demos + n_heldout_demos`` demonstrations: ``L_bc`` then clones
     fewer held-out demonstrations there, or the context's own where none is left."""
-    wanted = settings.n_demos + settings.n_heldout_demos
+    heldout = settings.inference.n_heldout_demos
+    wanted = settings.n_demos + heldout
     short = [d.n_demos for d in demos if d.n_demos < wanted]
-    if settings.n_heldout_demos > 0 and short and settings.use_demo_context:
-        preset = get_preset(settings.variant)["n_heldout_demos"]
+    if heldout > 0 and short and settings.use_demo_context:
         warnings.warn(
             f"demonstrations: {len(short)} of {len(demos)} training tasks hold fewer than n_demos + n_heldout_demos "
-            f"({settings.n_demos} + {settings.n_heldout_demos} = {wanted}) demonstrations (the fewest: {min(short)}); "
-            "L_bc clones fewer held-out demonstrations there, and the context's own where none is left. The "
-            f"{settings.variant!r} preset sets n_heldout_demos={preset}: give {wanted} demonstrations per task, or pass "
-            "n_heldout_demos=0",
+            f"({settings.n_demos} + {heldout} = {wanted}) demonstrations (the fewest: {min(short)}); "
+            "L_bc clones fewer held-out demonstrations there, and the context's own where none is left. "
+            f"task_inference={settings.task_inference!r} holds out n_heldout_demos={heldout}: give {wanted} "
+            "demonstrations per task, or pass task_inference='paper'",
             stacklevel=4,
         )
 
@@ -258,7 +257,7 @@ def build_task_buffers(policy: PERILPolicy, settings: PERILSettings, buffer_size
     standardisation fitted on those demonstrations."""
     demonstrations, n_tasks = settings.demonstrations, len(settings.train_tasks)
     horizon = int(settings.max_episode_steps or DEFAULT_EPISODE_LIMIT)
-    to_encoder = settings.steps_prior + settings.steps_posterior * (settings.training_context == "mixed")
+    to_encoder = settings.steps_prior + settings.steps_posterior * (settings.inference.training_context == "mixed")
     buffers = TaskBuffers(
         n_tasks,
         policy.obs_dim,
@@ -277,7 +276,7 @@ def build_task_buffers(policy: PERILPolicy, settings: PERILSettings, buffer_size
             for rows in policy.demonstration_rows(demos):
                 buffers.add_demo(i, rows, 0.0)
             buffers.demo_return[i, : demos.n_demos] = demos.returns
-        if settings.normalize_context:
+        if settings.inference.normalize_context:
             demo_rows = buffers.demo_context[buffers.demo_len[:, :, None] > np.arange(buffers.horizon)]
             policy.encoder.fit_normalization(th.as_tensor(demo_rows, dtype=th.float32, device=policy.device))
     return buffers
@@ -291,7 +290,7 @@ def training_demonstrations(
     return generate_demonstrations(
         env,
         settings.train_tasks,
-        settings.n_demos + settings.n_heldout_demos,
+        settings.n_demos + settings.inference.n_heldout_demos,
         expert=settings.expert,
         seed=settings.demo_seed,
         cache_dir=settings.demo_cache_dir,

@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 import torch as th
 from point_tasks import tiny_peril
 
 from sb3_peril import PERIL
-from sb3_peril.peril.collection import CollectionSettings, GroupSteps, TaskCollector, row_statistics
+from sb3_peril.peril.collection import GroupSteps, TaskCollector, row_statistics
 
 
 @pytest.fixture(scope="module", params=["product", "pooled"])
@@ -22,7 +20,7 @@ def model(request: pytest.FixtureRequest) -> PERIL:
 
 def _collector(model: PERIL) -> TaskCollector:
     assert model.env is not None and model.task_buffers is not None
-    settings = CollectionSettings(**{f.name: getattr(model, f.name) for f in dataclasses.fields(CollectionSettings)})
+    settings = model._collection_settings()
     return TaskCollector(model.env, model.task_buffers, model.policy, model.train_tasks, settings, np.random.default_rng(0))
 
 

@@ -103,27 +103,10 @@ def test_nan_observation_in_predict_names_the_observation() -> None:
         model.predict(np.array([[np.nan, 0.0]], dtype=np.float32), state=state)
 
 
-@pytest.mark.parametrize(
-    ("name", "value"),
-    [("bc_loss", "l1"), ("training_context", "own"), ("latent_schedule", "greedy")],
-)
-def test_unknown_task_inference_option_lists_the_accepted_values(name: str, value: str) -> None:
-    with pytest.raises(ValueError, match=f"{name} must be one of"):
-        tiny_peril(**{name: value})
-
-
-@pytest.mark.parametrize(
-    ("name", "value"),
-    [
-        ("critic_encoder_weight", -1.0),
-        ("actor_q_scale", float("inf")),
-        ("actor_q_scale", -1.0),
-        ("pretraining_learning_rate", 0.0),
-    ],
-)
-def test_bad_task_inference_numbers_are_named(name: str, value: float) -> None:
-    with pytest.raises(ValueError, match=name):
-        tiny_peril(**{name: value})
+@pytest.mark.parametrize("value", ["fixed", "PERIL", 1])
+def test_unknown_task_inference_lists_the_accepted_values(value: object) -> None:
+    with pytest.raises(ValueError, match="task_inference must be one of 'paper', 'peril', got"):
+        tiny_peril(task_inference=value)
 
 
 def test_wrong_task_family() -> None:
@@ -183,12 +166,14 @@ def test_settings_sb3_accepts_still_work(name: str, value: object) -> None:
     assert model.max_episode_steps == 10
 
 
-def test_max_demos_error_says_the_preset_sets_n_heldout_demos() -> None:
-    preset = r"\(2 \+ 3\) must not exceed max_demos \(4\): the 'peril' preset sets n_heldout_demos=3"
+def test_max_demos_error_says_the_task_inference_holds_out_demonstrations() -> None:
+    preset = r"\(2 \+ 3\) must not exceed max_demos \(4\): the 'peril' preset's task_inference='peril' holds out 3"
     with pytest.raises(ValueError, match=preset):
         tiny_peril(n_demos=2, max_demos=4)
-    with pytest.raises(ValueError, match=r"\(2 \+ 3\) must not exceed max_demos \(4\): n_heldout_demos=3 as given"):
-        tiny_peril(n_demos=2, max_demos=4, variant="metail", n_heldout_demos=3)
+    given = r"\(2 \+ 3\) must not exceed max_demos \(4\): task_inference='peril' as given holds out 3"
+    with pytest.raises(ValueError, match=given):
+        tiny_peril(n_demos=2, max_demos=4, variant="metail", task_inference="peril")
+    assert tiny_peril(n_demos=2, max_demos=4, task_inference="paper").inference.n_heldout_demos == 0
 
 
 # ------------------------------------------------------------------------------- task splits (issue 18)

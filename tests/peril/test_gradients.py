@@ -10,7 +10,7 @@ from point_tasks import tiny_peril
 from sb3_peril import PERIL
 from sb3_peril.peril.collection import action_and_log_prob
 from sb3_peril.peril.losses import actor_loss
-from sb3_peril.peril.options import resolve_options
+from sb3_peril.peril.presets import TASK_INFERENCES
 
 
 @pytest.fixture(scope="module")
@@ -55,17 +55,16 @@ def test_actor_loss_does_not_reach_the_encoder(model: PERIL) -> None:
 
 
 def test_bc_loss_reaches_actor_and_encoder_with_bc_to_encoder(model: PERIL) -> None:
-    assert model.bc_to_encoder
+    assert model.inference.bc_to_encoder
     reached = grads_of(model, losses(model)["bc"])
     assert reached == {"actor": True, "critic": False, "critic_target": False, "encoder": True, "belief": False}
 
 
-@pytest.mark.parametrize("training_context", ["demos", "mixed"])
-def test_bc_loss_reaches_the_actor_only_as_in_the_paper(training_context: str) -> None:
+def test_bc_loss_reaches_the_actor_only_as_in_the_paper() -> None:
     # Eq. 15 as written: z detached
-    model = tiny_peril(variant="peril_paper", training_context=training_context, gradient_steps=0, pretraining_steps=0)
+    model = tiny_peril(variant="peril_paper", gradient_steps=0, pretraining_steps=0)
     model.learn()
-    assert not model.bc_to_encoder
+    assert not model.inference.bc_to_encoder
     reached = grads_of(model, losses(model)["bc"])
     assert reached == {"actor": True, "critic": False, "critic_target": False, "encoder": False, "belief": False}
 
@@ -140,9 +139,9 @@ def test_critic_warmup_keeps_l_actor_off_the_actor_for_its_updates() -> None:
 
 
 def test_actor_q_scale_zero_is_the_papers_unscaled_l_actor() -> None:
-    assert resolve_options("peril", {})["actor_q_scale"] == 1.0
-    assert resolve_options("peril", {"actor_q_scale": 0})["actor_q_scale"] is None  # off, as the paper preset
-    assert resolve_options("peril", {"actor_q_scale": None})["actor_q_scale"] == 1.0  # None: the preset's
+    assert TASK_INFERENCES["peril"].actor_q_scale == 1.0
+    assert TASK_INFERENCES["paper"].actor_q_scale is None  # off, as the paper
+    assert tiny_peril(task_inference="paper")._loss_settings().actor_q_scale is None
     log_prob, q_pi, alpha = th.tensor([[-1.0], [0.5]]), th.tensor([[4.0, 6.0], [-8.0, 2.0]]), th.tensor(0.1)
     plain = (alpha * log_prob - th.tensor([[4.0], [-8.0]])).mean()
     assert th.allclose(actor_loss(log_prob, q_pi, alpha, None), plain)

@@ -118,7 +118,7 @@ def test_inference_contexts_hold_the_shown_demonstrations_and_own_rows_and_l_inf
     assert buffers is not None
     tasks = np.flatnonzero(buffers.shown_condition > 0)[: conditioned.meta_batch_size]
     ctx = ContextSampler(buffers).sample_mixed_context(
-        tasks, conditioned.n_demos, 3, np.random.default_rng(0), conditioned.n_heldout_demos
+        tasks, conditioned.n_demos, 3, np.random.default_rng(0), conditioned.inference.n_heldout_demos
     )
     assert ctx.inference is not None and bool(ctx.inference.tasks.all())
     n_shown = conditioned.n_demos * buffers.horizon
@@ -148,7 +148,7 @@ def test_inference_contexts_of_tasks_without_a_condition_hold_their_own_demonstr
     tasks = np.concatenate([np.flatnonzero(exact)[:3], np.flatnonzero(buffers.shown_condition > 0)[:3]])
     assert exact[tasks].sum() == 3
     ctx = ContextSampler(buffers).sample_mixed_context(
-        tasks, conditioned.n_demos, 3, np.random.default_rng(1), conditioned.n_heldout_demos
+        tasks, conditioned.n_demos, 3, np.random.default_rng(1), conditioned.inference.n_heldout_demos
     )
     assert ctx.inference is not None and bool(ctx.inference.tasks.all())
     n_demo_rows = conditioned.n_demos * buffers.horizon
@@ -163,7 +163,7 @@ def test_one_encoder_pass_serves_l_infer_the_rows_it_shares_with_the_hybrid_cont
     exact = (buffers.shown_condition == 0) & (buffers.enc_traj_count > 0)
     tasks = np.concatenate([np.flatnonzero(exact)[:3], np.flatnonzero(buffers.shown_condition > 0)[:5]])
     ctx = ContextSampler(buffers).sample_mixed_context(
-        tasks, conditioned.n_demos, 3, np.random.default_rng(2), conditioned.n_heldout_demos
+        tasks, conditioned.n_demos, 3, np.random.default_rng(2), conditioned.inference.n_heldout_demos
     )
     inference = ctx.inference
     assert inference is not None
@@ -242,7 +242,7 @@ def test_saved_pooled_model_predicts_the_same(conditioned: PERIL, tmp_path: path
     ("options", "match"),
     [
         ({"condition_share": 1.5}, "condition_share must be a number in"),
-        ({"condition_share": 0.5, "training_context": "demos"}, "needs training_context='mixed'"),
+        ({"condition_share": 0.5, "task_inference": "paper"}, "needs task_inference='peril'"),
         ({"encoder_type": "attention"}, "encoder_type must be one of 'product', 'pooled', 'corrected'"),
         ({"w_infer": -1.0}, "w_infer must be a finite non-negative number"),
     ],

@@ -123,7 +123,7 @@ def test_demos_makes_as_many_demonstrations_as_the_preset_needs(
     from sb3_peril.minari_demos import demonstrations_needed, load_demonstrations
 
     model = PERIL("Peg2D-v0", n_train_tasks=2, n_test_tasks=1, tasks_per_epoch=1, meta_batch_size=1, device="cpu")
-    assert demonstrations_needed("peril", "Peg2D-v0") == model.n_demos + model.n_heldout_demos == 6
+    assert demonstrations_needed("peril", "Peg2D-v0") == model.n_demos + model.inference.n_heldout_demos == 6
     assert demonstrations_needed("peril", "Peg2D-v0", "test") == model.n_demos
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "minari"))
     assert cli_main(["demos", "--env", "Peg2D-v0", "--n-tasks", "2"]) == 0
